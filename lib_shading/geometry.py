@@ -1,0 +1,213 @@
+"""Mesh container and face geometry: the lecture's cross-product normal.
+
+Conventions
+-----------
+A mesh is stored the way Blender stores it (structure of arrays):
+
+- ``positions``    ``(v, 3) float64``  vertex positions (object space)
+- ``corner_verts`` ``(c,) int64``      vertex index of each face corner (loop)
+- ``face_starts``  ``(f,) int64``      first corner of each face
+- ``face_sizes``   ``(f,) int64``      number of corners of each face
+- ``tri_corners``  ``(t, 3) int64``    corner indices of each triangle of the
+  triangulation (Blender's ``loop_triangles``)
+- ``tri_faces``    ``(t,) int64``      face of each triangle
+
+Optional per-corner data:
+
+- ``corner_normals`` ``(c, 3) float``  given corner normals (Blender's own)
+- ``uv``             ``(c, 2) float``  the active render UV map
+
+Nothing here raises or returns NaN for degenerate input: a face with no
+well-defined normal is flagged in a validity mask instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .tolerances import DEGENERATE_AREA_REL
+
+
+@dataclass
+class Mesh:
+    """A polygon mesh in Blender's layout (see the module docstring)."""
+
+    positions: np.ndarray
+    corner_verts: np.ndarray
+    face_starts: np.ndarray
+    face_sizes: np.ndarray
+    tri_corners: np.ndarray = None
+    tri_faces: np.ndarray = None
+    corner_normals: np.ndarray = None
+    uv: np.ndarray = None
+    matrix_world: np.ndarray = field(default_factory=lambda: np.eye(4))
+
+    def __post_init__(self):
+        self.positions = np.asarray(self.positions, dtype=np.float64).reshape(-1, 3)
+        self.corner_verts = np.asarray(self.corner_verts, dtype=np.int64).ravel()
+        self.face_starts = np.asarray(self.face_starts, dtype=np.int64).ravel()
+        self.face_sizes = np.asarray(self.face_sizes, dtype=np.int64).ravel()
+        self.matrix_world = np.asarray(self.matrix_world, dtype=np.float64).reshape(4, 4)
+        if self.tri_corners is None:
+            self.tri_corners, self.tri_faces = fan_triangulation(self.face_starts, self.face_sizes)
+        else:
+            self.tri_corners = np.asarray(self.tri_corners, dtype=np.int64).reshape(-1, 3)
+            self.tri_faces = np.asarray(self.tri_faces, dtype=np.int64).ravel()
+        if self.corner_normals is not None:
+            self.corner_normals = np.asarray(self.corner_normals, dtype=np.float64).reshape(-1, 3)
+        if self.uv is not None:
+            self.uv = np.asarray(self.uv, dtype=np.float64).reshape(-1, 2)
+
+    @classmethod
+    def from_faces(cls, positions, faces, **kwargs) -> "Mesh":
+        """Build from a list of faces, each a sequence of vertex indices."""
+        sizes = np.array([len(f) for f in faces], dtype=np.int64)
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64) if len(sizes) else np.zeros(0, np.int64)
+        corner_verts = np.array([i for f in faces for i in f], dtype=np.int64)
+        return cls(positions, corner_verts, starts, sizes, **kwargs)
+
+    @property
+    def n_vertices(self) -> int:
+        return len(self.positions)
+
+    @property
+    def n_corners(self) -> int:
+        return len(self.corner_verts)
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.face_starts)
+
+    @property
+    def n_triangles(self) -> int:
+        return len(self.tri_corners)
+
+    def corner_faces(self) -> np.ndarray:
+        """``(c,) int64``: the face of each corner."""
+        return corner_faces(self.face_starts, self.face_sizes, self.n_corners)
+
+    def world_positions(self) -> np.ndarray:
+        """``(v, 3) float64``: positions transformed by ``matrix_world``."""
+        return transform_points(self.positions, self.matrix_world)
+
+
+def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """Apply a 4x4 affine matrix. ``(n, 3) float`` -> ``(n, 3) float64``."""
+    m = np.asarray(matrix, dtype=np.float64)
+    return np.asarray(points, dtype=np.float64) @ m[:3, :3].T + m[:3, 3]
+
+
+def corner_faces(face_starts: np.ndarray, face_sizes: np.ndarray, n_corners: int) -> np.ndarray:
+    """``(c,) int64``: the face index of each corner (corners that belong to no
+    face, which Blender never produces, get -1)."""
+    out = np.full(n_corners, -1, dtype=np.int64)
+    f_idx = np.repeat(np.arange(len(face_starts), dtype=np.int64), face_sizes)
+    c_idx = np.repeat(face_starts, face_sizes) + _local_corner_index(face_sizes)
+    out[c_idx] = f_idx
+    return out
+
+
+def _local_corner_index(face_sizes: np.ndarray) -> np.ndarray:
+    """``(sum(face_sizes),) int64``: 0, 1, ... n-1 within each face, concatenated."""
+    total = int(face_sizes.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.int64)
+    offsets = np.concatenate([[0], np.cumsum(face_sizes)[:-1]])
+    return np.arange(total, dtype=np.int64) - np.repeat(offsets, face_sizes)
+
+
+def fan_triangulation(face_starts: np.ndarray, face_sizes: np.ndarray):
+    """Triangulate every face as a fan from its first corner.
+
+    Returns ``(tri_corners (t, 3) int64, tri_faces (t,) int64)``. Used where no
+    Blender triangulation is given; convex faces only are triangulated well.
+    """
+    face_starts = np.asarray(face_starts, dtype=np.int64)
+    face_sizes = np.asarray(face_sizes, dtype=np.int64)
+    n_tris = np.maximum(face_sizes - 2, 0)
+    tri_faces = np.repeat(np.arange(len(face_starts), dtype=np.int64), n_tris)
+    k = _local_corner_index(n_tris) + 1
+    first = face_starts[tri_faces]
+    tri_corners = np.stack([first, first + k, first + k + 1], axis=1)
+    return tri_corners.reshape(-1, 3), tri_faces
+
+
+def triangle_cross(p1: np.ndarray, p2: np.ndarray, p3: np.ndarray) -> np.ndarray:
+    """The lecture's normal of triangles (p1, p2, p3): the cross product of
+    the edges p2 - p1 and p3 - p1, written out component by component.
+
+    ``(n, 3) float`` each -> ``(n, 3) float64``, unnormalised (length = 2 * area).
+    """
+    p1 = np.asarray(p1, dtype=np.float64)
+    a = np.asarray(p2, dtype=np.float64) - p1
+    b = np.asarray(p3, dtype=np.float64) - p1
+    xn = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    yn = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    zn = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return np.stack([xn, yn, zn], axis=-1)
+
+
+@dataclass
+class FaceGeometry:
+    """Per-face results of :func:`face_geometry`.
+
+    - ``area_vectors`` ``(f, 3) float64``: sum of the cross products of the
+      face's fan triangles (Newell's vector): direction = normal, length = 2 * area.
+    - ``normals``      ``(f, 3) float64``: unit normals; zero where invalid.
+    - ``valid``        ``(f,) bool``: False for degenerate faces.
+    - ``centers``      ``(f, 3) float64``: mean of the face's vertex positions.
+    """
+
+    area_vectors: np.ndarray
+    normals: np.ndarray
+    valid: np.ndarray
+    centers: np.ndarray
+
+
+def face_geometry(positions: np.ndarray, mesh: Mesh) -> FaceGeometry:
+    """Face normals by the lecture's cross product (n-gons through the sum of
+    their fan triangles, which equals Newell's method), with the degeneracy
+    rule of spec 4, and face centres.
+
+    ``positions`` ``(v, 3) float`` are the vertex positions to use (object or
+    world space).
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    n_faces = mesh.n_faces
+    sizes = mesh.face_sizes
+    starts = mesh.face_starts
+    cv = mesh.corner_verts
+
+    # Fan triangles (first corner, k, k + 1) of every face.
+    fan_corners, fan_faces = fan_triangulation(starts, sizes)
+    p = positions[cv[fan_corners]] if len(fan_corners) else np.zeros((0, 3, 3))
+    cross = triangle_cross(p[:, 0], p[:, 1], p[:, 2]) if len(fan_corners) else np.zeros((0, 3))
+    area_vectors = np.stack(
+        [np.bincount(fan_faces, weights=cross[:, i], minlength=n_faces) for i in range(3)], axis=1
+    ) if n_faces else np.zeros((0, 3))
+
+    # Mean edge length of each face.
+    local = _local_corner_index(sizes)
+    c_idx = np.repeat(starts, sizes) + local
+    nxt = np.repeat(starts, sizes) + (local + 1) % np.maximum(np.repeat(sizes, sizes), 1)
+    f_of_c = np.repeat(np.arange(n_faces), sizes)
+    edge_len = np.linalg.norm(positions[cv[nxt]] - positions[cv[c_idx]], axis=1) if len(c_idx) else np.zeros(0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_edge = np.bincount(f_of_c, weights=edge_len, minlength=n_faces) / np.maximum(sizes, 1)
+        length = np.linalg.norm(area_vectors, axis=1)
+        area = 0.5 * length
+        valid = (
+            (sizes >= 3)
+            & np.isfinite(length)
+            & np.isfinite(mean_edge)
+            & (mean_edge > 0)
+            & (area > DEGENERATE_AREA_REL * mean_edge * mean_edge)
+        )
+        normals = np.where(valid[:, None], area_vectors / np.where(valid, length, 1.0)[:, None], 0.0)
+        centers = np.stack(
+            [np.bincount(f_of_c, weights=positions[cv[c_idx], i], minlength=n_faces) for i in range(3)], axis=1
+        ) / np.maximum(sizes, 1)[:, None] if n_faces else np.zeros((0, 3))
+    area_vectors = np.where(np.isfinite(area_vectors), area_vectors, 0.0)
+    return FaceGeometry(area_vectors, normals, valid, centers)

@@ -1,0 +1,317 @@
+"""The lighting model of spec 1-3, vectorised.
+
+    I(P) = Ia * Ka * Cd
+         + sum_l att_l * Il * (Kd * Cd * max(0, N.L) + Ks * Cs * spec_l)
+
+Phong specular: ``R = 2(N.L)N - L``, ``spec = (R.V)^n`` where ``R.V > 0`` and
+``N.L > 0``. Blinn-Phong: ``H = normalize(L + V)``, ``spec = (N.H)^n`` where
+``N.H > 0`` and ``N.L > 0``.
+
+The kernel works on structure-of-arrays float32 chunks (one 1-D array per
+coordinate), relative to an ``origin`` subtracted in float64 first, so large
+world coordinates keep their precision. It never produces NaN or Inf.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .tolerances import CHUNK_POINTS, MIN_DISTANCE
+
+LIGHT_KINDS = ("POINT", "SUN", "SPOT", "AREA")
+SPECULAR_MODELS = ("PHONG", "BLINN")
+ATTENUATIONS = ("NONE", "INVERSE_SQUARE")
+UNITS = ("LECTURE", "PHYSICAL")
+
+
+class ShadingError(ValueError):
+    """Bad input to the shading model, with a message meant for the user."""
+
+
+def _rgb(value, name: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64).ravel()
+    if arr.shape != (3,):
+        raise ShadingError(f"{name} must be three numbers R,G,B, got {value!r}")
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise ShadingError(f"{name} must be finite and non-negative, got {tuple(arr)}")
+    return arr
+
+
+@dataclass
+class Material:
+    """Coefficients of spec 1. ``validate()`` rejects out-of-range values."""
+
+    ka: float = 0.1
+    kd: float = 0.7
+    ks: float = 0.5
+    shininess: float = 32.0
+    base_color: tuple = (1.0, 1.0, 1.0)
+    specular_color: tuple = (1.0, 1.0, 1.0)
+    ambient_color: tuple = (1.0, 1.0, 1.0)
+    specular_model: str = "PHONG"
+
+    def validate(self) -> "Material":
+        for name in ("ka", "kd", "ks"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and 0.0 <= value <= 1.0):
+                raise ShadingError(f"{name.capitalize()} must lie in [0, 1], got {value!r}")
+        n = self.shininess
+        if not (isinstance(n, (int, float, np.floating)) and math.isfinite(n) and 0.0 <= n <= 10000.0):
+            raise ShadingError(f"shininess must lie in [0, 10000], got {n!r}")
+        self.base_color = tuple(_rgb(self.base_color, "base colour"))
+        self.specular_color = tuple(_rgb(self.specular_color, "specular colour"))
+        self.ambient_color = tuple(_rgb(self.ambient_color, "ambient colour"))
+        self.specular_model = str(self.specular_model).upper()
+        if self.specular_model not in SPECULAR_MODELS:
+            raise ShadingError(f"specular model must be PHONG or BLINN, got {self.specular_model!r}")
+        return self
+
+
+@dataclass
+class Light:
+    """One light in world space.
+
+    - ``kind``: POINT, SUN, SPOT or AREA.
+    - ``position`` ``(3,)``: world location (unused for SUN).
+    - ``axis`` ``(3,)``: the light's world -Z axis, the direction it shines.
+    - ``color`` ``(3,)``: Il, the light colour times its intensity (already in
+      the chosen units).
+    - ``spot_size`` (radians, full cone angle), ``spot_blend`` in [0, 1].
+    """
+
+    kind: str
+    position: tuple = (0.0, 0.0, 0.0)
+    axis: tuple = (0.0, 0.0, -1.0)
+    color: tuple = (1.0, 1.0, 1.0)
+    spot_size: float = math.pi
+    spot_blend: float = 0.0
+    name: str = ""
+
+    def __post_init__(self):
+        self.kind = str(self.kind).upper()
+        if self.kind not in LIGHT_KINDS:
+            raise ShadingError(f"unknown light type {self.kind!r}")
+        self.position = np.asarray(self.position, dtype=np.float64).reshape(3)
+        axis = np.asarray(self.axis, dtype=np.float64).reshape(3)
+        length = np.linalg.norm(axis)
+        self.axis = axis / length if np.isfinite(length) and length > 0 else np.array([0.0, 0.0, -1.0])
+        self.color = np.asarray(self.color, dtype=np.float64).reshape(3)
+
+
+@dataclass
+class Viewer:
+    """The viewer of spec 3.
+
+    - ``PERSPECTIVE``: ``position (3,)`` world location; V = normalize(position - P).
+    - ``ORTHOGRAPHIC``: ``direction (3,)`` the camera's world +Z axis; V = direction.
+    """
+
+    kind: str = "PERSPECTIVE"
+    position: tuple = (0.0, 0.0, 0.0)
+    direction: tuple = (0.0, 0.0, 1.0)
+
+    def __post_init__(self):
+        self.kind = str(self.kind).upper()
+        if self.kind not in ("PERSPECTIVE", "ORTHOGRAPHIC"):
+            raise ShadingError(f"unknown viewer kind {self.kind!r}")
+        self.position = np.asarray(self.position, dtype=np.float64).reshape(3)
+        d = np.asarray(self.direction, dtype=np.float64).reshape(3)
+        length = np.linalg.norm(d)
+        self.direction = d / length if np.isfinite(length) and length > 0 else np.array([0.0, 0.0, 1.0])
+
+
+def physical_light_color(kind: str, color, power: float) -> np.ndarray:
+    """Il in PHYSICAL units (spec 2), so that Kd*Cd*max(0, N.L)*Il*att matches
+    Cycles for a Diffuse BSDF of colour Kd*Cd, radius 0, direct light only.
+
+    - SUN: ``power`` is the strength S (W/m^2): Il = colour * S / pi.
+    - POINT, SPOT, AREA: ``power`` in W: Il = colour * P / (4 pi^2); the 1/d^2
+      falls to the attenuation, which is always inverse-square in this mode.
+      AREA is not matched to Cycles (documented approximation).
+    """
+    c = np.asarray(color, dtype=np.float64).reshape(3)
+    if str(kind).upper() == "SUN":
+        return c * power / math.pi
+    return c * power / (4.0 * math.pi**2)
+
+
+@dataclass
+class ShadeOptions:
+    """Settings of one evaluation (besides material, lights and viewer)."""
+
+    attenuation: str = "NONE"
+    units: str = "LECTURE"
+    chunk: int = CHUNK_POINTS
+    dtype: type = np.float32
+    origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self):
+        self.attenuation = str(self.attenuation).upper()
+        self.units = str(self.units).upper()
+        if self.attenuation not in ATTENUATIONS:
+            raise ShadingError(f"attenuation must be NONE or INVERSE_SQUARE, got {self.attenuation!r}")
+        if self.units not in UNITS:
+            raise ShadingError(f"units must be LECTURE or PHYSICAL, got {self.units!r}")
+        self.origin = np.asarray(self.origin, dtype=np.float64).reshape(3)
+
+
+def needs_viewer(material: Material) -> bool:
+    """True when the specular term is on (Ks > 0), so a viewer is required."""
+    return material.ks > 0.0
+
+
+def shade_points(points, normals, valid, material: Material, lights, viewer: Viewer | None,
+                 options: ShadeOptions | None = None) -> np.ndarray:
+    """Evaluate the lighting model at points.
+
+    - ``points``  ``(n, 3) float``: world positions.
+    - ``normals`` ``(n, 3) float``: unit world normals.
+    - ``valid``   ``(n,) bool`` or None: False where there is no normal; those
+      points (and any with non-finite input) get the ambient term only.
+    - ``lights``: a sequence of :class:`Light`; ``viewer``: a :class:`Viewer`,
+      or None when ``material.ks == 0``.
+
+    Returns ``(n, 3)`` RGB of ``options.dtype`` (float32 by default), finite.
+    Raises :class:`ShadingError` for out-of-range coefficients or a missing
+    viewer with Ks > 0.
+    """
+    options = options or ShadeOptions()
+    material.validate()
+    if needs_viewer(material) and viewer is None:
+        raise ShadingError("Ks > 0 needs a viewer: add a camera to the scene (or set Ks to 0)")
+    points = np.asarray(points)
+    normals = np.asarray(normals)
+    n = len(points)
+    dt = options.dtype
+    out = np.empty((n, 3), dtype=dt)
+    valid = np.ones(n, dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
+    for start in range(0, n, max(int(options.chunk), 1)):
+        stop = min(start + options.chunk, n)
+        out[start:stop] = _shade_chunk(points[start:stop], normals[start:stop], valid[start:stop],
+                                       material, lights, viewer, options)
+    return out
+
+
+def _soa(a: np.ndarray, dt, origin=None):
+    """``(n, 3)`` -> three contiguous ``(n,)`` arrays of dtype ``dt`` (minus ``origin``)."""
+    a = np.asarray(a, dtype=np.float64)
+    if origin is not None:
+        a = a - origin
+    return [np.ascontiguousarray(a[:, i], dtype=dt) for i in range(3)]
+
+
+def _shade_chunk(points, normals, valid, material, lights, viewer, options):
+    dt = options.dtype
+    o = options.origin
+    with np.errstate(all="ignore"):
+        px, py, pz = _soa(points, dt, o)
+        nx, ny, nz = _soa(normals, dt)
+        ok = valid & np.isfinite(px) & np.isfinite(py) & np.isfinite(pz)
+        ok &= np.isfinite(nx) & np.isfinite(ny) & np.isfinite(nz)
+        # Sanitise so that no NaN can flow through arithmetic; masked anyway.
+        for arr in (px, py, pz, nx, ny, nz):
+            arr[~ok] = 0.0
+
+        cd = np.asarray(material.base_color, dtype=np.float64)
+        cs = np.asarray(material.specular_color, dtype=np.float64)
+        ia = np.asarray(material.ambient_color, dtype=np.float64)
+        ambient = (ia * material.ka * cd).astype(dt)
+        acc = [np.full(len(px), ambient[i], dtype=dt) for i in range(3)]
+
+        use_spec = material.ks > 0.0 and viewer is not None
+        if use_spec:
+            if viewer.kind == "PERSPECTIVE":
+                cx, cy, cz = (viewer.position - o).astype(dt)
+                vx, vy, vz = cx - px, cy - py, cz - pz
+                vd = np.sqrt(vx * vx + vy * vy + vz * vz)
+                v_ok = vd > dt(MIN_DISTANCE)
+                inv = np.where(v_ok, dt(1.0) / np.where(v_ok, vd, dt(1.0)), dt(0.0))
+                vx, vy, vz = vx * inv, vy * inv, vz * inv
+            else:
+                vx, vy, vz = (np.full(len(px), c, dtype=dt) for c in viewer.direction)
+                v_ok = np.ones(len(px), dtype=bool)
+        shin = dt(material.shininess)
+        blinn = material.specular_model == "BLINN"
+        physical = options.units == "PHYSICAL"
+        inverse_square = options.attenuation == "INVERSE_SQUARE" or physical
+
+        for light in lights:
+            if not (np.all(np.isfinite(light.color)) and np.any(light.color != 0)):
+                continue
+            if light.kind == "SUN":
+                lx, ly, lz = (np.full(len(px), -c, dtype=dt) for c in light.axis)
+                l_ok = ok.copy()
+                att = None
+            else:
+                if not np.all(np.isfinite(light.position)):
+                    continue
+                qx, qy, qz = (light.position - o).astype(dt)
+                lx, ly, lz = qx - px, qy - py, qz - pz
+                d2 = lx * lx + ly * ly + lz * lz
+                d = np.sqrt(d2)
+                l_ok = ok & (d > dt(MIN_DISTANCE)) & np.isfinite(d)
+                inv = np.where(l_ok, dt(1.0) / np.where(l_ok, d, dt(1.0)), dt(0.0))
+                lx, ly, lz = lx * inv, ly * inv, lz * inv
+                att = None
+                if inverse_square:
+                    att = np.where(l_ok, dt(1.0) / np.where(l_ok, d2, dt(1.0)), dt(0.0))
+                if light.kind == "SPOT":
+                    ax, ay, az = light.axis.astype(dt)
+                    cos_a = -(lx * ax + ly * ay + lz * az)
+                    mask = spot_mask(cos_a, light.spot_size, light.spot_blend, dt)
+                    att = mask if att is None else att * mask
+            ndl = nx * lx + ny * ly + nz * lz
+            lit = l_ok & (ndl > 0)
+            diffuse = np.where(lit, ndl, dt(0.0))
+            term_d = dt(material.kd) * diffuse
+            if att is not None:
+                term_d = term_d * att
+            spec = None
+            if use_spec:
+                if blinn:
+                    hx, hy, hz = lx + vx, ly + vy, lz + vz
+                    hl = np.sqrt(hx * hx + hy * hy + hz * hz)
+                    h_ok = hl > dt(MIN_DISTANCE)
+                    x = (nx * hx + ny * hy + nz * hz) / np.where(h_ok, hl, dt(1.0))
+                    s_ok = lit & v_ok & h_ok & (x > 0)
+                else:
+                    # R.V with R = 2(N.L)N - L, without forming R.
+                    ndv = nx * vx + ny * vy + nz * vz
+                    ldv = lx * vx + ly * vy + lz * vz
+                    x = dt(2.0) * ndl * ndv - ldv
+                    s_ok = lit & v_ok & (x > 0)
+                x = np.clip(np.where(s_ok, x, dt(0.0)), dt(0.0), dt(1.0))
+                spec = np.where(s_ok, np.power(x, shin), dt(0.0))
+                spec = dt(material.ks) * spec
+                if att is not None:
+                    spec = spec * att
+            for i in range(3):
+                il = dt(light.color[i])
+                contrib = term_d * dt(cd[i])
+                if spec is not None:
+                    contrib = contrib + spec * dt(cs[i])
+                acc[i] += il * contrib
+        out = np.stack(acc, axis=1)
+        out[~np.isfinite(out)] = 0.0
+    return out
+
+
+def spot_mask(cos_angle: np.ndarray, spot_size: float, spot_blend: float, dt=np.float32) -> np.ndarray:
+    """Spot cone factor for ``cos_angle (n,)`` = cos of the angle between the
+    spot's axis and the direction from the light to the point.
+
+    0 outside the cone of half-angle ``spot_size / 2``; inside, 1, smoothed
+    over the outer ``spot_blend`` fraction of the cone's cosine range by a
+    smoothstep (as Blender's spot blend).
+    """
+    cos_half = math.cos(min(max(spot_size, 0.0), math.pi) / 2.0)
+    inside = cos_angle > dt(cos_half)
+    spread = (1.0 - cos_half) * max(min(spot_blend, 1.0), 0.0)
+    if spread <= 0.0:
+        return inside.astype(dt)
+    t = np.clip((cos_angle - dt(cos_half)) / dt(spread), 0.0, 1.0).astype(dt)
+    smooth = t * t * (dt(3.0) - dt(2.0) * t)
+    return np.where(inside, smooth, dt(0.0)).astype(dt)

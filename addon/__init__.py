@@ -1,0 +1,16 @@
+"""The Blender side of Shading Lab: settings, operators, panel, presets and
+the ``shading_lab`` command-line command. Numeric work is in ``lib_shading``."""
+
+from . import cli, live, operators, properties, ui
+
+_modules = (properties, operators, ui, live, cli)
+
+
+def register():
+    for module in _modules:
+        module.register()
+
+
+def unregister():
+    for module in reversed(_modules):
+        module.unregister()

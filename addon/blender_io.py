@@ -1,0 +1,192 @@
+"""Blender data in and out, in bulk (``foreach_get`` / ``foreach_set``).
+
+Reading: the evaluated mesh (modifiers applied) of an object, its lights and
+the viewer, as lib_shading structures. Writing: the ``ShadingLab`` corner
+attribute, following spec 7 (never overwrite data the add-on did not create).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import bpy
+
+from ..lib_shading.geometry import Mesh
+from ..lib_shading.lighting import Light, ShadingError, Viewer, physical_light_color
+
+#: Custom property (on a mesh, image or object) that lists what Shading Lab created.
+OWNED_KEY = "shading_lab_owned"
+
+
+# --------------------------------------------------------------------------- reading
+
+def _get(collection, attr: str, count: int, width: int, dtype) -> np.ndarray:
+    buf = np.empty(count * width, dtype=dtype)
+    if count:
+        collection.foreach_get(attr, buf)
+    return buf.reshape(count, width) if width > 1 else buf
+
+
+def matrix_to_numpy(matrix) -> np.ndarray:
+    """``mathutils.Matrix`` -> ``(4, 4) float64``."""
+    return np.array([list(row) for row in matrix], dtype=np.float64)
+
+
+def mesh_from_blender(me, matrix_world=None, need_uv: bool = False) -> Mesh:
+    """Read a ``bpy.types.Mesh`` (already evaluated) into a :class:`Mesh`.
+
+    Positions stay in object space; ``matrix_world (4, 4) float64`` goes with
+    them. Corner normals are Blender's own (``Mesh.corner_normals``).
+    """
+    me.calc_loop_triangles()
+    n_v, n_c, n_f, n_t = len(me.vertices), len(me.loops), len(me.polygons), len(me.loop_triangles)
+    positions = _get(me.vertices, "co", n_v, 3, np.float32)
+    corner_verts = _get(me.loops, "vertex_index", n_c, 1, np.int32)
+    face_starts = _get(me.polygons, "loop_start", n_f, 1, np.int32)
+    face_sizes = _get(me.polygons, "loop_total", n_f, 1, np.int32)
+    tri_corners = _get(me.loop_triangles, "loops", n_t, 3, np.int32)
+    tri_faces = _get(me.loop_triangles, "polygon_index", n_t, 1, np.int32)
+    corner_normals = _get(me.corner_normals, "vector", n_c, 3, np.float32)
+    uv = None
+    layer = active_render_uv(me)
+    if layer is not None:
+        uv = _get(layer.uv, "vector", n_c, 2, np.float32)
+    elif need_uv:
+        raise ShadingError(
+            f"mesh '{me.name}' has no UV map: add one (UV > Smart UV Project, or UV > Unwrap) and shade again"
+        )
+    return Mesh(
+        positions, corner_verts, face_starts, face_sizes, tri_corners, tri_faces,
+        corner_normals=corner_normals, uv=uv,
+        matrix_world=np.eye(4) if matrix_world is None else matrix_to_numpy(matrix_world),
+    )
+
+
+def active_render_uv(me):
+    for layer in me.uv_layers:
+        if layer.active_render:
+            return layer
+    return me.uv_layers.active
+
+
+class EvaluatedMesh:
+    """Context manager: the evaluated (modifier-applied) mesh of ``obj``.
+
+    ``with EvaluatedMesh(obj, depsgraph) as (mesh, me_eval): ...``; the
+    temporary mesh is freed on exit.
+    """
+
+    def __init__(self, obj, depsgraph, need_uv=False):
+        self.obj, self.depsgraph, self.need_uv = obj, depsgraph, need_uv
+
+    def __enter__(self):
+        self.obj_eval = self.obj.evaluated_get(self.depsgraph)
+        self.me_eval = self.obj_eval.to_mesh()
+        try:
+            mesh = mesh_from_blender(self.me_eval, self.obj_eval.matrix_world, self.need_uv)
+        except BaseException:
+            self.obj_eval.to_mesh_clear()
+            raise
+        return mesh, self.me_eval
+
+    def __exit__(self, *exc):
+        self.obj_eval.to_mesh_clear()
+        return False
+
+
+def scene_lights(scene, depsgraph, units: str, which: str = "VISIBLE") -> list[Light]:
+    """The lights of spec 2, in world space, as :class:`Light` records."""
+    view_layer = depsgraph.view_layer
+    lights = []
+    for obj in scene.objects:
+        if obj.type != "LIGHT" or not obj.visible_get(view_layer=view_layer):
+            continue
+        data = obj.data
+        settings = getattr(data, "shading_lab", None)
+        if which == "PICKED" and settings is not None and not settings.use:
+            continue
+        ob_eval = obj.evaluated_get(depsgraph)
+        m = matrix_to_numpy(ob_eval.matrix_world)
+        color = np.array(data.color[:], dtype=np.float64)
+        if units == "PHYSICAL":
+            il = physical_light_color(data.type, color, float(data.energy))
+        else:
+            intensity = float(settings.intensity) if settings is not None else 1.0
+            if not np.isfinite(intensity) or intensity < 0:
+                raise ShadingError(f"light '{obj.name}' has a negative or invalid Shading Lab intensity ({intensity})")
+            il = color * intensity
+        kind = data.type
+        lights.append(Light(
+            kind=kind, position=m[:3, 3], axis=-m[:3, 2], color=il,
+            spot_size=float(getattr(data, "spot_size", np.pi)),
+            spot_blend=float(getattr(data, "spot_blend", 0.0)),
+            name=obj.name,
+        ))
+    return lights
+
+
+def scene_viewer(scene, depsgraph):
+    """The viewer of spec 3 from ``scene.camera``, or None when there is none."""
+    cam = scene.camera
+    if cam is None:
+        return None
+    m = matrix_to_numpy(cam.evaluated_get(depsgraph).matrix_world)
+    if cam.type == "CAMERA" and cam.data.type == "ORTHO":
+        return Viewer("ORTHOGRAPHIC", direction=m[:3, 2])
+    return Viewer("PERSPECTIVE", position=m[:3, 3])
+
+
+# --------------------------------------------------------------------------- ownership
+
+def owned_names(id_block) -> set[str]:
+    value = id_block.get(OWNED_KEY, "")
+    return set(n for n in str(value).split("\n") if n) if isinstance(value, str) else set()
+
+
+def mark_owned(id_block, name: str) -> None:
+    names = owned_names(id_block) | {name}
+    id_block[OWNED_KEY] = "\n".join(sorted(names))
+
+
+def is_owned(id_block) -> bool:
+    """True for a whole datablock (image, object) that Shading Lab created."""
+    return bool(id_block.get(OWNED_KEY))
+
+
+# --------------------------------------------------------------------------- writing
+
+def same_topology(me_orig, mesh: Mesh) -> bool:
+    """True when the evaluated ``mesh`` has the corners of ``me_orig`` (so a
+    corner attribute computed on it can be stored on the original mesh)."""
+    if len(me_orig.loops) != mesh.n_corners or len(me_orig.polygons) != mesh.n_faces:
+        return False
+    cv = _get(me_orig.loops, "vertex_index", len(me_orig.loops), 1, np.int32)
+    return bool(np.array_equal(cv, mesh.corner_verts))
+
+
+def check_attribute_writable(me, name: str, overwrite: bool) -> None:
+    """Raise :class:`ShadingError` if ``name`` exists on ``me`` and was not
+    made by Shading Lab, unless ``overwrite`` (spec 7)."""
+    attr = me.attributes.get(name)
+    if attr is None or overwrite or name in owned_names(me):
+        return
+    raise ShadingError(
+        f"mesh '{me.name}' already has an attribute '{name}' that Shading Lab did not create: "
+        f"choose another attribute name, or tick Overwrite"
+    )
+
+
+def write_corner_colors(me, name: str, rgb: np.ndarray, overwrite: bool) -> None:
+    """Store ``rgb (c, 3) float`` as a FLOAT_COLOR CORNER attribute, A = 1."""
+    check_attribute_writable(me, name, overwrite)
+    attr = me.attributes.get(name)
+    if attr is not None and (attr.domain != "CORNER" or attr.data_type != "FLOAT_COLOR"):
+        me.attributes.remove(attr)
+        attr = None
+    if attr is None:
+        attr = me.attributes.new(name, "FLOAT_COLOR", "CORNER")
+    rgba = np.ones((len(rgb), 4), dtype=np.float32)
+    rgba[:, :3] = rgb
+    attr.data.foreach_set("color", rgba.ravel())
+    mark_owned(me, name)
+    me.update()

@@ -1,0 +1,106 @@
+"""Shade parameters: one record for the scene settings, operator overrides and
+the command line. bpy-free, so it is tested without Blender.
+
+Names follow the scene property group (``scene.shading_lab``); enum values
+are Blender-style upper case identifiers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+
+from ..lib_shading.lighting import Material, ShadeOptions, ShadingError
+
+MODES = ("FLAT", "GOURAUD", "PHONG")
+TARGETS = ("VERTEX_COLORS", "TEXTURE", "RENDER")
+NORMALS = ("BLENDER", "MEAN", "AREA", "ANGLE")
+SPECULAR = ("PHONG", "BLINN")
+ATTENUATION = ("NONE", "INVERSE_SQUARE")
+UNITS = ("LECTURE", "PHYSICAL")
+INTERPOLATION = ("PERSPECTIVE", "AFFINE")
+LIGHT_SETS = ("VISIBLE", "PICKED")
+
+MAX_RESOLUTION = 16384
+MAX_SUPERSAMPLE = 16
+
+
+@dataclass
+class ShadeParams:
+    """Everything one shade needs besides the scene itself."""
+
+    mode: str = "GOURAUD"
+    target: str = "VERTEX_COLORS"
+    ka: float = 0.1
+    kd: float = 0.7
+    ks: float = 0.5
+    shininess: float = 32.0
+    base_color: tuple = (1.0, 1.0, 1.0)
+    specular_color: tuple = (1.0, 1.0, 1.0)
+    ambient_color: tuple = (1.0, 1.0, 1.0)
+    specular_model: str = "PHONG"
+    normals: str = "BLENDER"
+    attenuation: str = "NONE"
+    units: str = "LECTURE"
+    interpolation: str = "PERSPECTIVE"
+    lights: str = "VISIBLE"
+    resolution: int = 1024
+    supersample: int = 1
+    margin: int = 16
+    attribute_name: str = "ShadingLab"
+    image_name: str = ""
+    overwrite: bool = False
+    extra: dict = field(default_factory=dict)
+
+    def validate(self) -> "ShadeParams":
+        """Raise :class:`ShadingError` with a user-facing message for any bad
+        value; values are never clamped (spec 1)."""
+        for name, allowed in (
+            ("mode", MODES), ("target", TARGETS), ("normals", NORMALS),
+            ("specular_model", SPECULAR), ("attenuation", ATTENUATION), ("units", UNITS),
+            ("interpolation", INTERPOLATION), ("lights", LIGHT_SETS),
+        ):
+            value = str(getattr(self, name)).upper().replace("-", "_")
+            if value not in allowed:
+                raise ShadingError(f"{name.replace('_', ' ')} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
+            setattr(self, name, value)
+        self.material().validate()
+        _int_in("resolution", self.resolution, 1, MAX_RESOLUTION)
+        _int_in("supersample", self.supersample, 1, MAX_SUPERSAMPLE)
+        _int_in("margin", self.margin, 0, 4096)
+        if not self.attribute_name.strip():
+            raise ShadingError("the attribute name must not be empty")
+        if self.mode == "PHONG" and self.target == "VERTEX_COLORS":
+            raise ShadingError(
+                "Phong shading is per pixel and cannot be stored in vertex colours: "
+                "use the texture or render target, or choose Flat or Gouraud"
+            )
+        return self
+
+    def material(self) -> Material:
+        return Material(
+            ka=self.ka, kd=self.kd, ks=self.ks, shininess=self.shininess,
+            base_color=tuple(self.base_color), specular_color=tuple(self.specular_color),
+            ambient_color=tuple(self.ambient_color), specular_model=self.specular_model,
+        )
+
+    def options(self) -> ShadeOptions:
+        return ShadeOptions(attenuation=self.attenuation, units=self.units)
+
+    def with_overrides(self, **overrides) -> "ShadeParams":
+        known = {f.name for f in fields(self)}
+        unknown = set(overrides) - known
+        if unknown:
+            raise ShadingError(f"unknown setting(s): {', '.join(sorted(unknown))}")
+        return replace(self, **overrides)
+
+
+def _int_in(name, value, lo, hi):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or int(value) != value or not lo <= value <= hi:
+        raise ShadingError(f"{name} must be a whole number from {lo} to {hi}, got {value!r}")
+
+
+def param_names() -> list[str]:
+    """The settings that the scene property group mirrors."""
+    return [f.name for f in fields(ShadeParams) if f.name != "extra"]

@@ -1,0 +1,156 @@
+"""The shade job as a plain function: operators, the command line and live
+update all call :func:`shade_object`.
+
+    read (evaluated mesh, lights, viewer) -> shade (lib_shading) -> write
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import bpy
+
+from ..lib_shading import pipelines
+from ..lib_shading.lighting import ShadingError, needs_viewer
+from . import blender_io
+from .params import ShadeParams
+
+
+@dataclass
+class ShadeResult:
+    """What one shade did (the fields of the command line's REPORT.json)."""
+
+    object: str
+    mode: str
+    target: str
+    vertices: int = 0
+    triangles: int = 0
+    pixels: int = 0
+    seconds: dict = field(default_factory=lambda: {"read": 0.0, "shade": 0.0, "write": 0.0, "total": 0.0})
+    warnings: list = field(default_factory=list)
+    blender_version: str = ""
+    output: str = ""
+    lights: int = 0
+    settings: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def pick_object(scene, view_layer, name: str | None):
+    """The object to shade: ``name``, else the active object, else the only mesh."""
+    if name:
+        obj = scene.objects.get(name)
+        if obj is None:
+            raise ShadingError(f"no object named '{name}' in scene '{scene.name}'")
+    else:
+        obj = view_layer.objects.active
+        if obj is None or obj.type != "MESH":
+            meshes = [o for o in scene.objects if o.type == "MESH"]
+            if len(meshes) != 1:
+                raise ShadingError(
+                    "no active mesh object and the scene has "
+                    f"{len(meshes)} meshes: name one (for example --object {meshes[0].name!r})"
+                    if meshes else "the scene has no mesh object to shade"
+                )
+            obj = meshes[0]
+    if obj.type != "MESH":
+        raise ShadingError(f"object '{obj.name}' is a {obj.type.lower()}, not a mesh: pick a mesh object")
+    return obj
+
+
+def check_can_shade(obj, scene, params: ShadeParams) -> None:
+    """Errors that can be known before any work (also used by poll messages)."""
+    params.validate()
+    if obj.mode == "EDIT":
+        raise ShadingError(f"object '{obj.name}' is in Edit Mode: switch to Object Mode (Tab) and shade again")
+    if needs_viewer(params.material()) and scene.camera is None:
+        raise ShadingError("Ks > 0 needs a viewer: add a camera to the scene (or set Ks to 0)")
+
+
+def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResult:
+    """Shade ``obj`` with ``params`` into the target; returns a :class:`ShadeResult`.
+
+    Raises :class:`ShadingError` (a message for the user) before changing any
+    data when the input is bad.
+    """
+    scene = context.scene
+    t0 = time.perf_counter()
+    check_can_shade(obj, scene, params)
+    depsgraph = context.evaluated_depsgraph_get()
+    result = ShadeResult(object=obj.name, mode=params.mode, target=params.target,
+                         blender_version=bpy.app.version_string)
+    target_me = obj.data
+    if params.target == "VERTEX_COLORS":
+        blender_io.check_attribute_writable(target_me, params.attribute_name, params.overwrite)
+    else:
+        raise ShadingError(f"the {params.target.lower().replace('_', ' ')} target is not available in this version")
+
+    with blender_io.EvaluatedMesh(obj, depsgraph) as (mesh, me_eval):
+        lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
+        viewer = blender_io.scene_viewer(scene, depsgraph)
+        t1 = time.perf_counter()
+        result.vertices, result.triangles, result.lights = mesh.n_vertices, mesh.n_triangles, len(lights)
+        if not lights:
+            result.warnings.append("the scene has no lights: only the ambient term is shaded")
+        rgb = pipelines.shade_corners(mesh, params.mode, params.material(), lights, viewer,
+                                      params.normals, params.options())
+        t2 = time.perf_counter()
+        same = blender_io.same_topology(target_me, mesh)
+        if not same:
+            target_me = companion_mesh(obj, depsgraph, params, result)
+    blender_io.write_corner_colors(target_me, params.attribute_name, rgb, params.overwrite)
+    result.output = f"{target_me.name}:{params.attribute_name}"
+    t3 = time.perf_counter()
+    result.seconds = {"read": t1 - t0, "shade": t2 - t1, "write": t3 - t2, "total": t3 - t0}
+    result.settings = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(params).items() if k != "extra"}
+    record_last_run(scene, result)
+    return result
+
+
+def companion_name(obj) -> str:
+    return f"ShadingLab {obj.name}"
+
+
+def companion_mesh(obj, depsgraph, params: ShadeParams, result: ShadeResult):
+    """Modifiers changed the topology, so a corner attribute cannot live on the
+    user's mesh. The result goes on a companion object that Shading Lab owns,
+    a copy of the evaluated mesh with the same transform."""
+    name = companion_name(obj)
+    comp = bpy.data.objects.get(name)
+    if comp is not None and not blender_io.is_owned(comp):
+        raise ShadingError(
+            f"modifiers change the topology of '{obj.name}', and the result object '{name}' "
+            "already exists but was not made by Shading Lab: rename or remove it"
+        )
+    # new_from_object keeps the evaluated mesh's normals, UVs and attributes.
+    new_me = bpy.data.meshes.new_from_object(obj.evaluated_get(depsgraph))
+    new_me.name = name
+    blender_io.mark_owned(new_me, params.attribute_name)
+    if comp is None:
+        comp = bpy.data.objects.new(name, new_me)
+        comp[blender_io.OWNED_KEY] = "object"
+        for coll in obj.users_collection:
+            coll.objects.link(comp)
+    else:
+        old = comp.data
+        comp.data = new_me
+        if old is not None and old.users == 0 and blender_io.owned_names(old):
+            bpy.data.meshes.remove(old)
+    comp.matrix_world = obj.matrix_world.copy()
+    result.warnings.append(
+        f"modifiers change the topology of '{obj.name}': the result is on object '{name}' "
+        "(the user's mesh is left as it is)"
+    )
+    return new_me
+
+
+def record_last_run(scene, result: ShadeResult) -> None:
+    s = scene.shading_lab
+    s.last_object = result.object
+    s.last_seconds = result.seconds["total"]
+    s.last_triangles = result.triangles
+    s.last_pixels = result.pixels
+    s.last_warnings = "; ".join(result.warnings)
+    s.last_error = ""

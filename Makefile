@@ -1,0 +1,31 @@
+# Shading Lab: the two commands of the README are `make demo` and `make test`.
+.PHONY: setup demo test test-4.5 test-5.3 build bench clean
+
+PY53 := .venv/blender-5.3/bin/python
+DEMO_USER := out/blender-user
+
+setup:
+	tools/setup.sh
+
+build: setup
+	$(PY53) $$( $(PY53) -c 'import bpy,os;print(os.path.join(bpy.utils.system_resource("SCRIPTS"),"addons_core","bl_pkg","cli","blender_ext.py"))' ) build --source-dir . --output-dir dist
+
+demo: setup
+	rm -rf $(DEMO_USER)
+	BLENDER_USER_RESOURCES=$(CURDIR)/$(DEMO_USER) $(PY53) tools/install_extension.py dist
+	BLENDER_USER_RESOURCES=$(CURDIR)/$(DEMO_USER) blender_tests/blender -b --python-exit-code 1 --python examples/demo.py -- out
+
+test:
+	tools/test.sh
+
+test-4.5:
+	tools/test.sh 4.5
+
+test-5.3:
+	tools/test.sh 5.3
+
+bench: setup
+	BLENDER_PYTHON=$(CURDIR)/$(PY53) $(PY53) benchmarks/bench_vertex_colors.py
+
+clean:
+	rm -rf out dist

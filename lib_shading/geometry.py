@@ -94,9 +94,11 @@ class Mesh:
 
 
 def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
-    """Apply a 4x4 affine matrix. ``(n, 3) float`` -> ``(n, 3) float64``."""
+    """Apply a 4x4 affine matrix. ``(n, 3) float`` -> ``(n, 3) float64``.
+    Non-finite points stay non-finite (no floating-point warning)."""
     m = np.asarray(matrix, dtype=np.float64)
-    return np.asarray(points, dtype=np.float64) @ m[:3, :3].T + m[:3, 3]
+    with np.errstate(invalid="ignore", over="ignore"):
+        return np.asarray(points, dtype=np.float64) @ m[:3, :3].T + m[:3, 3]
 
 
 def corner_faces(face_starts: np.ndarray, face_sizes: np.ndarray, n_corners: int) -> np.ndarray:
@@ -139,13 +141,16 @@ def triangle_cross(p1: np.ndarray, p2: np.ndarray, p3: np.ndarray) -> np.ndarray
     the edges p2 - p1 and p3 - p1, written out component by component.
 
     ``(n, 3) float`` each -> ``(n, 3) float64``, unnormalised (length = 2 * area).
+    Non-finite input (or overflow) gives non-finite rows, silently; callers
+    flag those faces invalid.
     """
-    p1 = np.asarray(p1, dtype=np.float64)
-    a = np.asarray(p2, dtype=np.float64) - p1
-    b = np.asarray(p3, dtype=np.float64) - p1
-    xn = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    yn = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    zn = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    with np.errstate(invalid="ignore", over="ignore"):
+        p1 = np.asarray(p1, dtype=np.float64)
+        a = np.asarray(p2, dtype=np.float64) - p1
+        b = np.asarray(p3, dtype=np.float64) - p1
+        xn = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+        yn = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+        zn = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
     return np.stack([xn, yn, zn], axis=-1)
 
 
@@ -193,8 +198,8 @@ def face_geometry(positions: np.ndarray, mesh: Mesh) -> FaceGeometry:
     c_idx = np.repeat(starts, sizes) + local
     nxt = np.repeat(starts, sizes) + (local + 1) % np.maximum(np.repeat(sizes, sizes), 1)
     f_of_c = np.repeat(np.arange(n_faces), sizes)
-    edge_len = np.linalg.norm(positions[cv[nxt]] - positions[cv[c_idx]], axis=1) if len(c_idx) else np.zeros(0)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        edge_len = np.linalg.norm(positions[cv[nxt]] - positions[cv[c_idx]], axis=1) if len(c_idx) else np.zeros(0)
         mean_edge = np.bincount(f_of_c, weights=edge_len, minlength=n_faces) / np.maximum(sizes, 1)
         length = np.linalg.norm(area_vectors, axis=1)
         area = 0.5 * length

@@ -5,7 +5,10 @@
 
 Phong specular: ``R = 2(N.L)N - L``, ``spec = (R.V)^n`` where ``R.V > 0`` and
 ``N.L > 0``. Blinn-Phong: ``H = normalize(L + V)``, ``spec = (N.H)^n`` where
-``N.H > 0`` and ``N.L > 0``.
+``N.H > 0`` and ``N.L > 0``. Both also need ``N.V > 0``: a viewer behind the
+surface sees no highlight (the spec's conditions alone let one through at
+grazing angles, e.g. Phong with L at 30 degrees and V 5 degrees under the
+surface, or Blinn with almost any V just under the surface).
 
 The kernel works on structure-of-arrays float32 chunks (one 1-D array per
 coordinate), relative to an ``origin`` subtracted in float64 first, so large
@@ -271,18 +274,19 @@ def _shade_chunk(points, normals, valid, material, lights, viewer, options):
                 term_d = term_d * att
             spec = None
             if use_spec:
+                # A viewer behind the surface (N.V <= 0) sees no highlight.
+                ndv = nx * vx + ny * vy + nz * vz
                 if blinn:
                     hx, hy, hz = lx + vx, ly + vy, lz + vz
                     hl = np.sqrt(hx * hx + hy * hy + hz * hz)
                     h_ok = hl > dt(MIN_DISTANCE)
                     x = (nx * hx + ny * hy + nz * hz) / np.where(h_ok, hl, dt(1.0))
-                    s_ok = lit & v_ok & h_ok & (x > 0)
+                    s_ok = lit & v_ok & (ndv > 0) & h_ok & (x > 0)
                 else:
                     # R.V with R = 2(N.L)N - L, without forming R.
-                    ndv = nx * vx + ny * vy + nz * vz
                     ldv = lx * vx + ly * vy + lz * vz
                     x = dt(2.0) * ndl * ndv - ldv
-                    s_ok = lit & v_ok & (x > 0)
+                    s_ok = lit & v_ok & (ndv > 0) & (x > 0)
                 x = np.clip(np.where(s_ok, x, dt(0.0)), dt(0.0), dt(1.0))
                 spec = np.where(s_ok, np.power(x, shin), dt(0.0))
                 spec = dt(material.ks) * spec

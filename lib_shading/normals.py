@@ -165,10 +165,13 @@ def normal_matrix(matrix_world: np.ndarray):
     """The inverse transpose of the 3x3 part of ``matrix_world (4, 4)``.
 
     Returns ``((3, 3) float64, ok bool)``; ``ok`` is False for a singular
-    matrix (for example a zero scale), in which case normals are undefined.
+    matrix (for example a zero scale) or a non-finite one, in which case
+    normals are undefined.
     """
     m3 = np.asarray(matrix_world, dtype=np.float64)[:3, :3]
-    det = np.linalg.det(m3) if np.all(np.isfinite(m3)) else 0.0
+    if not np.all(np.isfinite(m3)):
+        return np.zeros((3, 3)), False
+    det = np.linalg.det(m3)
     scale = max(np.abs(m3).max(), MIN_NORMAL_LENGTH)
     if not np.isfinite(det) or abs(det) <= 1e-30 * scale**3:
         return np.zeros((3, 3)), False

@@ -1,0 +1,318 @@
+"""Auto mode: model no more than the scene needs (issue 6).
+
+Given an error tolerance ``tol`` (the worst channel's absolute error, in the
+linear units of the result), Auto picks for every face the cheapest method,
+FLAT < GOURAUD < PHONG, whose estimated error is at most ``tol``. The error
+of a method is estimated against Phong on the same mesh, which is the most
+that any method can do with this mesh's geometry and normals; the remaining
+error against the true surface is the mesh's own (the sweep measures both).
+
+The estimate, per triangle of the face:
+
+- Phong is evaluated at sample points: a barycentric lattice (level 2: the
+  three edge midpoints; finer where the triangles cover many texels, at
+  most one sample per 8 texels), the centroid, and, where the highlight can peak inside the triangle, at the
+  peak itself. The peak is where the interpolated normal points along the
+  half vector ``H = normalize(L + V)`` (there ``R.V`` and ``N.H`` are 1):
+  solving ``w0 n0 + w1 n1 + w2 n2 = t H`` for barycentric ``w``; it is a
+  sample when all ``w >= 0``. This is what catches a highlight narrower
+  than the face that no corner sees (the lobe's angular width against the
+  spread of the face's normals).
+- FLAT error: the largest difference between the face's flat colour and
+  Phong at the corners and samples.
+- GOURAUD error: the largest difference between the interpolated corner
+  colours and Phong at the samples (it is zero at the corners).
+
+Each estimate is multiplied by :data:`SAFETY` (the samples can miss the
+worst point in between). A face is FLAT if its flat estimate is within
+``tol``, else GOURAUD if its Gouraud estimate is, else PHONG. The report
+counts faces (and texels, for a texture) per method and says why.
+
+Cost: the estimate shades about 4 points per triangle. For a texture whose
+triangles cover fewer than :data:`MIN_TEXELS_PER_TRIANGLE` texels each on
+average, that costs about as much as Phong itself, so Auto then takes Phong
+everywhere and says so. bpy-free.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from . import pipelines
+from .geometry import Mesh
+from .lighting import Material, ShadeOptions, Viewer, shade_points
+from .normals import normalize
+
+METHODS = ("FLAT", "GOURAUD", "PHONG")
+FLAT, GOURAUD, PHONG = 0, 1, 2
+#: Estimates are multiplied by this before they are compared with the tolerance.
+SAFETY = 1.5
+#: Below this many texels per triangle, per-face estimation costs as much as Phong.
+MIN_TEXELS_PER_TRIANGLE = 8.0
+DEFAULT_TOLERANCE = 0.02
+
+#: Lattice levels the estimate may use (level k: barycentrics (i, j, l) / k).
+LEVELS = (2, 3, 4, 6, 8, 12)
+#: The estimate shades at most one sample per this many texels of a triangle.
+TEXELS_PER_SAMPLE = 8.0
+
+
+def lattice(level: int) -> np.ndarray:
+    """Barycentric samples of a triangle: the points ``(i, j, l) / level`` with
+    ``i + j + l = level`` except the corners, plus the centroid."""
+    pts = [(i / level, j / level, (level - i - j) / level)
+           for i in range(level + 1) for j in range(level + 1 - i)
+           if max(i, j, level - i - j) < level]
+    pts.append((1 / 3, 1 / 3, 1 / 3))
+    return np.array(pts, dtype=np.float64)
+
+
+def sample_level(texels_per_triangle: float | None) -> int:
+    """The finest lattice with at most one sample per :data:`TEXELS_PER_SAMPLE`
+    texels (level 4 for vertex colours, level 2 at least)."""
+    if texels_per_triangle is None:
+        return 4
+    best = LEVELS[0]
+    for k in LEVELS:
+        if len(lattice(k)) * TEXELS_PER_SAMPLE <= texels_per_triangle:
+            best = k
+    return best
+
+
+@dataclass
+class AutoReport:
+    """What Auto chose and why (the ``auto`` field of a report)."""
+
+    tolerance: float
+    faces: int
+    counts: dict
+    texels: dict = field(default_factory=dict)
+    max_estimate: dict = field(default_factory=dict)
+    highlight_half_width_deg: float = 0.0
+    median_normal_spread_deg: float = 0.0
+    peak_faces: int = 0
+    sample_level: int = 0
+    object_method: str = ""
+    reason: str = ""
+    reasons: dict = field(default_factory=dict)
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def summary(self) -> str:
+        c = self.counts
+        return (f"Auto (tolerance {self.tolerance:g}): {c.get('FLAT', 0)} flat, {c.get('GOURAUD', 0)} Gouraud, "
+                f"{c.get('PHONG', 0)} Phong faces. {self.reason}")
+
+
+@dataclass
+class AutoChoice:
+    """``face_method (f,) int8`` (0 FLAT, 1 GOURAUD, 2 PHONG), the estimates
+    ``flat_error``/``gouraud_error`` ``(f,)`` (with the safety factor), and the report."""
+
+    face_method: np.ndarray
+    flat_error: np.ndarray
+    gouraud_error: np.ndarray
+    report: AutoReport
+    face_colors: np.ndarray = None
+    corner_colors: np.ndarray = None
+    world: pipelines.WorldGeometry = None
+
+
+def highlight_half_width(material: Material) -> float:
+    """Half-width at half maximum of the specular lobe, in radians of the
+    normal's angle from the peak (for Phong, R turns twice as fast as N)."""
+    n = float(material.shininess)
+    if material.ks <= 0 or n <= 0:
+        return math.pi / 2
+    half = math.acos(0.5 ** (1.0 / n))
+    return half / 2.0 if material.specular_model == "PHONG" else half
+
+
+def _interp(values, tc, bary):
+    """``values (c, k)`` at corners ``tc (t, 3)`` with ``bary (t, s, 3)`` -> ``(t, s, k)``."""
+    v = values[tc]  # (t, 3, k)
+    return np.einsum("tsc,tck->tsk", bary, v)
+
+
+def choose(mesh: Mesh, material: Material, lights, viewer: Viewer | None, tolerance: float = DEFAULT_TOLERANCE,
+           normals_method: str = "BLENDER", options: ShadeOptions | None = None,
+           texels: int | None = None) -> AutoChoice:
+    """Pick a method per face (see the module docstring). ``texels``: the number
+    of texels or pixels the result will have (None for vertex colours, where
+    PHONG is not possible and the choice is FLAT or GOURAUD)."""
+    import time
+
+    t0 = time.perf_counter()
+    tolerance = float(tolerance)
+    if not (math.isfinite(tolerance) and tolerance > 0):
+        raise ValueError(f"the tolerance must be a positive number, got {tolerance!r}")
+    material.validate()
+    world = pipelines.world_geometry(mesh, normals_method)
+    options = pipelines._with_origin(options, world)
+    n_faces, n_tris = mesh.n_faces, mesh.n_triangles
+    half_width = highlight_half_width(material)
+    tc = mesh.tri_corners
+    if texels is not None and n_tris and texels / n_tris < MIN_TEXELS_PER_TRIANGLE:
+        method = np.full(n_faces, PHONG, dtype=np.int8)
+        inf = np.full(n_faces, np.inf)
+        report = AutoReport(
+            tolerance, n_faces, {"FLAT": 0, "GOURAUD": 0, "PHONG": n_faces},
+            highlight_half_width_deg=math.degrees(half_width), object_method="PHONG",
+            reason=(f"the triangles cover {texels / n_tris:.1f} texels each on average, fewer than "
+                    f"{MIN_TEXELS_PER_TRIANGLE:g}: estimating per face would cost as much as Phong, so Phong everywhere"),
+            reasons={"PHONG": "estimation would cost as much as Phong itself"})
+        report.seconds = time.perf_counter() - t0
+        return AutoChoice(method, inf, inf, report, None, None, world)
+    face_colors = pipelines.shade_flat(mesh, material, lights, viewer, options, world)
+    corner_colors = pipelines.shade_gouraud(mesh, material, lights, viewer, normals_method, options, world)
+    cpos = world.positions[mesh.corner_verts]
+    cnrm = world.corner_normals
+    cn = cnrm[tc]  # (t, 3, 3): corner, xyz
+    spread = _normal_spread(cn)
+    level = sample_level(None if texels is None else texels / max(n_tris, 1))
+    samples = lattice(level)
+
+    # Fixed samples plus, per light, the highlight's peak where it lies inside.
+    bary = np.broadcast_to(samples, (n_tris, len(samples), 3))
+    peak_b, peak_ok = _highlight_peaks(cpos[tc].mean(axis=1), cn, lights, viewer, material)
+    bary = np.concatenate([bary, peak_b], axis=1) if peak_b is not None else np.array(bary)
+    s = bary.shape[1]
+    pts = _interp(cpos, tc, bary).reshape(-1, 3)
+    nrm, nvalid = normalize(_interp(cnrm, tc, bary).reshape(-1, 3))
+    cvalid = world.corner_valid[tc].all(axis=1)
+    nvalid &= np.repeat(cvalid, s)
+    phong = shade_points(pts, nrm, nvalid, material, lights, viewer, options).reshape(n_tris, s, 3)
+    gour = _interp(corner_colors.astype(np.float64), tc, bary)
+    use = np.ones((n_tris, s), dtype=bool)
+    if peak_ok is not None:
+        use[:, len(samples):] = peak_ok
+    g_err = np.where(use, np.abs(phong - gour).max(axis=2), 0.0).max(axis=1)
+    tri_flat = face_colors[mesh.tri_faces].astype(np.float64)  # (t, 3)
+    f_err = np.where(use, np.abs(phong - tri_flat[:, None, :]).max(axis=2), 0.0).max(axis=1)
+    corner_dev = np.abs(corner_colors[tc].astype(np.float64) - tri_flat[:, None, :]).max(axis=2).max(axis=1)
+    f_err = np.maximum(f_err, corner_dev)
+
+    flat_error = np.zeros(n_faces)
+    gouraud_error = np.zeros(n_faces)
+    np.maximum.at(flat_error, mesh.tri_faces, SAFETY * f_err)
+    np.maximum.at(gouraud_error, mesh.tri_faces, SAFETY * g_err)
+    face_peak = np.zeros(n_faces, dtype=bool)
+    if peak_ok is not None:
+        np.logical_or.at(face_peak, mesh.tri_faces, peak_ok.any(axis=1))
+
+    method = np.full(n_faces, PHONG, dtype=np.int8)
+    method[gouraud_error <= tolerance] = GOURAUD
+    method[flat_error <= tolerance] = FLAT
+    if texels is None:  # vertex colours: Phong is not possible
+        method[method == PHONG] = GOURAUD
+    report = _report(tolerance, method, flat_error, gouraud_error, face_peak, spread, mesh, half_width, texels)
+    report.sample_level = level
+    report.seconds = time.perf_counter() - t0
+    return AutoChoice(method, flat_error, gouraud_error, report, face_colors, corner_colors, world)
+
+
+def _normal_spread(cn: np.ndarray) -> np.ndarray:
+    """``(t,)`` the largest angle between two corner normals of each triangle."""
+    if not len(cn):
+        return np.zeros(0)
+    d = np.minimum.reduce([np.einsum("ij,ij->i", cn[:, a], cn[:, b]) for a, b in ((0, 1), (1, 2), (2, 0))])
+    return np.arccos(np.clip(d, -1.0, 1.0))
+
+
+def _highlight_peaks(centroids, cn, lights, viewer, material):
+    """Barycentric peaks ``(t, n_lights, 3)`` and ``inside (t, n_lights)``, or (None, None)."""
+    if material.ks <= 0 or viewer is None or not lights:
+        return None, None
+    if viewer.kind == "PERSPECTIVE":
+        v, _ = normalize(viewer.position - centroids)
+    else:
+        v = np.broadcast_to(viewer.direction, centroids.shape)
+    m = np.transpose(cn, (0, 2, 1))  # columns = corner normals
+    det = np.linalg.det(m)
+    solvable = np.abs(det) > 1e-12
+    m_safe = np.where(solvable[:, None, None], m, np.eye(3))
+    peaks, inside = [], []
+    for light in lights:
+        if light.kind == "SUN":
+            l = np.broadcast_to(-light.axis, centroids.shape)
+        else:
+            l, _ = normalize(light.position - centroids)
+        h, hv = normalize(l + v)
+        w = np.linalg.solve(m_safe, h[..., None])[..., 0]
+        total = w.sum(axis=1)
+        ok = solvable & hv & (total > 0)
+        b = w / np.where(ok, total, 1.0)[:, None]
+        ok &= np.all(b >= 0, axis=1)
+        peaks.append(np.where(ok[:, None], b, 1 / 3))
+        inside.append(ok)
+    return np.stack(peaks, axis=1), np.stack(inside, axis=1)
+
+
+def _report(tol, method, f_err, g_err, face_peak, spread, mesh, half_width, texels) -> AutoReport:
+    counts = {name: int(np.sum(method == i)) for i, name in enumerate(METHODS)}
+    max_est = {}
+    for i, (name, err) in enumerate((("FLAT", f_err), ("GOURAUD", g_err), ("PHONG", np.zeros_like(f_err)))):
+        sel = method == i
+        max_est[name] = float(err[sel].max()) if sel.any() else 0.0
+    median_spread = float(np.degrees(np.median(spread))) if len(spread) else 0.0
+    hw = math.degrees(half_width)
+    reasons = {}
+    if counts["FLAT"]:
+        reasons["FLAT"] = f"the lighting varies by at most {max_est['FLAT']:.3g} across these faces"
+    if counts["GOURAUD"]:
+        reasons["GOURAUD"] = (f"linear interpolation of the corners is within {max_est['GOURAUD']:.3g}: "
+                              f"the light changes slowly (highlight half-width {hw:.1f} deg, faces' normal "
+                              f"spread {median_spread:.1f} deg median)")
+    n_peak_phong = int(np.sum(face_peak & (method == PHONG)))
+    if counts["PHONG"]:
+        reasons["PHONG"] = (f"Gouraud would be off by up to {float(g_err[method == PHONG].max()):.3g} > {tol:g}: "
+                            f"the highlight (half-width {hw:.1f} deg) is narrow against these faces; "
+                            f"its peak lies inside {n_peak_phong} of them")
+    used = [name for name in METHODS if counts[name]]
+    object_method = used[0] if len(used) == 1 else "MIXED"
+    if object_method == "FLAT":
+        reason = "the lighting is near-constant on every face: flat is enough"
+    elif object_method == "GOURAUD":
+        reason = "the highlight is wide compared with the faces: Gouraud is enough everywhere"
+    elif object_method == "PHONG":
+        reason = "the highlight is narrow compared with every face: Phong everywhere"
+    else:
+        reason = "; ".join(f"{name.lower()} where {reasons[name]}" for name in used)
+    report = AutoReport(tol, len(method), counts, max_estimate=max_est, highlight_half_width_deg=hw,
+                        median_normal_spread_deg=median_spread, peak_faces=int(face_peak.sum()),
+                        object_method=object_method, reason=reason, reasons=reasons)
+    return report
+
+
+def shade_auto_texels(mesh: Mesh, cover, material: Material, lights, viewer: Viewer | None,
+                      tolerance: float = DEFAULT_TOLERANCE, normals_method: str = "BLENDER",
+                      options: ShadeOptions | None = None):
+    """Auto for a texture: ``((k, 3) float32 texel colours, AutoChoice)``; each
+    texel shaded by its face's method (see :mod:`lib_shading.texels`)."""
+    from . import texels as texels_mod
+
+    choice = choose(mesh, material, lights, viewer, tolerance, normals_method, options, texels=cover.n_texels)
+    rgb = texels_mod.shade_texels_mixed(mesh, cover, choice.face_method, material, lights, viewer, normals_method,
+                                        options, choice.world, choice.face_colors, choice.corner_colors)
+    tex = {name: 0 for name in METHODS}
+    m = choice.face_method[mesh.tri_faces[cover.tri]]
+    for i, name in enumerate(METHODS):
+        tex[name] = int(np.sum(m == i))
+    choice.report.texels = tex
+    return rgb, choice
+
+
+def shade_auto_corners(mesh: Mesh, material: Material, lights, viewer: Viewer | None,
+                       tolerance: float = DEFAULT_TOLERANCE, normals_method: str = "BLENDER",
+                       options: ShadeOptions | None = None):
+    """Auto for vertex colours (FLAT or GOURAUD per face): ``((c, 3) float32, AutoChoice)``."""
+    choice = choose(mesh, material, lights, viewer, tolerance, normals_method, options, texels=None)
+    flat_corner = choice.face_colors[mesh.corner_faces()]
+    is_flat = (choice.face_method == FLAT)[mesh.corner_faces()]
+    rgb = np.where(is_flat[:, None], flat_corner, choice.corner_colors).astype(np.float32)
+    return rgb, choice

@@ -322,13 +322,23 @@ def test_specular_without_a_camera_names_the_fix(empty_scene):
 
 
 def test_camera_on_the_surface(empty_scene):
-    sphere = lit_scene(scenes.add_uv_sphere(segments=12, rings=6))
-    top = sphere.matrix_world @ sphere.data.vertices[0].co  # the pole
-    empty_scene.camera.location = top
+    """The camera sits on a vertex of a plane (V has no direction there, and
+    lies in the plane elsewhere). The light is above the camera, so that
+    L.V > 0 and R.V < 0 everywhere: no highlight under either reading of
+    the specular conditions (with or without N.V > 0)."""
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=6, y_subdivisions=6, size=2.0)
+    grid = bpy.context.active_object
+    scenes.add_light("POINT", location=(-1.0, -1.0, 3.0))
+    scenes.add_camera(location=(-1.0, -1.0, 0.0), look_at=(0.0, 0.0, 0.0))
+    bpy.context.view_layer.objects.active = grid
     before = snapshot()
     shade_ok()
+    shade_ok(mode="FLAT", attribute_name="Flat")
     assert_unchanged(before)
-    np.testing.assert_allclose(finite_output(sphere.data), expected(sphere), atol=TOL)
+    got = finite_output(grid.data)
+    np.testing.assert_allclose(got, expected(grid), atol=TOL)
+    np.testing.assert_allclose(finite_output(grid.data, "Flat"), expected(grid, "FLAT"), atol=TOL)
+    assert got.max() > 0.3
 
 
 def test_light_on_a_vertex_and_inside_the_object(empty_scene):

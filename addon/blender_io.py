@@ -32,21 +32,42 @@ def matrix_to_numpy(matrix) -> np.ndarray:
     return np.array([list(row) for row in matrix], dtype=np.float64)
 
 
-def mesh_from_blender(me, matrix_world=None, need_uv: bool = False) -> Mesh:
+def _attribute(me, name, domain_len, width, dtype, prop):
+    """Bulk-read a built-in attribute (fast path), or None if it is absent."""
+    attr = me.attributes.get(name)
+    if attr is None or len(attr.data) != domain_len:
+        return None
+    return _get(attr.data, prop, domain_len, width, dtype)
+
+
+def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangles: bool = True) -> Mesh:
     """Read a ``bpy.types.Mesh`` (already evaluated) into a :class:`Mesh`.
 
     Positions stay in object space; ``matrix_world (4, 4) float64`` goes with
-    them. Corner normals are Blender's own (``Mesh.corner_normals``).
+    them. Blender's own normals are read in the domain Blender keeps them
+    (``Mesh.normals_domain``): per vertex for smooth meshes, else per corner.
+    The triangulation (``loop_triangles``) is read only if ``need_triangles``.
     """
-    me.calc_loop_triangles()
-    n_v, n_c, n_f, n_t = len(me.vertices), len(me.loops), len(me.polygons), len(me.loop_triangles)
-    positions = _get(me.vertices, "co", n_v, 3, np.float32)
-    corner_verts = _get(me.loops, "vertex_index", n_c, 1, np.int32)
+    n_v, n_c, n_f = len(me.vertices), len(me.loops), len(me.polygons)
+    positions = _attribute(me, "position", n_v, 3, np.float32, "vector")
+    if positions is None:
+        positions = _get(me.vertices, "co", n_v, 3, np.float32)
+    corner_verts = _attribute(me, ".corner_vert", n_c, 1, np.int32, "value")
+    if corner_verts is None:
+        corner_verts = _get(me.loops, "vertex_index", n_c, 1, np.int32)
     face_starts = _get(me.polygons, "loop_start", n_f, 1, np.int32)
-    face_sizes = _get(me.polygons, "loop_total", n_f, 1, np.int32)
-    tri_corners = _get(me.loop_triangles, "loops", n_t, 3, np.int32)
-    tri_faces = _get(me.loop_triangles, "polygon_index", n_t, 1, np.int32)
-    corner_normals = _get(me.corner_normals, "vector", n_c, 3, np.float32)
+    face_sizes = np.diff(np.append(face_starts, n_c)) if n_f else np.zeros(0, np.int32)
+    tri_corners = tri_faces = None
+    if need_triangles:
+        me.calc_loop_triangles()
+        n_t = len(me.loop_triangles)
+        tri_corners = _get(me.loop_triangles, "loops", n_t, 3, np.int32)
+        tri_faces = _get(me.loop_triangles, "polygon_index", n_t, 1, np.int32)
+    corner_normals = vertex_normals = None
+    if getattr(me, "normals_domain", "CORNER") == "POINT":
+        vertex_normals = _get(me.vertex_normals, "vector", n_v, 3, np.float32)
+    else:
+        corner_normals = _get(me.corner_normals, "vector", n_c, 3, np.float32)
     uv = None
     layer = active_render_uv(me)
     if layer is not None:
@@ -59,6 +80,7 @@ def mesh_from_blender(me, matrix_world=None, need_uv: bool = False) -> Mesh:
         positions, corner_verts, face_starts, face_sizes, tri_corners, tri_faces,
         corner_normals=corner_normals, uv=uv,
         matrix_world=np.eye(4) if matrix_world is None else matrix_to_numpy(matrix_world),
+        vertex_normals=vertex_normals, defer_triangles=not need_triangles,
     )
 
 
@@ -76,14 +98,15 @@ class EvaluatedMesh:
     temporary mesh is freed on exit.
     """
 
-    def __init__(self, obj, depsgraph, need_uv=False):
-        self.obj, self.depsgraph, self.need_uv = obj, depsgraph, need_uv
+    def __init__(self, obj, depsgraph, need_uv=False, need_triangles=True):
+        self.obj, self.depsgraph = obj, depsgraph
+        self.need_uv, self.need_triangles = need_uv, need_triangles
 
     def __enter__(self):
         self.obj_eval = self.obj.evaluated_get(self.depsgraph)
         self.me_eval = self.obj_eval.to_mesh()
         try:
-            mesh = mesh_from_blender(self.me_eval, self.obj_eval.matrix_world, self.need_uv)
+            mesh = mesh_from_blender(self.me_eval, self.obj_eval.matrix_world, self.need_uv, self.need_triangles)
         except BaseException:
             self.obj_eval.to_mesh_clear()
             raise
@@ -158,9 +181,12 @@ def is_owned(id_block) -> bool:
 def same_topology(me_orig, mesh: Mesh) -> bool:
     """True when the evaluated ``mesh`` has the corners of ``me_orig`` (so a
     corner attribute computed on it can be stored on the original mesh)."""
-    if len(me_orig.loops) != mesh.n_corners or len(me_orig.polygons) != mesh.n_faces:
+    n_c = len(me_orig.loops)
+    if n_c != mesh.n_corners or len(me_orig.polygons) != mesh.n_faces:
         return False
-    cv = _get(me_orig.loops, "vertex_index", len(me_orig.loops), 1, np.int32)
+    cv = _attribute(me_orig, ".corner_vert", n_c, 1, np.int32, "value")
+    if cv is None:
+        cv = _get(me_orig.loops, "vertex_index", n_c, 1, np.int32)
     return bool(np.array_equal(cv, mesh.corner_verts))
 
 

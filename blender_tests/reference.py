@@ -74,7 +74,9 @@ def evaluate(p, n, lights, viewer, s, attenuation="NONE", units="LECTURE"):
         if ndl <= 0:
             continue
         spec = 0.0
-        if v is not None and s.ks > 0:
+        # No highlight is seen from behind the surface (N.V > 0 is required;
+        # see README, "Where the spec was silent").
+        if v is not None and s.ks > 0 and n.dot(v) > 0:
             if s.specular_model == "BLINN":
                 h = L + v
                 if h.length > 1e-9:

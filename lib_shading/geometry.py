@@ -43,6 +43,12 @@ class Mesh:
     corner_normals: np.ndarray = None
     uv: np.ndarray = None
     matrix_world: np.ndarray = field(default_factory=lambda: np.eye(4))
+    #: Blender's own normals given per vertex instead of per corner
+    #: (``Mesh.normals_domain == 'POINT'``): ``(v, 3) float``. When set, the
+    #: BLENDER normal of a corner is the normal of its vertex.
+    vertex_normals: np.ndarray = None
+    #: Skip the triangulation (the vertex-colour target needs none).
+    defer_triangles: bool = False
 
     def __post_init__(self):
         self.positions = np.asarray(self.positions, dtype=np.float64).reshape(-1, 3)
@@ -51,7 +57,8 @@ class Mesh:
         self.face_sizes = np.asarray(self.face_sizes, dtype=np.int64).ravel()
         self.matrix_world = np.asarray(self.matrix_world, dtype=np.float64).reshape(4, 4)
         if self.tri_corners is None:
-            self.tri_corners, self.tri_faces = fan_triangulation(self.face_starts, self.face_sizes)
+            if not self.defer_triangles:
+                self.tri_corners, self.tri_faces = fan_triangulation(self.face_starts, self.face_sizes)
         else:
             self.tri_corners = np.asarray(self.tri_corners, dtype=np.int64).reshape(-1, 3)
             self.tri_faces = np.asarray(self.tri_faces, dtype=np.int64).ravel()
@@ -59,6 +66,8 @@ class Mesh:
             self.corner_normals = np.asarray(self.corner_normals, dtype=np.float64).reshape(-1, 3)
         if self.uv is not None:
             self.uv = np.asarray(self.uv, dtype=np.float64).reshape(-1, 2)
+        if self.vertex_normals is not None:
+            self.vertex_normals = np.asarray(self.vertex_normals, dtype=np.float64).reshape(-1, 3)
 
     @classmethod
     def from_faces(cls, positions, faces, **kwargs) -> "Mesh":
@@ -82,6 +91,8 @@ class Mesh:
 
     @property
     def n_triangles(self) -> int:
+        if self.tri_corners is None:
+            return int(np.maximum(self.face_sizes - 2, 0).sum())
         return len(self.tri_corners)
 
     def corner_faces(self) -> np.ndarray:
@@ -98,7 +109,16 @@ def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     Non-finite points stay non-finite (no floating-point warning)."""
     m = np.asarray(matrix, dtype=np.float64)
     with np.errstate(invalid="ignore", over="ignore"):
-        return np.asarray(points, dtype=np.float64) @ m[:3, :3].T + m[:3, 3]
+        return apply_matrix3(points, m[:3, :3]) + m[:3, 3]
+
+
+def apply_matrix3(vectors: np.ndarray, m3: np.ndarray) -> np.ndarray:
+    """``vectors (n, 3) float`` times the 3x3 matrix ``m3``: ``(n, 3) float64``.
+
+    einsum rather than ``@``: for a 3x3 matrix the BLAS call of ``@`` is
+    several times slower and erratic (thread start-up) on large n.
+    """
+    return np.einsum("ij,kj->ik", np.asarray(vectors, dtype=np.float64), np.asarray(m3, dtype=np.float64))
 
 
 def corner_faces(face_starts: np.ndarray, face_sizes: np.ndarray, n_corners: int) -> np.ndarray:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import FaceGeometry, Mesh, _local_corner_index
+from .geometry import FaceGeometry, Mesh, _local_corner_index, apply_matrix3
 from .tolerances import MIN_NORMAL_LENGTH, ZERO_NORMAL_REL
 
 METHODS = ("BLENDER", "MEAN", "AREA", "ANGLE")
@@ -37,7 +37,7 @@ def normalize(vectors: np.ndarray, eps: float = MIN_NORMAL_LENGTH):
     """
     v = np.asarray(vectors, dtype=np.float64)
     with np.errstate(invalid="ignore", over="ignore"):
-        length = np.linalg.norm(v, axis=-1)
+        length = np.sqrt(np.einsum("...i,...i->...", v, v))
         valid = np.isfinite(length) & (length > eps)
         out = np.where(valid[..., None], v / np.where(valid, length, 1.0)[..., None], 0.0)
     return out, valid
@@ -145,9 +145,10 @@ def corner_normals(positions: np.ndarray, mesh: Mesh, method: str, faces: FaceGe
     """
     method = method.upper()
     if method == "BLENDER":
-        if mesh.corner_normals is None:
-            raise ValueError("BLENDER normals need the mesh's corner normals")
-        out, valid = normalize(mesh.corner_normals)
+        if mesh.corner_normals is None and mesh.vertex_normals is None:
+            raise ValueError("BLENDER normals need the mesh's corner (or vertex) normals")
+        given = mesh.corner_normals if mesh.corner_normals is not None else mesh.vertex_normals[mesh.corner_verts]
+        out, valid = normalize(given)
         need = ~valid
         if need.any():
             cf = mesh.corner_faces()
@@ -185,7 +186,7 @@ def transform_normals(normals: np.ndarray, matrix_world: np.ndarray, valid: np.n
     Returns ``((n, 3) float64, (n,) bool)``.
     """
     nm, ok = normal_matrix(matrix_world)
-    out, v = normalize(np.asarray(normals, dtype=np.float64) @ nm.T)
+    out, v = normalize(apply_matrix3(normals, nm))
     if valid is not None:
         v &= valid
     if not ok:

@@ -55,9 +55,13 @@ def world_geometry(mesh: Mesh, normals_method: str | None = None) -> WorldGeomet
     if normals_method is not None:
         on, ovalid = normals_mod.corner_normals(mesh.positions, mesh, normals_method, faces)
         cn, cvalid = normals_mod.transform_normals(on, mesh.matrix_world, ovalid)
+    return WorldGeometry(world_pos, fn, fvalid, centers, cn, cvalid, _origin(world_pos))
+
+
+def _origin(world_pos: np.ndarray) -> np.ndarray:
+    """``(3,) float64``: the centre of the finite points' bounding box."""
     finite = world_pos[np.all(np.isfinite(world_pos), axis=1)]
-    origin = 0.5 * (finite.min(axis=0) + finite.max(axis=0)) if len(finite) else np.zeros(3)
-    return WorldGeometry(world_pos, fn, fvalid, centers, cn, cvalid, origin)
+    return 0.5 * (finite.min(axis=0) + finite.max(axis=0)) if len(finite) else np.zeros(3)
 
 
 def shade_flat(mesh: Mesh, material: Material, lights, viewer: Viewer | None,
@@ -76,9 +80,19 @@ def shade_gouraud(mesh: Mesh, material: Material, lights, viewer: Viewer | None,
     """GOURAUD: ``(c, 3) float32`` colour of each corner, evaluated at the
     corner's vertex with its corner normal.
 
-    With per-vertex normal methods (MEAN, AREA, ANGLE) the model runs once per
-    vertex and is gathered to corners; with BLENDER normals, once per corner.
+    With per-vertex normals (MEAN, AREA, ANGLE, or BLENDER normals given per
+    vertex, ``mesh.vertex_normals``) the model runs once per vertex and is
+    gathered to corners; with BLENDER corner normals, once per corner.
     """
+    if normals_method.upper() == "BLENDER" and mesh.vertex_normals is not None and world is None:
+        # Blender's normals are per vertex (a smooth mesh): no face work needed.
+        world_pos = mesh.world_positions()
+        # Blender's vertex normals are unit (or zero for a loose vertex);
+        # transform_normals renormalises and flags the zero ones invalid.
+        vn, vvalid = normals_mod.transform_normals(mesh.vertex_normals, mesh.matrix_world)
+        options = _with_origin(options, WorldGeometry(world_pos, None, None, None, origin=_origin(world_pos)))
+        per_vertex = shade_points(world_pos, vn, vvalid, material, lights, viewer, options)
+        return per_vertex[mesh.corner_verts]
     if normals_method.upper() == "BLENDER":
         world = world if world is not None and world.corner_normals is not None else world_geometry(mesh, "BLENDER")
         options = _with_origin(options, world)

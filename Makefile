@@ -29,3 +29,8 @@ bench: setup
 
 clean:
 	rm -rf out dist
+
+# The failure-mode gallery (issue 7): docs/images/gallery/*.png and docs/failure-modes.md.
+.PHONY: gallery
+gallery:
+	$(PY53) docs/make_gallery.py

@@ -1,0 +1,520 @@
+"""Make the failure-mode gallery: docs/images/gallery/*.png and docs/failure-modes.md.
+
+    .venv/blender-5.3/bin/python docs/make_gallery.py      (or: make gallery)
+
+bpy-free: lib_shading computes the colours (FLAT and GOURAUD vertex colours
+from lib_shading.pipelines, the lighting model from lib_shading.lighting);
+this script only rasterises them with a small barycentric rasteriser of its
+own, and compares each with the analytic truth (the model evaluated in
+float64 at the exact surface point with the exact normal). Every number in
+failure-modes.md is measured here, on the images shown.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "lib_shading", "tests"))
+
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from lib_shading import pipelines  # noqa: E402
+from lib_shading.geometry import Mesh  # noqa: E402
+from lib_shading.lighting import Light, Material, ShadeOptions, Viewer, shade_points  # noqa: E402
+
+OUT = os.path.join(HERE, "images", "gallery")
+SIZE = 160          # pixels per panel side
+F64 = ShadeOptions(dtype=np.float64)
+
+
+# --------------------------------------------------------------------------- rasteriser
+
+def rasterize(xy, depth, attrs, w, h, persp_w=None):
+    """Barycentric rasteriser. ``xy (t, 3, 2)`` pixel coordinates (pixel
+    centres at +0.5), ``depth (t, 3)`` (smaller is nearer), ``attrs`` a list
+    of ``(t, 3, k)`` per-corner values. With ``persp_w (t, 3)`` (view depths)
+    the interpolation is perspective-correct, else affine (screen space).
+    Returns ``(list of (h, w, k) images, covered (h, w) bool, tri (h, w))``."""
+    zbuf = np.full((h, w), np.inf)
+    tri_of = np.full((h, w), -1)
+    bary = np.zeros((h, w, 3))
+    for t in range(len(xy)):
+        a, b, c = xy[t]
+        x0, x1 = int(max(math.floor(min(a[0], b[0], c[0])), 0)), int(min(math.ceil(max(a[0], b[0], c[0])), w))
+        y0, y1 = int(max(math.floor(min(a[1], b[1], c[1])), 0)), int(min(math.ceil(max(a[1], b[1], c[1])), h))
+        if x1 <= x0 or y1 <= y0:
+            continue
+        px, py = np.meshgrid(np.arange(x0, x1) + 0.5, np.arange(y0, y1) + 0.5)
+        area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        if abs(area) < 1e-12:
+            continue
+        l0 = ((b[0] - px) * (c[1] - py) - (b[1] - py) * (c[0] - px)) / area
+        l1 = ((c[0] - px) * (a[1] - py) - (c[1] - py) * (a[0] - px)) / area
+        l2 = 1.0 - l0 - l1
+        inside = (l0 >= 0) & (l1 >= 0) & (l2 >= 0)
+        lam = np.stack([l0, l1, l2], axis=-1)
+        if persp_w is not None:
+            q = lam / persp_w[t]
+            lam = q / q.sum(axis=-1, keepdims=True)
+        z = lam @ depth[t]
+        sub = zbuf[y0:y1, x0:x1]
+        win = inside & (z < sub)
+        sub[win] = z[win]
+        tri_of[y0:y1, x0:x1][win] = t
+        bary[y0:y1, x0:x1][win] = lam[win]
+    covered = tri_of >= 0
+    images = []
+    for a in attrs:
+        img = np.zeros((h, w, a.shape[-1]))
+        tt = tri_of[covered]
+        img[covered] = np.einsum("nj,njk->nk", bary[covered], a[tt])
+        images.append(img)
+    return images, covered, tri_of
+
+
+def ortho_xy(points, extent):
+    """World x, y in [-extent, extent] -> pixel coordinates (row 0 at the bottom)."""
+    return (points[..., :2] + extent) / (2 * extent) * SIZE
+
+
+def pixel_points(extent):
+    """World x, y of every pixel centre ``(SIZE, SIZE, 2)``."""
+    c = (np.arange(SIZE) + 0.5) / SIZE * 2 * extent - extent
+    x, y = np.meshgrid(c, c)
+    return np.stack([x, y], axis=-1)
+
+
+def tris_of(mesh):
+    return mesh.tri_corners
+
+
+def shade_img(points, normals, mask, material, lights, viewer):
+    out = np.zeros(points.shape[:2] + (3,))
+    p = points[mask]
+    n = normals[mask]
+    out[mask] = shade_points(p, n, None, material, lights, viewer, F64)
+    return out
+
+
+def gouraud_img(mesh, corner_rgb, extent):
+    wp = mesh.world_positions()
+    tc = tris_of(mesh)
+    pos = wp[mesh.corner_verts[tc]]
+    (img,), cov, _ = rasterize(ortho_xy(pos, extent), -pos[..., 2], [corner_rgb[tc]], SIZE, SIZE)
+    return img, cov
+
+
+def phong_img(mesh, corner_normals, material, lights, viewer, extent):
+    """Positions and normals interpolated per pixel, the normal renormalised."""
+    wp = mesh.world_positions()
+    tc = tris_of(mesh)
+    pos = wp[mesh.corner_verts[tc]]
+    (p, n), cov, _ = rasterize(ortho_xy(pos, extent), -pos[..., 2], [pos, corner_normals[tc]], SIZE, SIZE)
+    n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
+    return shade_img(p, n, cov, material, lights, viewer), cov
+
+
+# --------------------------------------------------------------------------- meshes
+
+def uv_sphere(segments, rings):
+    pos = [(0.0, 0.0, 1.0)]
+    for r in range(1, rings):
+        th = math.pi * r / rings
+        for s in range(segments):
+            ph = 2 * math.pi * s / segments
+            pos.append((math.sin(th) * math.cos(ph), math.sin(th) * math.sin(ph), math.cos(th)))
+    pos.append((0.0, 0.0, -1.0))
+    south = len(pos) - 1
+
+    def ring(r, s):
+        return 1 + (r - 1) * segments + s % segments
+
+    faces = [(0, ring(1, s), ring(1, s + 1)) for s in range(segments)]
+    for r in range(1, rings - 1):
+        faces += [(ring(r, s), ring(r + 1, s), ring(r + 1, s + 1), ring(r, s + 1)) for s in range(segments)]
+    faces += [(south, ring(rings - 1, s + 1), ring(rings - 1, s)) for s in range(segments)]
+    pos = np.array(pos)
+    out = []
+    for f in faces:  # outward winding
+        p = pos[list(f)]
+        nrm = np.cross(p[1] - p[0], p[2] - p[0])
+        out.append(list(f) if nrm @ p.mean(axis=0) > 0 else list(f)[::-1])
+    return Mesh.from_faces(pos, out)
+
+
+def sphere_truth(extent, material, lights, viewer):
+    xy = pixel_points(extent)
+    r2 = (xy ** 2).sum(-1)
+    mask = r2 < 1
+    z = np.sqrt(np.clip(1 - r2, 0, None))
+    p = np.concatenate([xy, z[..., None]], axis=-1)
+    return shade_img(p, p, mask, material, lights, viewer), mask
+
+
+# --------------------------------------------------------------------------- figures
+
+def to_display(img):
+    """Linear -> sRGB for display, clamped (the PNG convention of spec 6)."""
+    x = np.clip(img, 0, 1)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+def save(name, panels, titles, extra=None):
+    n = len(panels) + (1 if extra is not None else 0)
+    fig, axes = plt.subplots(1, n, figsize=(2.3 * n, 2.5), dpi=80)
+    for ax, img, title in zip(axes, panels, titles):
+        if img.ndim == 2:
+            ax.imshow(img, origin="lower", cmap="magma", vmin=0)
+        else:
+            ax.imshow(to_display(img), origin="lower", interpolation="nearest")
+        ax.set_title(title, fontsize=8)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    if extra is not None:
+        extra(axes[-1])
+    fig.tight_layout()
+    os.makedirs(OUT, exist_ok=True)
+    path = os.path.join(OUT, name)
+    fig.savefig(path)
+    plt.close(fig)
+    return os.path.relpath(path, HERE)
+
+
+def err_map(a, b, mask):
+    e = np.abs(a - b).max(axis=-1)
+    e[~mask] = 0
+    return e
+
+
+ENTRIES = []
+
+
+def entry(fn):
+    ENTRIES.append(fn)
+    return fn
+
+
+@entry
+def gouraud_loses_highlight():
+    """Two triangles, a sharp highlight at the middle of one of them."""
+    mesh = Mesh.from_faces(np.array([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], float), [[0, 1, 2, 3]])
+    material = Material(ka=0.1, kd=0.5, ks=0.6, shininess=60.0)
+    lights = [Light("POINT", position=(0.35, -0.3, 1.5))]
+    viewer = Viewer("ORTHOGRAPHIC", direction=(0, 0, 1))
+    corners = pipelines.shade_gouraud(mesh, material, lights, viewer, "MEAN", F64)
+    g, cov = gouraud_img(mesh, corners, 1.0)
+    up = np.tile([0.0, 0.0, 1.0], (mesh.n_corners, 1))
+    ph, _ = phong_img(mesh, up, material, lights, viewer, 1.0)
+    xy = pixel_points(1.0)
+    truth = shade_img(np.concatenate([xy, np.zeros(xy.shape[:2] + (1,))], -1),
+                      np.broadcast_to([0.0, 0.0, 1.0], xy.shape[:2] + (3,)), cov, material, lights, viewer)
+    eg, ep = np.abs(g - truth)[cov].max(), np.abs(ph - truth)[cov].max()
+    img = save("gouraud_highlight.png", [truth, g, ph, err_map(g, truth, cov)],
+               ["truth", "Gouraud", "Phong", "|Gouraud - truth|"])
+    return dict(
+        title="Gouraud loses a highlight inside a face", image=img,
+        text=("A square of two triangles under a point light, seen from above (orthographic), Ks = 0.6, "
+              "n = 60. The mirror highlight falls in the middle of a triangle, far from every vertex, so "
+              "the four vertex colours hold almost none of it and Gouraud interpolates it away. Phong "
+              "interpolates the normal (here constant) and the position, and evaluates the model per pixel."),
+        errors=[("Gouraud, largest error", eg), ("Phong, largest error", ep),
+                ("peak of the truth", truth[cov].max()), ("peak of Gouraud", g[cov].max())])
+
+
+def _sphere_setup():
+    material = Material(ka=0.1, kd=0.7, ks=0.3, shininess=12.0)
+    lights = [Light("SUN", axis=(0.55, 0.35, -0.75))]
+    viewer = Viewer("ORTHOGRAPHIC", direction=(0, 0, 1))
+    return material, lights, viewer
+
+
+@entry
+def mach_bands():
+    mesh = uv_sphere(12, 6)
+    # Turn the sphere so its rings run across the view.
+    rot = _rot((1, 0, 0), math.pi / 2)
+    mesh.matrix_world[:3, :3] = rot
+    material, lights, viewer = _sphere_setup()
+    material = Material(ka=0.1, kd=0.8, ks=0.0)
+    corners = pipelines.shade_gouraud(mesh, material, lights, viewer, "MEAN", F64)
+    g, cov = gouraud_img(mesh, corners, 1.05)
+    truth, tmask = sphere_truth(1.05, material, lights, viewer)
+    both = cov & tmask
+    row = SIZE // 2 + 8
+    x = pixel_points(1.05)[row, :, 0]
+    lum_g, lum_t = g[row, :, 0], truth[row, :, 0]
+    ok = both[row] & (np.abs(pixel_points(1.05)[row, :, 0]) < 0.75)  # away from the silhouette
+
+    def profile(ax):
+        ax.plot(x[ok], lum_t[ok], "k-", lw=1, label="truth")
+        ax.plot(x[ok], lum_g[ok], "r-", lw=1, label="Gouraud")
+        d = np.gradient(lum_g[ok], x[ok])
+        ax2 = ax.twinx()
+        ax2.plot(x[ok], d, "b:", lw=0.8)
+        ax2.set_yticks([])
+        ax.set_title("row profile; dotted: slope", fontsize=8)
+        ax.legend(fontsize=6, loc="lower center")
+        ax.tick_params(labelsize=6)
+
+    slope = np.gradient(lum_g[ok], x[ok])
+    slope_t = np.gradient(lum_t[ok], x[ok])
+    jump = np.abs(np.diff(slope)).max()
+    jump_t = np.abs(np.diff(slope_t)).max()
+    e = np.abs(g - truth)[both].max()
+    img = save("mach_bands.png", [truth, g, err_map(g, truth, both)], ["truth", "Gouraud (12 x 6)", "|error|"],
+               extra=profile)
+    return dict(
+        title="Mach bands", image=img,
+        text=("A 12 x 6 UV sphere, diffuse only, Gouraud with MEAN normals. The colour is continuous across "
+              "edges but its slope is not: the eye exaggerates each kink into a light or dark line along the "
+              "edges (Mach bands). The profile is one row of pixels; the dotted line is its slope, which jumps "
+              "at every edge crossing while the truth's slope is smooth."),
+        errors=[("Gouraud, largest error", e),
+                ("largest slope jump between neighbouring pixels, Gouraud (per unit x)", jump),
+                ("the same for the truth", jump_t)])
+
+
+@entry
+def flat_faceting():
+    mesh = uv_sphere(12, 6)
+    mesh.matrix_world[:3, :3] = _rot((1, 0, 0), math.pi / 2)
+    material, lights, viewer = _sphere_setup()
+    flat = pipelines.shade_flat(mesh, material, lights, viewer, F64)
+    f_img, cov = gouraud_img(mesh, flat[mesh.corner_faces()], 1.05)
+    truth, tmask = sphere_truth(1.05, material, lights, viewer)
+    both = cov & tmask
+    err = np.abs(f_img - truth)[both]
+    img = save("flat_faceting.png", [truth, f_img, err_map(f_img, truth, both)], ["truth", "Flat (12 x 6)", "|error|"])
+    return dict(
+        title="Flat faceting", image=img,
+        text=("The same sphere with FLAT: one colour per face, at the face centre with the face normal. "
+              "Every edge is a step, and a highlight is either a whole face or nothing."),
+        errors=[("Flat, largest error", err.max()), ("Flat, mean error", err.mean())])
+
+
+@entry
+def averaged_normals_on_cube():
+    from corpus import cube_mesh
+
+    mesh = cube_mesh()
+    mesh.matrix_world[:3, :3] = _rot((1, 0, 0), -0.6) @ _rot((0, 0, 1), 0.7)
+    material = Material(ka=0.1, kd=0.7, ks=0.4, shininess=20.0)
+    lights = [Light("SUN", axis=(0.3, 0.5, -0.8))]
+    viewer = Viewer("ORTHOGRAPHIC", direction=(0, 0, 1))
+    mean = pipelines.shade_gouraud(mesh, material, lights, viewer, "MEAN", F64)
+    g, cov = gouraud_img(mesh, mean, 1.9)
+    world = pipelines.world_geometry(mesh)
+    face_n = world.face_normals[mesh.corner_faces()]
+    truth, _ = phong_img(mesh, face_n, material, lights, viewer, 1.9)   # planar faces: exact
+    smooth, _ = phong_img(mesh, _world_vertex_normals(mesh), material, lights, viewer, 1.9)
+    e, ep = np.abs(g - truth)[cov], np.abs(smooth - truth)[cov]
+    img = save("averaged_normals_cube.png", [truth, g, smooth, err_map(g, truth, cov)],
+               ["truth (face normals)", "Gouraud, MEAN normals", "Phong, MEAN normals", "|Gouraud - truth|"])
+    return dict(
+        title="Averaged normals on a cube", image=img,
+        text=("The lecture's vertex normal, the mean of the face normals around a vertex, turns a cube's "
+              "corner normals 54.7 degrees away from every face: the cube shades like a blob, with its edges "
+              "washed out, by Gouraud and by Phong alike. Blender's own normals (the default, BLENDER) keep "
+              "sharp edges: with them Gouraud equals Flat on a cube under a sun."),
+        errors=[("Gouraud (MEAN), largest error", e.max()), ("Gouraud (MEAN), mean error", e.mean()),
+                ("Phong (MEAN), largest error", ep.max())])
+
+
+def _world_vertex_normals(mesh):
+    from lib_shading import geometry, normals
+
+    faces = geometry.face_geometry(mesh.positions, mesh)
+    vn, ok = normals.vertex_normals(mesh.positions, mesh, "MEAN", faces)
+    vn, ok = normals.transform_normals(vn, mesh.matrix_world, ok)
+    return vn[mesh.corner_verts]
+
+
+@entry
+def normals_that_cancel():
+    """A sheet folded flat: its top and bottom halves share the fold's
+    vertices, where the face normals are exactly opposite."""
+    pos = np.array([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0),      # top sheet (+z)
+                    (-1, -1, 0), (-1, 1, 0)], float)                      # bottom half, folded flat under it
+    # Folded along x = 1: vertices 1, 2 are the fold. Bottom face faces -z.
+    top = [0, 1, 2, 3]
+    bottom = [4, 5, 2, 1]
+    material = Material(ka=0.1, kd=0.8, ks=0.0)
+    lights = [Light("SUN", axis=(-0.3, 0.2, -0.9))]
+    viewer = Viewer("ORTHOGRAPHIC", direction=(0, 0, 1))
+    bottom_first = Mesh.from_faces(pos, [bottom, top])
+    top_first = Mesh.from_faces(pos, [top, bottom])
+    # Only the top face is seen from above: draw it alone.
+    imgs, errs = [], []
+    xy = pixel_points(1.0)
+    flat_truth = None
+    for mesh in (top_first, bottom_first):
+        corners = pipelines.shade_gouraud(mesh, material, lights, viewer, "MEAN", F64)
+        ft = mesh.corner_faces() == (0 if mesh is top_first else 1)
+        sub = Mesh.from_faces(pos, [top])
+        g, cov = gouraud_img(sub, corners[ft], 1.0)
+        if flat_truth is None:
+            flat_truth = shade_img(np.concatenate([xy, np.zeros(xy.shape[:2] + (1,))], -1),
+                                   np.broadcast_to([0.0, 0.0, 1.0], xy.shape[:2] + (3,)), cov, material, lights,
+                                   viewer)
+        imgs.append(g)
+        errs.append(np.abs(g - flat_truth)[cov].max())
+    # The lecture's formula, N = (N1 + N2) / |N1 + N2|, copied blindly: 0/0 at the fold.
+    with np.errstate(all="ignore"):
+        n_top, n_bot = np.array([0, 0, 1.0]), np.array([0, 0, -1.0])
+        s = n_top + n_bot
+        naive_n = s / np.linalg.norm(s)
+    naive_vertex = {0: n_top, 3: n_top, 1: naive_n, 2: naive_n}
+    sub = Mesh.from_faces(pos, [top])
+    cn = np.array([naive_vertex[v] for v in top])
+    with np.errstate(all="ignore"):
+        vals = shade_points(pos[top], cn, None, material, lights, viewer, F64)  # lib sanitises...
+        # ...so evaluate the naive way by hand: NaN in, NaN out.
+        ndl = cn @ (-lights[0].axis)
+        naive = (material.ka + material.kd * np.maximum(ndl, 0))[:, None] * np.ones(3)
+        naive[np.isnan(ndl)] = np.nan
+    nimg, cov = gouraud_img(sub, naive, 1.0)
+    nan_frac = np.isnan(nimg[cov]).any(axis=-1).mean()
+    show = np.where(np.isnan(nimg), np.array([1.0, 0.0, 1.0]), nimg)
+    img = save("normals_cancel.png", [flat_truth, show, imgs[0], imgs[1]],
+               ["truth", "lecture's mean: NaN (magenta)", "fallback, top face first", "fallback, bottom first"])
+    assert np.all(np.isfinite(vals))
+    return dict(
+        title="Normals that cancel", image=img,
+        text=("A sheet folded flat along its right edge: at the fold's two vertices the face normals are "
+              "exactly opposite and their mean is the zero vector. The lecture's formula divides by its "
+              "length, 0, and the NaN spreads over every pixel the fold's vertices touch. lib_shading falls "
+              "back (spec 4) to the area-weighted normal (also zero here), then to the first non-degenerate "
+              "face around the vertex: correct when the visible face comes first, a dark band when the "
+              "hidden one does. No NaN reaches the output either way; a model with thickness (Solidify) "
+              "or split normals (Blender's default, sharp edges) avoids the problem."),
+        errors=[("lecture's formula: share of pixels that are NaN", nan_frac),
+                ("fallback, top face first: largest error", errs[0]),
+                ("fallback, bottom face first: largest error", errs[1])])
+
+
+@entry
+def affine_warping():
+    """A plane receding from a perspective camera, Phong: positions and
+    normals interpolated in screen space (AFFINE) or perspective-correct."""
+    # Camera at the origin looking down -z; the plane y = -1, from z = -1.2 to z = -12.
+    quad = np.array([(-2.5, -1, -1.2), (2.5, -1, -1.2), (2.5, -1, -12.0), (-2.5, -1, -12.0)])
+    mesh = Mesh.from_faces(quad, [[0, 1, 2, 3]])
+    material = Material(ka=0.05, kd=0.6, ks=0.7, shininess=40.0)
+    lights = [Light("POINT", position=(1.0, 0.0, -3.5))]
+    viewer = Viewer("PERSPECTIVE", position=(0, 0, 0))
+    focal = SIZE * 0.9
+    normal = np.array([0.0, 1.0, 0.0])
+
+    def project(p):
+        return np.stack([focal * p[..., 0] / -p[..., 2] + SIZE / 2, focal * p[..., 1] / -p[..., 2] + SIZE * 0.75],
+                        axis=-1)
+
+    tc = mesh.tri_corners
+    pos = quad[mesh.corner_verts[tc]]
+    xy, wdep = project(pos), -pos[..., 2]
+    out = {}
+    for name, pw in (("affine", None), ("perspective", wdep)):
+        (p,), cov, _ = rasterize(xy, wdep, [pos], SIZE, SIZE, persp_w=pw)
+        out[name] = (shade_img(p, np.broadcast_to(normal, p.shape), cov, material, lights, viewer), cov, p)
+    # Truth: the ray through each pixel centre meets the plane y = -1.
+    px, py = np.meshgrid(np.arange(SIZE) + 0.5, np.arange(SIZE) + 0.5)
+    d = np.stack([(px - SIZE / 2) / focal, (py - SIZE * 0.75) / focal, -np.ones_like(px)], axis=-1)
+    with np.errstate(all="ignore"):
+        t = -1.0 / d[..., 1]
+    cov = out["perspective"][1]
+    hit = d * t[..., None]
+    truth = shade_img(hit, np.broadcast_to(normal, hit.shape), cov, material, lights, viewer)
+    ea = np.abs(out["affine"][0] - truth)[cov].max()
+    ep = np.abs(out["perspective"][0] - truth)[cov].max()
+    pos_err = np.linalg.norm(out["affine"][2] - hit, axis=-1)[cov].max()
+    img = save("affine_warping.png", [truth, out["affine"][0], out["perspective"][0],
+                                      err_map(out["affine"][0], truth, cov)],
+               ["truth", "AFFINE (screen space)", "PERSPECTIVE", "|affine - truth|"])
+    return dict(
+        title="Affine warping in a camera render", image=img,
+        text=("A floor of two triangles receding from a perspective camera, Phong shading. The lecture's "
+              "scanline formulas interpolate linearly in screen space (AFFINE): the interpolated positions "
+              "slide towards the far end, so the highlight is drawn in the wrong place, and the two "
+              "triangles disagree along their shared diagonal. Perspective-correct interpolation (the default) divides "
+              "by depth and matches the truth. The rasteriser here is the gallery's own small one; the "
+              "lighting is lib_shading's."),
+        errors=[("AFFINE, largest error", ea), ("PERSPECTIVE, largest error", ep),
+                ("AFFINE, largest error in the interpolated position (scene units)", pos_err)])
+
+
+def _rot(axis, angle):
+    from corpus import rotation
+
+    return rotation(axis, angle)
+
+
+# --------------------------------------------------------------------------- precision and document
+
+def precision_section():
+    import corpus
+
+    rows = corpus.precision_table()
+    lines = ["| corpus case | largest \\|float32 - float64\\| | largest value |", "|---|---|---|"]
+    for name, diff, top in rows:
+        lines.append(f"| `{name}` | {diff:.2e} | {top:.3g} |")
+    worst = max(rows, key=lambda r: r[1] / max(r[2], 1.0))
+    # The origin trick, measured as in test_corpus.py.
+    near, far = corpus._unit_scene(), corpus.huge_coordinates()
+    w_far, w_near = pipelines.world_geometry(far.mesh), pipelines.world_geometry(near.mesh)
+    want = shade_points(w_near.face_centers, w_near.face_normals, w_near.face_valid, near.material,
+                        near.lights, near.viewer, F64)
+    errs = []
+    for origin in (w_far.origin, np.zeros(3)):
+        got = shade_points(w_far.face_centers, w_far.face_normals, w_far.face_valid, far.material, far.lights,
+                           far.viewer, ShadeOptions(origin=origin))
+        errs.append(np.abs(got - want).max())
+    return lines, worst, errs
+
+
+def main():
+    results = [fn() for fn in ENTRIES]
+    lines, worst, (e_origin, e_world) = precision_section()
+    doc = ["# Failure modes of the shading methods", "",
+           "Made by `make gallery` (`.venv/blender-5.3/bin/python docs/make_gallery.py`), which writes the images",
+           "in `docs/images/gallery/` and this page. The colours come from lib_shading (bpy-free); the errors",
+           "are measured against the analytic truth, the lighting model evaluated in float64 at the exact",
+           "surface point with the exact normal. Colours are linear; the images are clamped to [0, 1] and",
+           "sRGB-encoded for display. Error maps show the largest channel error per pixel.", ""]
+    for r in results:
+        doc += [f"## {r['title']}", "", f"![{r['title']}]({r['image']})", "", r["text"], "",
+                "| measured | value |", "|---|---|"]
+        doc += [f"| {k} | {v:.4g} |" for k, v in r["errors"]]
+        doc.append("")
+    doc += ["## Precision: float32 against float64", "",
+            "The lighting kernel runs in float32 by default (`ShadeOptions.dtype`). The table gives the",
+            "largest difference from the same run in float64, over every output (FLAT, and GOURAUD with",
+            "each normal method) of every case of the corpus (`lib_shading/tests/corpus.py`).", ""]
+    doc += lines
+    doc += ["", f"The worst relative to the value's size is `{worst[0]}` ({worst[1]:.2e}): with n = 10000,",
+            "float32's rounding of R.V near 1 (one step is 6e-8) is raised to the 10000th power",
+            "(`(1 - 6e-8)^10000 = 0.9994`). `light_nearly_on_surface` has values of 7e11 (inverse-square",
+            "at 1e-6); its difference is 3e-8 of that.", "",
+            "Large coordinates: the kernel subtracts an origin near the mesh (its bounding-box centre) in",
+            "float64 before it rounds to float32. A turned unit cube with its lights and camera moved",
+            f"to (1234567.891, -2345678.123, 987654.321) shades within {e_origin:.1e} of the same scene at",
+            f"the world origin; without the origin (relative to the world origin) the error is {e_world:.1e},",
+            "because a float32 step there is 0.125 units. (`test_huge_coordinates_*` in",
+            "`lib_shading/tests/test_corpus.py`.)", ""]
+    with open(os.path.join(HERE, "failure-modes.md"), "w", encoding="utf-8") as f:
+        f.write("\n".join(doc))
+    for r in results:
+        print(r["title"], {k: float(f"{v:.4g}") for k, v in r["errors"]})
+
+
+if __name__ == "__main__":
+    main()

@@ -1,9 +1,9 @@
 """The Blender side of Shading Lab: settings, operators, panel, presets and
 the ``shading_lab`` command-line command. Numeric work is in ``lib_shading``."""
 
-from . import cli, live, operators, properties, ui
+from . import cli, compare, live, operators, properties, reference_material, ui
 
-_modules = (properties, operators, ui, live, cli)
+_modules = (properties, operators, reference_material, compare, ui, live, cli)
 
 
 def register():

@@ -28,6 +28,21 @@ _handle = None
 SUBCOMMANDS: dict = {}
 
 
+def _compare_arguments(parser):
+    from . import compare
+
+    compare.add_arguments(parser)
+
+
+def _compare_run(args):
+    from . import compare
+
+    return compare.run(args)
+
+
+SUBCOMMANDS["compare"] = (_compare_arguments, _compare_run)
+
+
 class CliError(Exception):
     """A user error on the command line (reported as one line, exit 1)."""
 

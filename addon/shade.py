@@ -81,6 +81,12 @@ def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResul
     depsgraph = context.evaluated_depsgraph_get()
     result = ShadeResult(object=obj.name, mode=params.mode, target=params.target,
                          blender_version=bpy.app.version_string)
+    if params.target == "RENDER":
+        from . import render
+
+        render.render_scene(context, obj, params, result, progress)
+        record_last_run(scene, result)
+        return result
     target_me = obj.data
     if params.target == "VERTEX_COLORS":
         blender_io.check_attribute_writable(target_me, params.attribute_name, params.overwrite)

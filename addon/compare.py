@@ -1,0 +1,511 @@
+"""Side-by-side comparison with Eevee and Cycles (issue 5).
+
+    blender --command shading_lab compare SCENE.blend --engines eevee,cycles \\
+        --modes flat,gouraud,phong --output DIR
+
+For each mode it renders our image (the render target), and for each engine
+the same camera view with the reference material (reference_material.py):
+same resolution, Standard view transform, transparent film, box pixel filter
+of 1 px. It writes into DIR:
+
+- ``ours_<mode>.exr``, ``<engine>_<mode>.exr``: the linear float images;
+- ``diff_<engine>_<mode>.png``: a heat map of the largest channel difference
+  (black 0, through red and yellow, white at 4x the threshold);
+- ``sheet.png``: the labelled side-by-side sheet, composed with OpenImageIO;
+- ``compare.json``: for each pair, RMSE, PSNR, max error and the fraction of
+  compared object pixels over 0.016, from ``ImageBufAlgo.compare``, and the
+  seconds of every render.
+
+Pixel filtering (see docs/compare.md): Cycles jitters its samples over the
+pixel, so silhouettes and creases are noisy at any sample count. The metrics
+are computed on the *interior* object pixels: pixels whose sampled footprint
+(and that of their 8 neighbours) lies on one object, and for FLAT on one face.
+The same metrics over all object pixels are reported too (``all_pixels``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+
+import numpy as np
+
+import bpy
+
+from ..lib_shading.lighting import ShadingError
+from ..lib_shading.render import edge_mask
+from . import images
+from .reference_material import ReferenceSetup
+
+THRESHOLD = 0.016
+ENGINES = ("cycles", "eevee")
+DEFAULT_SAMPLES = {"cycles": 64, "eevee": 16}
+#: Ours is supersampled s x s to the same box integral as the engines' 1 px box (docs/compare.md).
+DEFAULT_SUPERSAMPLE = 4
+
+
+def engine_id(name: str) -> str:
+    name = name.lower()
+    if name == "cycles":
+        return "CYCLES"
+    if name in ("eevee", "blender_eevee", "blender_eevee_next"):
+        ids = {e.identifier for e in bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items}
+        return "BLENDER_EEVEE_NEXT" if "BLENDER_EEVEE_NEXT" in ids else "BLENDER_EEVEE"
+    if name.upper() in ("CYCLES", "BLENDER_EEVEE", "BLENDER_EEVEE_NEXT", "BLENDER_WORKBENCH"):
+        return name.upper()
+    raise ShadingError(f"unknown engine {name!r}: use cycles or eevee")
+
+
+class _Saved:
+    """Set attributes and put them back."""
+
+    def __init__(self):
+        self.items = []
+
+    def set(self, owner, attr, value):
+        if owner is None or not hasattr(owner, attr):
+            return
+        self.items.append((owner, attr, getattr(owner, attr)))
+        setattr(owner, attr, value)
+
+    def restore(self):
+        for owner, attr, value in reversed(self.items):
+            try:
+                setattr(owner, attr, value)
+            except (AttributeError, TypeError, ReferenceError):
+                pass
+        self.items.clear()
+
+
+def _setup_engine(scene, engine: str, samples: int, saved: _Saved, physical: bool):
+    r = scene.render
+    saved.set(r, "engine", engine)
+    saved.set(r, "film_transparent", True)
+    saved.set(r, "use_compositing", False)
+    saved.set(r, "use_sequencer", False)
+    saved.set(r, "filter_size", 0.01 if engine != "CYCLES" else r.filter_size)
+    vs = scene.view_settings
+    saved.set(vs, "view_transform", "Standard")
+    saved.set(vs, "look", "None")
+    saved.set(vs, "exposure", 0.0)
+    saved.set(vs, "gamma", 1.0)
+    saved.set(vs, "use_curve_mapping", False)
+    if engine == "CYCLES":
+        c = scene.cycles
+        saved.set(c, "device", "CPU")
+        saved.set(c, "samples", int(samples))
+        saved.set(c, "use_adaptive_sampling", False)
+        saved.set(c, "use_denoising", False)
+        saved.set(c, "pixel_filter_type", "BOX")
+        saved.set(c, "filter_width", 1.0)
+        saved.set(c, "seed", 0)
+        saved.set(c, "use_light_tree", False)
+        for name in ("max_bounces", "diffuse_bounces", "glossy_bounces", "transmission_bounces",
+                     "volume_bounces", "transparent_max_bounces"):
+            saved.set(c, name, 0)
+        saved.set(c, "sample_clamp_direct", 0.0)
+        saved.set(c, "sample_clamp_indirect", 0.0)
+        saved.set(c, "caustics_reflective", False)
+        saved.set(c, "caustics_refractive", False)
+        saved.set(c, "blur_glossy", 0.0)
+    else:
+        e = scene.eevee
+        saved.set(e, "taa_render_samples", int(samples))
+        saved.set(e, "use_shadows", False)
+        saved.set(e, "use_raytracing", False)
+        saved.set(e, "use_gtao", False)
+        saved.set(e, "use_bloom", False)
+
+
+def _render_to_array(scene) -> np.ndarray:
+    bpy.ops.render.render(write_still=False)
+    img = bpy.data.images["Render Result"]
+    fd, path = tempfile.mkstemp(prefix="shading_lab_ref_", suffix=".exr")
+    os.close(fd)
+    try:
+        s = scene.render.image_settings
+        saved = _Saved()
+        saved.set(s, "file_format", "OPEN_EXR")
+        saved.set(s, "color_depth", "32")
+        saved.set(s, "color_mode", "RGBA")
+        saved.set(s, "exr_codec", "ZIP")
+        try:
+            img.save_render(path, scene=scene)
+        finally:
+            saved.restore()
+        return images.read_rgba(path)
+    finally:
+        os.remove(path)
+
+
+def engine_render(context, params, engine: str = "cycles", kind: str = "FORMULA", samples: int | None = None,
+                  per_light: bool | None = None):
+    """Render the camera view with ``engine`` and the reference material.
+
+    Returns ``(rgba (h, w, 4) float32 row 0 at the bottom, seconds)``. The
+    scene is put back as it was. For ``PHYSICAL``, each light is rendered on
+    its own and the images summed (exact for delta lights: Cycles picks one
+    light per sample, which is noisy with several).
+    """
+    scene = context.scene
+    eng = engine_id(engine)
+    if samples is None:
+        samples = DEFAULT_SAMPLES["cycles" if eng == "CYCLES" else "eevee"]
+    kind = kind.upper()
+    if per_light is None:
+        per_light = kind == "PHYSICAL"
+    saved = _Saved()
+    t0 = time.perf_counter()
+    try:
+        _setup_engine(scene, eng, samples, saved, kind == "PHYSICAL")
+        with ReferenceSetup(context, params, kind):
+            if not per_light:
+                rgba = _render_to_array(scene)
+            else:
+                from .reference_material import light_objects
+
+                lights = light_objects(scene, context.evaluated_depsgraph_get(), params.lights)
+                rgba = None
+                for keep in lights:
+                    for other in lights:
+                        saved.set(other, "hide_render", other is not keep)
+                    part = _render_to_array(scene)
+                    if rgba is None:
+                        rgba = part
+                    else:
+                        rgba[..., :3] += part[..., :3]
+                        rgba[..., 3] = np.maximum(rgba[..., 3], part[..., 3])
+                if rgba is None:
+                    rgba = _render_to_array(scene)
+    finally:
+        saved.restore()
+    return rgba, time.perf_counter() - t0
+
+
+# --------------------------------------------------------------------------- metrics
+
+def erode(mask: np.ndarray, radius: int = 1) -> np.ndarray:
+    """Pixels whose (2r+1)^2 neighbourhood is all in ``mask``."""
+    out = mask.copy()
+    h, w = mask.shape
+    padded = np.pad(mask, radius, constant_values=False)
+    for dy in range(-radius, radius + 1):
+        for dx in range(-radius, radius + 1):
+            out &= padded[radius + dy:radius + dy + h, radius + dx:radius + dx + w]
+    return out
+
+
+def compare_arrays(ours: np.ndarray, ref: np.ndarray, mask: np.ndarray, threshold: float = THRESHOLD) -> dict:
+    """Metrics of RGB over ``mask`` pixels, by ``ImageBufAlgo.compare``.
+
+    Outside the mask both images are set to 0, so OpenImageIO's counts are
+    the masked pixels' counts; its RMSE over all pixels is rescaled to the
+    masked pixels."""
+    import OpenImageIO as oiio
+    from OpenImageIO import ImageBufAlgo
+
+    n = int(np.count_nonzero(mask))
+    h, w = mask.shape
+    if n == 0:
+        return {"pixels": 0, "rmse": 0.0, "psnr": float("inf"), "max_error": 0.0, "mean_error": 0.0,
+                "fraction_over": 0.0, "over": 0, "threshold": threshold}
+    bufs = []
+    for img in (ours, ref):
+        rgb = np.where(mask[..., None], np.asarray(img[..., :3], np.float32), 0.0).astype(np.float32)
+        buf = oiio.ImageBuf(oiio.ImageSpec(w, h, 3, oiio.FLOAT))
+        buf.set_pixels(oiio.ROI(0, w, 0, h, 0, 1, 0, 3), np.ascontiguousarray(rgb[::-1]))
+        bufs.append(buf)
+    res = ImageBufAlgo.compare(bufs[0], bufs[1], threshold, 1e30)
+    total = w * h
+    rmse = float(res.rms_error) * float(np.sqrt(total / n))
+    return {
+        "pixels": n,
+        "rmse": rmse,
+        "psnr": float(20 * np.log10(1.0 / rmse)) if rmse > 0 else float("inf"),
+        "max_error": float(res.maxerror),
+        "mean_error": float(res.meanerror) * total / n,
+        "over": int(res.nfail),
+        "fraction_over": int(res.nfail) / n,
+        "threshold": threshold,
+    }
+
+
+def compared_mask(ours_result, ref: np.ndarray, mode: str, edges: np.ndarray | None = None) -> np.ndarray:
+    """Interior object pixels (see the module docstring): fully covered in
+    both images, every sample on one object (FLAT: one face), and no
+    silhouette or crease edge through the pixel or its neighbours (``edges``,
+    from ``lib_shading.render.edge_mask``)."""
+    interior = ours_result.interior_face if mode == "FLAT" else ours_result.interior_object
+    mask = erode(interior, 1) & (ref[..., 3] > 0.999) & (ours_result.rgba[..., 3] > 0.999)
+    if edges is not None:
+        mask &= ~edges
+    return mask
+
+
+def heat_map(ours: np.ndarray, ref: np.ndarray, threshold: float = THRESHOLD) -> np.ndarray:
+    """``(h, w, 4)`` display-ready (sRGB-encoded) heat map of the largest channel error."""
+    err = np.abs(np.asarray(ours[..., :3], np.float64) - np.asarray(ref[..., :3], np.float64)).max(axis=2)
+    t = np.clip(err / (4 * threshold), 0.0, 1.0)
+    rgb = np.stack([np.clip(3 * t, 0, 1), np.clip(3 * t - 1, 0, 1), np.clip(3 * t - 2, 0, 1)], axis=2)
+    cover = np.maximum(ours[..., 3], ref[..., 3]) > 0
+    out = np.zeros(err.shape + (4,), np.float32)
+    out[..., :3] = np.where(cover[..., None], rgb, 0.12)
+    out[..., 3] = 1.0
+    return out
+
+
+# --------------------------------------------------------------------------- the sheet
+
+_FONT = {  # 3x5 bitmap glyphs, rows top to bottom
+    "A": "010101111101101", "B": "110101110101110", "C": "011100100100011", "D": "110101101101110",
+    "E": "111100110100111", "F": "111100110100100", "G": "011100101101011", "H": "101101111101101",
+    "I": "111010010010111", "J": "001001001101010", "K": "101101110101101", "L": "100100100100111",
+    "M": "101111111101101", "N": "110101101101101", "O": "010101101101010", "P": "110101110100100",
+    "Q": "010101101110011", "R": "110101110101101", "S": "011100010001110", "T": "111010010010010",
+    "U": "101101101101111", "V": "101101101101010", "W": "101101111111101", "X": "101101010101101",
+    "Y": "101101010010010", "Z": "111001010100111", "0": "111101101101111", "1": "010110010010111",
+    "2": "110001010100111", "3": "110001010001110", "4": "101101111001001", "5": "111100110001110",
+    "6": "011100111101111", "7": "111001010010010", "8": "111101111101111", "9": "111101111001110",
+    ".": "000000000000010", "%": "101001010100101", "-": "000000111000000", "=": "000111000111000",
+    ":": "000010000010000", "/": "001001010100100", "(": "010100100100010", ")": "010001001001010",
+    " ": "000000000000000", "_": "000000000000111", ",": "000000000010100", "+": "000010111010000",
+    "<": "001010100010001", ">": "100010001010100",
+}
+
+
+def text_image(text: str, scale: int = 2, color=(1.0, 1.0, 1.0)) -> np.ndarray:
+    """A line of text as ``(h, w, 4)`` float, row 0 at the top (3x5 bitmap font:
+    this OpenImageIO build has no FreeType for ``render_text``)."""
+    text = text.upper()
+    h, w = 5 * scale, max(len(text), 1) * 4 * scale
+    out = np.zeros((h, w, 4), np.float32)
+    for k, ch in enumerate(text):
+        bits = _FONT.get(ch, _FONT[" "])
+        g = np.array([int(b) for b in bits], bool).reshape(5, 3)
+        g = np.kron(g, np.ones((scale, scale), bool))
+        x = k * 4 * scale
+        out[:, x:x + 3 * scale][g] = (*color, 1.0)
+    return out
+
+
+def _display(rgba: np.ndarray, background=0.18) -> np.ndarray:
+    """Linear premultiplied (row 0 at the bottom) -> sRGB over grey, row 0 at the top."""
+    a = np.clip(rgba[..., 3:4], 0, 1)
+    lin = rgba[..., :3] + (1 - a) * background
+    out = np.ones(rgba.shape[:2] + (4,), np.float32)
+    out[..., :3] = images.srgb_encode(lin)
+    return out[::-1]
+
+
+def compose_sheet(rows, path: str, write_atomic=None) -> None:
+    """``rows``: a list of (row label, [(tile label, top-first display (h, w, 4))...]).
+    Composed with OpenImageIO (``ImageBufAlgo.paste``) and written as PNG."""
+    import OpenImageIO as oiio
+    from OpenImageIO import ImageBufAlgo
+
+    pad, label_h = 8, 16
+    tile_h = max(t.shape[0] for _, tiles in rows for _, t in tiles)
+    tile_w = max(t.shape[1] for _, tiles in rows for _, t in tiles)
+    ncols = max(len(tiles) for _, tiles in rows)
+    row_label_w = 4 * 2 * max(len(r) for r, _ in rows) + 2 * pad
+    W = row_label_w + ncols * (tile_w + pad) + pad
+    H = len(rows) * (tile_h + label_h + pad) + pad
+    sheet = oiio.ImageBuf(oiio.ImageSpec(W, H, 4, oiio.FLOAT))
+    ImageBufAlgo.fill(sheet, (0.08, 0.08, 0.08, 1.0))
+
+    def paste(arr, x, y):
+        buf = oiio.ImageBuf(oiio.ImageSpec(arr.shape[1], arr.shape[0], 4, oiio.FLOAT))
+        buf.set_pixels(oiio.ROI(0, arr.shape[1], 0, arr.shape[0], 0, 1, 0, 4), np.ascontiguousarray(arr, np.float32))
+        ImageBufAlgo.paste(sheet, x, y, 0, 0, buf)
+
+    for r, (row_label, tiles) in enumerate(rows):
+        y = pad + r * (tile_h + label_h + pad)
+        paste(text_image(row_label), pad, y + label_h + tile_h // 2)
+        for c, (label, tile) in enumerate(tiles):
+            x = row_label_w + c * (tile_w + pad)
+            paste(text_image(label[: max(tile_w // 8, 1)], 2, (0.9, 0.9, 0.6)), x, y)
+            paste(tile, x, y + label_h)
+    data = sheet.get_pixels(oiio.FLOAT)
+    rgba = np.ascontiguousarray(np.asarray(data)[::-1])          # to row 0 at the bottom, as write_rgba expects
+    # The sheet is already display-encoded: write it as 8-bit without re-encoding.
+    def writer(tmp):
+        out = oiio.ImageOutput.create(tmp)
+        spec = oiio.ImageSpec(W, H, 4, oiio.UINT8)
+        out.open(tmp, spec)
+        out.write_image(np.round(np.clip(rgba[::-1], 0, 1) * 255).astype(np.uint8))
+        out.close()
+    (write_atomic or (lambda p, f: f(p)))(path, writer)
+
+
+# --------------------------------------------------------------------------- the job
+
+def run_compare(context, params, engines, modes, out_dir, samples=None, supersample=None,
+                progress=None, write_atomic=None, log=None) -> dict:
+    """Render ours and each engine's reference for each mode; write the files; return compare.json's data."""
+    from . import render as render_target
+
+    write = write_atomic or (lambda p, f: f(p))
+    samples = samples or {}
+    report = {"blender_version": bpy.app.version_string, "threshold": THRESHOLD, "modes": {}, "renders": [],
+              "mask": "interior object pixels (1 px eroded); FLAT: interior face pixels",
+              "scene": bpy.data.filepath}
+    sheet_rows = []
+    steps = len(modes) * (1 + len(engines))
+    done = 0
+    for mode in modes:
+        p = params.with_overrides(mode=mode, target="RENDER")
+        p = p.with_overrides(supersample=int(supersample or DEFAULT_SUPERSAMPLE))
+        p.validate()
+        t0 = time.perf_counter()
+        ours, camera, objs, lights, _ = render_target.render_arrays(context, p)
+        t_ours = time.perf_counter() - t0
+        report["renders"].append({"what": f"ours_{mode.lower()}", "seconds": t_ours,
+                                  "supersample": p.supersample})
+        path = os.path.join(out_dir, f"ours_{mode.lower()}.exr")
+        write(path, lambda tmp, a=ours.rgba: images.write_rgba(tmp, a))
+        done += 1
+        if progress:
+            progress(done / steps)
+        edges = edge_mask(objs, camera, p.mode, p.normals)
+        tiles = [(f"ours {mode.lower()}", _display(ours.rgba))]
+        entry = {}
+        for engine in engines:
+            n = int(samples.get(engine, DEFAULT_SAMPLES[engine]))
+            ref, secs = engine_render(context, p, engine, "FORMULA", n)
+            report["renders"].append({"what": f"{engine}_{mode.lower()}", "seconds": secs, "samples": n})
+            write(os.path.join(out_dir, f"{engine}_{mode.lower()}.exr"), lambda tmp, a=ref: images.write_rgba(tmp, a))
+            mask = compared_mask(ours, ref, p.mode, edges)
+            objects = (ours.rgba[..., 3] > 0) | (ref[..., 3] > 0)
+            metrics = compare_arrays(ours.rgba, ref, mask)
+            metrics["all_pixels"] = compare_arrays(ours.rgba, ref, objects)
+            metrics["seconds_ours"] = t_ours
+            metrics["seconds_engine"] = secs
+            entry[engine] = metrics
+            heat = heat_map(ours.rgba, ref)
+            write(os.path.join(out_dir, f"diff_{engine}_{mode.lower()}.png"),
+                  lambda tmp, a=heat: images.write_rgba(tmp, a, 8))
+            tiles.append((engine, _display(ref)))
+            tiles.append((f"diff {100 * metrics['fraction_over']:.1f}%", heat[::-1]))
+            done += 1
+            if progress:
+                progress(done / steps)
+            if log:
+                log(f"{mode.lower()} vs {engine}: {100 * metrics['fraction_over']:.2f}% over {THRESHOLD}, "
+                    f"RMSE {metrics['rmse']:.4g}, {secs:.2f} s")
+        report["modes"][mode] = entry
+        sheet_rows.append((mode.lower(), tiles))
+    compose_sheet(sheet_rows, os.path.join(out_dir, "sheet.png"), write_atomic)
+    report["sheet"] = os.path.join(out_dir, "sheet.png")
+    data = json.dumps(report, indent=2)
+    write(os.path.join(out_dir, "compare.json"), lambda tmp: open(tmp, "w").write(data + "\n"))
+    return report
+
+
+# --------------------------------------------------------------------------- the command line
+
+def add_arguments(p):
+    from .cli import add_shade_arguments
+
+    p.add_argument("scene", help="the .blend file to open")
+    add_shade_arguments(p)
+    p.add_argument("--engines", default="eevee,cycles", help="comma-separated: eevee, cycles")
+    p.add_argument("--modes", default="flat,gouraud,phong", help="comma-separated: flat, gouraud, phong")
+    p.add_argument("--samples", type=int, help="Cycles samples (default 64)")
+    p.add_argument("--eevee-samples", type=int, help="Eevee samples (default 16)")
+    p.add_argument("--output", required=True, help="folder for the sheet, the images and compare.json")
+
+
+def run(args) -> int:
+    import sys
+
+    from . import cli
+
+    engines = [e.strip().lower() for e in args.engines.split(",") if e.strip()]
+    modes = [m.strip().upper() for m in args.modes.split(",") if m.strip()]
+    for e in engines:
+        if e not in ENGINES:
+            raise cli.CliError(f"--engines: unknown engine {e!r}: use eevee, cycles")
+    for m in modes:
+        if m not in ("FLAT", "GOURAUD", "PHONG"):
+            raise cli.CliError(f"--modes: unknown mode {m.lower()!r}: use flat, gouraud, phong")
+    if not engines or not modes:
+        raise cli.CliError("name at least one engine and one mode")
+    out_dir = os.path.abspath(args.output)
+    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+        raise cli.CliError(f"--output {args.output}: exists and is not a folder")
+    if not os.path.isdir(os.path.dirname(out_dir)):
+        raise cli.CliError(f"--output {args.output}: the folder {os.path.dirname(out_dir)} does not exist")
+    scene = cli.open_scene(args.scene)
+    params = cli.params_from_args(scene, args)
+    if scene.camera is None:
+        raise cli.CliError("the scene has no camera: compare renders the camera view")
+    os.makedirs(out_dir, exist_ok=True)
+    samples = {}
+    if args.samples:
+        samples["cycles"] = args.samples
+    if args.eevee_samples:
+        samples["eevee"] = args.eevee_samples
+    report = run_compare(bpy.context, params, engines, modes, out_dir, samples, args.supersample,
+                         progress=cli.progress_printer(), write_atomic=cli.write_atomic,
+                         log=lambda msg: print(f"shading_lab: {msg}", file=sys.stderr))
+    print(f"shading_lab: compared {', '.join(m.lower() for m in modes)} with {', '.join(engines)} -> {report['sheet']}")
+    return 0
+
+
+# --------------------------------------------------------------------------- the UI button
+
+class SHADINGLAB_OT_compare(bpy.types.Operator):
+    """Render the camera view with Shading Lab and with Eevee and Cycles (reference
+    material), and open the side-by-side sheet"""
+
+    bl_idname = "shading_lab.compare"
+    bl_label = "Compare with Eevee/Cycles"
+    bl_options = {"REGISTER"}
+
+    directory: bpy.props.StringProperty(name="Folder", subtype="DIR_PATH",
+                                        description="Where the sheet, images and compare.json go")
+    engines: bpy.props.StringProperty(name="Engines", default="eevee,cycles")
+    modes: bpy.props.StringProperty(name="Modes", default="flat,gouraud,phong")
+
+    @classmethod
+    def poll(cls, context):
+        if context.scene.camera is None:
+            cls.poll_message_set("The scene needs a camera")
+            return False
+        return True
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        if not self.directory:
+            self.report({"ERROR"}, "Choose a folder for the comparison")
+            return {"CANCELLED"}
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        try:
+            params = context.scene.shading_lab.to_params()
+            engines = [e.strip() for e in self.engines.split(",") if e.strip()]
+            modes = [m.strip().upper() for m in self.modes.split(",") if m.strip()]
+            os.makedirs(bpy.path.abspath(self.directory), exist_ok=True)
+            report = run_compare(context, params, engines, modes, bpy.path.abspath(self.directory),
+                                 progress=lambda f: wm.progress_update(int(100 * f)))
+        except ShadingError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        finally:
+            wm.progress_end()
+        img = bpy.data.images.load(report["sheet"], check_existing=True)
+        img.reload()
+        from .render import show_in_image_editor
+
+        show_in_image_editor(context, img)
+        self.report({"INFO"}, f"Comparison written to {report['sheet']}")
+        return {"FINISHED"}
+
+
+classes = (SHADINGLAB_OT_compare,)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -15,7 +15,7 @@ The estimate, per triangle of the face:
   peak itself. The peak is where the interpolated normal points along the
   half vector ``H = normalize(L + V)`` (there ``R.V`` and ``N.H`` are 1):
   solving ``w0 n0 + w1 n1 + w2 n2 = t H`` for barycentric ``w``; it is a
-  sample when all ``w >= 0``. This is what catches a highlight narrower
+  sample when all ``w >= -0.25`` (clamped into the triangle). This is what catches a highlight narrower
   than the face that no corner sees (the lobe's angular width against the
   spread of the face's normals).
 - FLAT error: the largest difference between the face's flat colour and
@@ -49,10 +49,12 @@ from .normals import normalize
 METHODS = ("FLAT", "GOURAUD", "PHONG")
 FLAT, GOURAUD, PHONG = 0, 1, 2
 #: Estimates are multiplied by this before they are compared with the tolerance.
-SAFETY = 1.5
+SAFETY = 2.0
 #: Below this many texels per triangle, per-face estimation costs as much as Phong.
 MIN_TEXELS_PER_TRIANGLE = 8.0
 DEFAULT_TOLERANCE = 0.02
+#: A highlight peak this far outside a triangle (in barycentrics) is still sampled, clamped to it.
+PEAK_SLACK = 0.25
 
 #: Lattice levels the estimate may use (level k: barycentrics (i, j, l) / k).
 LEVELS = (2, 3, 4, 6, 8, 12)
@@ -247,7 +249,11 @@ def _highlight_peaks(centroids, cn, lights, viewer, material):
         total = w.sum(axis=1)
         ok = solvable & hv & (total > 0)
         b = w / np.where(ok, total, 1.0)[:, None]
-        ok &= np.all(b >= 0, axis=1)
+        # H is taken at each triangle's centroid, so a peak near an edge can
+        # fall just outside both neighbours: accept slightly outside, clamped.
+        ok &= np.all(b >= -PEAK_SLACK, axis=1)
+        b = np.clip(b, 0.0, None)
+        b /= np.maximum(b.sum(axis=1, keepdims=True), 1e-300)
         peaks.append(np.where(ok[:, None], b, 1 / 3))
         inside.append(ok)
     return np.stack(peaks, axis=1), np.stack(inside, axis=1)

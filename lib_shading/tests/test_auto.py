@@ -1,0 +1,97 @@
+"""Auto mode (issue 6): within its tolerance on every sweep scene, and
+faster than Phong where Phong is not needed."""
+
+import time
+
+import numpy as np
+import pytest
+
+from lib_shading import analytic, auto, metrics, texels
+
+RES = 512
+
+
+def _run(name, seg, tol, res=RES):
+    sc = analytic.make_scene(name, seg)
+    cover = texels.cover_uv(sc.mesh, res)
+    rgb, choice = auto.shade_auto_texels(sc.mesh, cover, sc.material, sc.lights, sc.viewer, tol)
+    phong = texels.shade_texels(sc.mesh, cover, "PHONG", sc.material, sc.lights, sc.viewer)
+    return sc, cover, rgb, phong, choice
+
+
+@pytest.mark.parametrize("name", analytic.SCENES)
+@pytest.mark.parametrize("seg", [8, 32, 128])
+@pytest.mark.parametrize("tol", [0.005, 0.02, 0.05])
+def test_auto_within_tolerance_of_phong_and_truth(name, seg, tol):
+    sc, cover, rgb, phong, choice = _run(name, seg, tol)
+    assert metrics.max_error(rgb, phong) <= tol
+    u, v = analytic.texel_uv(RES)
+    truth = sc.truth_at_uv(u, v)[cover.pixel]
+    # Against the true surface, Auto adds at most the tolerance to the mesh's own error.
+    assert metrics.max_error(rgb, truth) <= metrics.max_error(phong, truth) + tol
+    r = choice.report
+    assert sum(r.counts.values()) == sc.mesh.n_faces
+    assert sum(r.texels.values()) == cover.n_texels
+    assert r.reason
+
+
+def test_cube_is_all_flat_and_the_reason_says_so():
+    _, _, _, _, choice = _run("cube", 32, 0.001)
+    assert choice.report.counts == {"FLAT": 96, "GOURAUD": 0, "PHONG": 0}
+    assert choice.report.object_method == "FLAT" and "flat" in choice.report.reason
+
+
+def test_sharp_highlight_on_coarse_sphere_needs_phong_where_its_peak_is():
+    _, _, _, _, choice = _run("sphere", 16, 0.01)
+    c = choice.report.counts
+    assert c["PHONG"] > 0 and c["FLAT"] > 0
+    assert choice.report.peak_faces > 0 and "PHONG" in choice.report.reasons
+
+
+def test_wider_tolerance_never_uses_more_expensive_methods():
+    sc = analytic.make_scene("torus", 64)
+    prev = None
+    for tol in (0.002, 0.01, 0.05, 0.2):
+        m = auto.choose(sc.mesh, sc.material, sc.lights, sc.viewer, tol, texels=RES * RES).face_method
+        if prev is not None:
+            assert np.all(m <= prev)
+        prev = m
+
+
+def test_vertex_colours_never_choose_phong():
+    sc = analytic.make_scene("sphere", 16)
+    rgb, choice = auto.shade_auto_corners(sc.mesh, sc.material, sc.lights, sc.viewer, 0.001)
+    assert choice.report.counts["PHONG"] == 0 and rgb.shape == (sc.mesh.n_corners, 3)
+
+
+def test_small_faces_fall_back_to_phong_and_say_why():
+    sc = analytic.make_scene("sphere", 128)
+    choice = auto.choose(sc.mesh, sc.material, sc.lights, sc.viewer, 0.02, texels=64 * 64)
+    assert choice.report.counts["PHONG"] == sc.mesh.n_faces and "cost" in choice.report.reason
+
+
+def _best_time(fn, repeat=3):
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+@pytest.mark.parametrize("name,seg", [("cube", 32), ("plane", 64), ("sphere", 64)])
+def test_auto_is_faster_than_phong_where_phong_is_not_needed(name, seg):
+    sc = analytic.make_scene(name, seg)
+    cover = texels.cover_uv(sc.mesh, 1024)
+    choice = auto.choose(sc.mesh, sc.material, sc.lights, sc.viewer, 0.02, texels=cover.n_texels)
+    assert choice.report.counts["PHONG"] < 0.05 * sc.mesh.n_faces  # Phong is (mostly) not needed
+    t_auto = _best_time(lambda: auto.shade_auto_texels(sc.mesh, cover, sc.material, sc.lights, sc.viewer, 0.02))
+    t_phong = _best_time(lambda: texels.shade_texels(sc.mesh, cover, "PHONG", sc.material, sc.lights, sc.viewer))
+    assert t_auto < t_phong, (t_auto, t_phong)
+
+
+def test_bad_tolerance_is_rejected():
+    sc = analytic.make_scene("cube", 8)
+    for bad in (0, -1, float("nan")):
+        with pytest.raises(ValueError):
+            auto.choose(sc.mesh, sc.material, sc.lights, sc.viewer, bad)

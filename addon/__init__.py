@@ -4,6 +4,7 @@ the ``shading_lab`` command-line command. Numeric work is in ``lib_shading``."""
 from . import cli, compare, live, operators, properties, reference_material, ui
 
 _modules = (properties, operators, reference_material, compare, ui, live, cli)
+from . import auto_ui, bench; _modules += (bench, auto_ui)  # noqa: E702 (issue 6: bench command, Auto sub-panel)
 
 
 def register():

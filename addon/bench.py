@@ -1,0 +1,73 @@
+"""``blender --command shading_lab bench [--quick] --output DIR`` (issue 6).
+
+Runs the speed-against-accuracy sweep of :mod:`lib_shading.bench_sweep` on
+the analytic scenes (no Blender objects needed), printing one progress line
+per point on stderr, and writes ``bench.json``, ``bench.csv`` and the charts
+(``*.png``, with matplotlib if it is installed; the add-on itself does not
+need it) into DIR. Follows the command-line rules of spec 8: exit 0 on
+success; on failure 1 and one ``shading_lab: error:`` line.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+
+from ..lib_shading import bench_sweep
+from . import cli
+
+
+def add_arguments(p) -> None:
+    p.description = "sweep flat, Gouraud, Phong and Auto over analytic scenes: time against error"
+    p.add_argument("--quick", action="store_true", help="a short sweep (well under 2 minutes)")
+    p.add_argument("--output", required=True, help="DIR: where bench.json, bench.csv and the charts go")
+    p.add_argument("--no-charts", action="store_true", help="write bench.json and bench.csv only")
+
+
+def run(args) -> int:
+    out = os.path.abspath(args.output)
+    parent = os.path.dirname(out)
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise cli.CliError(f"--output {args.output}: not a folder")
+    if not os.path.isdir(parent):
+        raise cli.CliError(f"--output {args.output}: the folder {parent} does not exist")
+    os.makedirs(out, exist_ok=True)
+
+    def progress(message):
+        print(f"shading_lab: bench: {message}", file=sys.stderr, flush=True)
+
+    result = bench_sweep.run(quick=args.quick, progress=progress)
+    cli.write_json(os.path.join(out, "bench.json"), result)
+
+    def write_csv(tmp):
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(bench_sweep.csv_text(result))
+    cli.write_atomic(os.path.join(out, "bench.csv"), write_csv)
+    charts = []
+    if not args.no_charts:
+        try:
+            from ..lib_shading import bench_charts
+
+            charts = bench_charts.write_all(result, out)
+        except ImportError as err:
+            print(f"shading_lab: warning: no charts ({err}); install matplotlib", file=sys.stderr)
+    for key, fit in sorted(result["fits"].get("texture", {}).items()):
+        print(f"shading_lab: bench: order {key}: {fit['order']:.2f} (r2 {fit['r2']:.3f}, "
+              f"segments {fit['points'][0]}-{fit['points'][-1]})", file=sys.stderr)
+    if not result["auto_within_tolerance"]:
+        print("shading_lab: warning: Auto exceeded its tolerance on some scene (see bench.json)", file=sys.stderr)
+    print(f"shading_lab: bench: {len(result['rows'])} points in {result['seconds']:.1f} s -> {out} "
+          f"({len(charts)} charts)")
+    return 0
+
+
+cli.SUBCOMMANDS["bench"] = (add_arguments, run)
+
+
+def register():
+    pass
+
+
+def unregister():
+    pass

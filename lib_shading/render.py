@@ -413,9 +413,10 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
         band[..., :3] = colors.reshape(*shape, 3).mean(axis=(1, 3))
         band[..., 3] = cov.reshape(shape).mean(axis=(1, 3))
         rgba[r0:r1] = band
-        src = np.where(win >= 0, tri_src[np.maximum(win, 0)], -1)
-        for key, out in ((np.where(src >= 0, tri_obj[np.maximum(src, 0)], -1), int_obj),
-                         (np.where(src >= 0, tri_face[np.maximum(src, 0)], -1), int_face)):
+        src = np.where(win >= 0, tri_src[np.maximum(win, 0)], -1) if len(tri_src) else np.full(n_band, -1)
+        obj_key = np.where(src >= 0, tri_obj[np.maximum(src, 0)], -1) if n_tris_total else src
+        face_key = np.where(src >= 0, tri_face[np.maximum(src, 0)], -1) if n_tris_total else src
+        for key, out in ((obj_key, int_obj), (face_key, int_face)):
             k = key.reshape(shape)
             ref = k[:, :1, :, :1]
             out[r0:r1] = np.all(k == ref, axis=(1, 3)) & (ref[:, 0, :, 0] >= 0)

@@ -137,3 +137,92 @@ def test_physical_diffuse_matches_cycles_diffuse_bsdf(mods, empty_scene):
     print("physical vs cycles diffuse", m, "mean", scale)
     assert m["rmse"] <= 0.01 * scale, (m, scale)
     assert bpy.data.lights["Point"].shadow_soft_size == pytest.approx(0.25)   # restored
+
+
+def _grazing_floor_scene():
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    floor = bpy.context.active_object
+    floor.name = "Floor"
+    floor.scale = (2.0, 20.0, 1.0)
+    floor.location = (0, 18.0, 0)
+    scenes.add_light("POINT", location=(0.3, 2.0, 0.4), intensity=1.0)
+    scenes.add_camera(location=(0, -1, 0.6), look_at=(0, 6, 0))
+    bpy.context.view_layer.objects.active = floor
+    return floor
+
+
+def test_perspective_correct_vs_affine_on_a_grazing_plane(mods, empty_scene):
+    _grazing_floor_scene()
+    _size(empty_scene, 96, 72)
+    s = empty_scene.shading_lab
+    s.ka, s.kd, s.ks = 0.0, 1.0, 0.0
+    persp, params = _ours(mods, bpy.context, mode="PHONG")
+    affine, _ = _ours(mods, bpy.context, mode="PHONG", interpolation="AFFINE")
+    ref, _ = mods.compare.engine_render(bpy.context, params, "cycles", "FORMULA", samples=SPP)
+    mask = mods.compare.compared_mask(persp, ref, "PHONG", persp.edges)
+    mp = mods.compare.compare_arrays(persp.rgba, ref, mask)
+    ma = mods.compare.compare_arrays(affine.rgba, ref, mask)
+    print(f"grazing plane vs Cycles: perspective-correct RMSE {mp['rmse']:.2e} max {mp['max_error']:.2e}; "
+          f"affine RMSE {ma['rmse']:.3f} max {ma['max_error']:.3f}")
+    assert mp["rmse"] < 1e-3
+    assert ma["max_error"] > 0.05 and ma["rmse"] > 20 * mp["rmse"]
+
+
+def test_phong_matches_eevee_on_one_small_image(mods, empty_scene):
+    scenes.sphere_scene()
+    _size(empty_scene, 64, 64)
+    res, params = _ours(mods, bpy.context, mode="PHONG")
+    ref, secs = mods.compare.engine_render(bpy.context, params, "eevee", "FORMULA", samples=4)
+    m = _check(mods, res, ref, "PHONG")
+    print(f"phong sphere vs Eevee ({secs:.1f} s)", m)
+
+
+def test_render_target_cli_writes_exr_and_png_top_row_first(mods, empty_scene, tmp_path):
+    scenes.sphere_scene()
+    _size(empty_scene, 40, 30)
+    scene_file = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(scene_file), copy=True)
+    exr, png, report = tmp_path / "r.exr", tmp_path / "r.png", tmp_path / "REPORT.json"
+    for out in (exr, png):
+        proc = run_blender("--command", "shading_lab", "shade", scene_file, "--target", "render", "--mode", "phong",
+                           "--output", out, "--report", report)
+        assert proc.returncode == 0, proc.stderr
+    data = json.loads(report.read_text())
+    assert data["target"] == "RENDER" and data["pixels"] == 40 * 30
+    a = mods.images.read_rgba(str(exr))
+    assert a.shape == (30, 40, 4)
+    # Our own render, bottom-up, equals the file read back bottom-up.
+    res, _ = _ours(mods, bpy.context, mode="PHONG", supersample=1)
+    np.testing.assert_allclose(a, res.rgba, atol=1e-6)
+    p = mods.images.read_rgba(str(png))
+    lin = mods.images.srgb_decode(p[..., :3])
+    full = res.rgba[..., 3] == 1
+    np.testing.assert_allclose(lin[full], np.clip(res.rgba[..., :3][full], 0, 1), atol=2e-4)
+    # Bad input leaves nothing behind.
+    proc = run_blender("--command", "shading_lab", "shade", scene_file, "--target", "render",
+                       "--output", tmp_path / "x.jpg")
+    assert proc.returncode == 1 and len(error_lines(proc.stderr)) == 1
+    assert not (tmp_path / "x.jpg").exists()
+
+
+def test_compare_command_writes_sheet_heat_maps_and_json(mods, empty_scene, tmp_path):
+    scenes.sphere_scene()
+    _size(empty_scene, 48, 48)
+    scene_file = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(scene_file), copy=True)
+    out = tmp_path / "cmp"
+    proc = run_blender("--command", "shading_lab", "compare", scene_file, "--engines", "cycles",
+                       "--modes", "flat,phong", "--output", out)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads((out / "compare.json").read_text())
+    for mode in ("FLAT", "PHONG"):
+        m = data["modes"][mode]["cycles"]
+        assert {"rmse", "psnr", "max_error", "fraction_over", "pixels", "all_pixels"} <= set(m)
+        assert m["fraction_over"] <= 0.01, m
+        assert (out / f"diff_cycles_{mode.lower()}.png").is_file()
+        assert (out / f"ours_{mode.lower()}.exr").is_file() and (out / f"cycles_{mode.lower()}.exr").is_file()
+    assert all(r["seconds"] > 0 for r in data["renders"]) and len(data["renders"]) == 4
+    sheet = mods.images.read_rgba(str(out / "sheet.png"))
+    assert sheet.shape[1] > 3 * 48 and sheet.shape[0] > 2 * 48
+    proc = run_blender("--command", "shading_lab", "compare", scene_file, "--engines", "prman", "--output", out)
+    assert proc.returncode == 1 and "unknown engine" in error_lines(proc.stderr)[0]

@@ -54,10 +54,14 @@ def corner_angles(positions: np.ndarray, mesh: Mesh) -> np.ndarray:
     nxt = base + (local + 1) % n
     prv = base + (local - 1) % n
     p = positions[cv[c]]
-    a, va = normalize(positions[cv[nxt]] - p)
-    b, vb = normalize(positions[cv[prv]] - p)
-    cosang = np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)
-    ang = np.where(va & vb, np.arccos(cosang), 0.0)
+    with np.errstate(invalid="ignore", over="ignore"):
+        a, va = normalize(positions[cv[nxt]] - p)
+        b, vb = normalize(positions[cv[prv]] - p)
+    # atan2(|a x b|, a.b), not arccos(a.b): arccos is ill-conditioned near 0
+    # and pi (arccos(1 - 1 ulp) = 2e-8), which made a zero angle depend on
+    # rounding, so the ANGLE normal changed under a rotation (issue 7).
+    ang = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
+    ang = np.where(va & vb, ang, 0.0)
     out = np.zeros(mesh.n_corners)
     out[c] = ang
     return out

@@ -424,3 +424,65 @@ def test_not_a_mesh_names_the_fix(empty_scene):
     lit_scene(scenes.add_uv_sphere(segments=8, rings=4))
     shade_fails("object 'Camera' is a camera, not a mesh: pick a mesh object", object_name="Camera")
     shade_fails("no object named 'Nope'", object_name="Nope")
+
+
+# --------------------------------------------------------------------------- render target (issue 5)
+
+def _render_pixels():
+    img = bpy.data.images["ShadingLab Render"]
+    px = np.array(img.pixels[:], dtype=np.float32).reshape(img.size[1], img.size[0], 4)
+    assert np.all(np.isfinite(px))
+    return px
+
+
+def _render_scene(res=(32, 24), percentage=100):
+    sphere = lit_scene(scenes.add_uv_sphere(segments=12, rings=6))
+    r = bpy.context.scene.render
+    r.resolution_x, r.resolution_y, r.resolution_percentage = res[0], res[1], percentage
+    return sphere
+
+
+def test_render_1x1(empty_scene):
+    # Blender's resolution is at least 4: 4 x 4 at 25 % is 1 x 1.
+    _render_scene((4, 4), 25)
+    before = snapshot()
+    shade_ok(target="RENDER", mode="PHONG")
+    assert_unchanged(before)
+    px = _render_pixels()
+    assert px.shape == (1, 1, 4) and 0.0 <= px[0, 0, 3] <= 1.0
+
+
+def test_render_object_behind_the_camera(empty_scene):
+    _render_scene()
+    cam = empty_scene.camera
+    cam.rotation_euler.z += math.pi  # look away from the sphere
+    before = snapshot()
+    shade_ok(target="RENDER", mode="PHONG")
+    assert_unchanged(before)
+    px = _render_pixels()
+    assert np.all(px[..., 3] == 0.0)
+
+
+def test_render_huge_clip_start(empty_scene):
+    _render_scene()
+    empty_scene.camera.data.clip_start = 1e4
+    empty_scene.camera.data.clip_end = 1e6
+    before = snapshot()
+    shade_ok(target="RENDER", mode="GOURAUD")
+    assert_unchanged(before)
+    assert np.all(_render_pixels()[..., 3] == 0.0)  # everything is nearer than the clip start
+
+
+def test_render_camera_on_the_surface(empty_scene):
+    sphere = _render_scene()
+    empty_scene.camera.location = sphere.matrix_world @ sphere.data.vertices[0].co
+    before = snapshot()
+    shade_ok(target="RENDER", mode="PHONG")
+    assert_unchanged(before)
+    _render_pixels()
+
+
+def test_render_without_a_camera_names_the_fix(empty_scene):
+    _render_scene()
+    empty_scene.camera = None
+    shade_fails("add one and make it the scene camera", target="RENDER", mode="PHONG", ks=0.0)

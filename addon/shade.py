@@ -81,10 +81,16 @@ def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResul
     depsgraph = context.evaluated_depsgraph_get()
     result = ShadeResult(object=obj.name, mode=params.mode, target=params.target,
                          blender_version=bpy.app.version_string)
-    if params.target == "RENDER":
-        from . import render
+    if params.target in ("RENDER", "TEXTURE"):
+        if params.target == "RENDER":
+            from . import render
 
-        render.render_scene(context, obj, params, result, progress)
+            render.render_scene(context, obj, params, result, progress)
+        else:
+            from . import texture
+
+            texture.bake_texture(context, obj, params, result, progress)
+        result.settings = _settings_dict(params)
         record_last_run(scene, result)
         return result
     target_me = obj.data
@@ -93,7 +99,7 @@ def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResul
     else:
         raise ShadingError(f"the {params.target.lower().replace('_', ' ')} target is not available in this version")
 
-    with blender_io.EvaluatedMesh(obj, depsgraph) as (mesh, me_eval):
+    with blender_io.EvaluatedMesh(obj, depsgraph, need_triangles=False) as (mesh, me_eval):
         lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
         viewer = blender_io.scene_viewer(scene, depsgraph)
         t1 = time.perf_counter()
@@ -110,9 +116,13 @@ def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResul
     result.output = f"{target_me.name}:{params.attribute_name}"
     t3 = time.perf_counter()
     result.seconds = {"read": t1 - t0, "shade": t2 - t1, "write": t3 - t2, "total": t3 - t0}
-    result.settings = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(params).items() if k != "extra"}
+    result.settings = _settings_dict(params)
     record_last_run(scene, result)
     return result
+
+
+def _settings_dict(params: ShadeParams) -> dict:
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(params).items() if k != "extra"}
 
 
 def companion_name(obj) -> str:

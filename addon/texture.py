@@ -1,0 +1,49 @@
+"""The texture target (spec 6): bake the shading into a float image in UV
+space, named ``ShadingLab <object>`` unless the user names another."""
+
+from __future__ import annotations
+
+import time
+
+from ..lib_shading import bake
+from ..lib_shading.lighting import ShadingError
+from . import blender_io
+from .render import check_image_writable, show_in_image_editor, store_image
+
+
+def image_name(obj, params) -> str:
+    return params.image_name or f"ShadingLab {obj.name}"
+
+
+def bake_texture(context, obj, params, result, progress=None) -> None:
+    """Bake ``obj`` with ``params`` into its image; fills ``result``."""
+    t0 = time.perf_counter()
+    scene = context.scene
+    name = image_name(obj, params)
+    check_image_writable(name, params.overwrite)
+    depsgraph = context.evaluated_depsgraph_get()
+    with blender_io.EvaluatedMesh(obj, depsgraph, need_uv=True) as (mesh, _me_eval):
+        lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
+        viewer = blender_io.scene_viewer(scene, depsgraph)
+    t1 = time.perf_counter()
+    result.vertices, result.triangles, result.lights = mesh.n_vertices, mesh.n_triangles, len(lights)
+    if not lights:
+        result.warnings.append("the scene has no lights: only the ambient term is shaded")
+    try:
+        image, stats = bake.bake_texture(
+            mesh, params.mode, params.material(), lights, viewer,
+            normals_method=params.normals, options=params.options(),
+            resolution=params.resolution, margin=params.margin, progress=progress,
+        )
+    except bake.Cancelled:
+        raise ShadingError("the bake was cancelled; nothing was changed") from None
+    t2 = time.perf_counter()
+    result.warnings.extend(stats.warnings)
+    if stats.covered == 0:
+        result.warnings.append("no texel centre lies inside a UV triangle: the UVs are degenerate or outside [0, 1]")
+    img = store_image(name, image, params.overwrite)
+    show_in_image_editor(context, img)
+    t3 = time.perf_counter()
+    result.pixels = int(stats.covered)
+    result.output = img.name
+    result.seconds = {"read": t1 - t0, "shade": t2 - t1, "write": t3 - t2, "total": t3 - t0}

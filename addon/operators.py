@@ -5,7 +5,7 @@ import bpy
 from bpy.props import StringProperty
 
 from ..lib_shading.lighting import ShadingError
-from . import shade
+from . import availability, progress, shade
 from .properties import shade_properties
 
 
@@ -34,12 +34,10 @@ class SHADINGLAB_OT_shade(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        obj = context.active_object
-        if obj is None or obj.type != "MESH":
-            cls.poll_message_set("Select a mesh object to shade")
-            return False
-        if obj.mode == "EDIT":
-            cls.poll_message_set("Switch to Object Mode (Tab) to shade")
+        # From the sidebar the scene settings are checked too (see availability.shade_problem).
+        problem = availability.shade_problem(context)
+        if problem:
+            cls.poll_message_set(problem)
             return False
         return True
 
@@ -47,16 +45,32 @@ class SHADINGLAB_OT_shade(bpy.types.Operator):
         try:
             params = params_from(context, self)
             obj = shade.pick_object(context.scene, context.view_layer, self.object_name or None)
-            result = shade.shade_object(context, obj, params)
+            with progress.Progress(context.window_manager, heavy=progress.looks_heavy(obj, params)) as prog:
+                result = shade.shade_object(context, obj, params, progress=prog)
         except ShadingError as err:
             context.scene.shading_lab.last_error = str(err)
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         for warning in result.warnings:
             self.report({"WARNING"}, warning)
+        self.show_after(context, obj, params)
         self.report({"INFO"}, f"Shaded '{result.object}' ({result.mode.title()}, {result.triangles} triangles) "
                               f"in {result.seconds['total']:.3f} s")
         return {"FINISHED"}
+
+    def show_after(self, context, obj, params):
+        """Show the result in the 3D views if the user asked for it (the
+        panel's "Show After Shade"); not in background mode, where there is
+        no view to look at."""
+        settings = context.scene.shading_lab
+        if bpy.app.background or not settings.show_after_shade or params.target == "RENDER":
+            return
+        from . import viewport
+
+        try:
+            viewport.show_result(context, obj, settings.show_mode, params)
+        except ShadingError as err:
+            self.report({"WARNING"}, f"shaded, but cannot show the result: {err}")
 
 
 SHADINGLAB_OT_shade.__annotations__.update(shade_properties())

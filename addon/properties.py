@@ -118,9 +118,16 @@ def shade_properties(update=None) -> dict:
 
 
 class SHADINGLAB_PG_settings(PropertyGroup):
-    live_update: BoolProperty(name="Live Update", default=False,
+    live_update: BoolProperty(name="Live Update", default=False, update=_live_update,
                               description="Re-shade the active object when a setting, light, "
                                           "object or camera changes")
+    show_after_shade: BoolProperty(name="Show After Shade", default=True,
+                                   description="After a shade from the panel, show the result in the 3D views "
+                                               "(Restore puts them back)")
+    show_mode: EnumProperty(name="Show As", default="SOLID", items=(
+        ("SOLID", "Solid: Attribute", "Solid view coloured by the result attribute, with flat lighting"),
+        ("MATERIAL", "Preview Material", "An add-on material that shows the result as emission (Material Preview)"),
+    ))
     # The last run's figures (read-only in the UI).
     last_object: StringProperty(name="Object")
     last_seconds: FloatProperty(name="Seconds")

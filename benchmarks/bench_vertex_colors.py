@@ -19,32 +19,58 @@ import bpy  # noqa: E402
 import install_extension  # noqa: E402
 
 
+def torus_mesh(segments):
+    """A torus of ``segments x segments/2`` quads (2 triangles each), built in
+    bulk with foreach_set (bpy.ops primitives take minutes at this size)."""
+    import numpy as np
+
+    nu, nv = segments, segments // 2
+    u = np.repeat(np.arange(nu), nv) * (2 * np.pi / nu)
+    v = np.tile(np.arange(nv), nu) * (2 * np.pi / nv)
+    co = np.stack([(2 + 0.7 * np.cos(v)) * np.cos(u), (2 + 0.7 * np.cos(v)) * np.sin(u), 0.7 * np.sin(v)], 1)
+    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+    a = i * nv + j
+    b = ((i + 1) % nu) * nv + j
+    c = ((i + 1) % nu) * nv + (j + 1) % nv
+    d = i * nv + (j + 1) % nv
+    quads = np.stack([a, b, c, d], -1).reshape(-1, 4)
+    me = bpy.data.meshes.new("Torus")
+    me.vertices.add(len(co))
+    me.vertices.foreach_set("co", co.astype(np.float32).ravel())
+    me.loops.add(quads.size)
+    me.loops.foreach_set("vertex_index", quads.astype(np.int32).ravel())
+    me.polygons.add(len(quads))
+    me.polygons.foreach_set("loop_start", (np.arange(len(quads)) * 4).astype(np.int32))
+    me.update(calc_edges=True)
+    me.shade_smooth()
+    return me
+
+
 def build(segments):
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=segments // 2)
-    obj = bpy.context.active_object
-    obj.data.shade_smooth()
+    obj = bpy.data.objects.new("Torus", torus_mesh(segments))
+    scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
     light = bpy.data.objects.new("Point", bpy.data.lights.new("Point", "POINT"))
     scene.collection.objects.link(light)
     light.location = (3, -3, 4)
     light.data.shadow_soft_size = 0.0
     cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
     scene.collection.objects.link(cam)
-    cam.location = (0, -6, 0)
-    cam.rotation_euler = (1.5708, 0, 0)
+    cam.location = (0, -8, 3)
+    cam.rotation_euler = (1.2, 0, 0)
     scene.camera = cam
     return scene, obj
 
 
 def main():
-    segments = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
+    segments = int(sys.argv[1]) if len(sys.argv) > 1 else 1000  # 1000 x 500 quads = 1M triangles
     install_extension.main(tempfile.mkdtemp(prefix="shading_lab_dist_"))
     import importlib
 
     shade = importlib.import_module("bl_ext.user_default.shading_lab.addon.shade")
     scene, obj = build(segments)
-    n_tris = sum(len(p.vertices) - 2 for p in obj.data.polygons) if segments < 200 else None
     params = scene.shading_lab.to_params().with_overrides(mode="GOURAUD", ks=0.5)
     best = None
     for _ in range(3):
@@ -60,7 +86,8 @@ def main():
     scene.cycles.use_denoising = False
     scene.cycles.max_bounces = 0
     mat = bpy.data.materials.new("BakeDiffuse")
-    mat.use_nodes = True
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
     obj.data.materials.append(mat)
     attr = obj.data.color_attributes.new("CyclesBake", "FLOAT_COLOR", "CORNER")
     obj.data.color_attributes.active_color = attr
@@ -72,7 +99,7 @@ def main():
 
     s = best.seconds
     print(f"bench_vertex_colors: Blender {bpy.app.version_string}, {os.cpu_count()} cores")
-    print(f"mesh: {best.vertices} vertices, {n_tris} triangles (UV sphere, {segments} segments)")
+    print(f"mesh: {best.vertices} vertices, {n_tris} triangles (torus, {segments} x {segments // 2} quads)")
     print(f"shading_lab GOURAUD vertex colours (best of 3): read {s['read']:.3f} s, shade {s['shade']:.3f} s, "
           f"write {s['write']:.3f} s, total {s['total']:.3f} s")
     print(f"cycles DIFFUSE bake to vertex colours (1 sample, direct): {cycles_seconds:.3f} s")

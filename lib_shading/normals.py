@@ -39,7 +39,11 @@ def normalize(vectors: np.ndarray, eps: float = MIN_NORMAL_LENGTH):
     with np.errstate(invalid="ignore", over="ignore"):
         length = np.sqrt(np.einsum("...i,...i->...", v, v))
         valid = np.isfinite(length) & (length > eps)
-        out = np.where(valid[..., None], v / np.where(valid, length, 1.0)[..., None], 0.0)
+        inv = np.zeros(length.shape)
+        np.divide(1.0, length, out=inv, where=valid)
+        out = v * inv[..., None]
+        if not valid.all():
+            out[~valid] = 0.0  # NaN * 0 stays NaN: clear invalid rows outright
     return out, valid
 
 

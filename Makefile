@@ -34,3 +34,11 @@ clean:
 .PHONY: gallery
 gallery:
 	$(PY53) docs/make_gallery.py
+
+# Issue 6: the full speed-against-accuracy sweep; regenerates docs/bench.md and docs/images/bench/.
+.PHONY: bench-sweep
+bench-sweep: build
+	rm -rf out/bench-user
+	mkdir -p docs/images/bench
+	BLENDER_USER_RESOURCES=$(CURDIR)/out/bench-user $(PY53) tools/install_extension.py dist
+	BLENDER_USER_RESOURCES=$(CURDIR)/out/bench-user blender_tests/blender --command shading_lab bench --output docs/images/bench --markdown docs/bench.md

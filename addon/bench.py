@@ -23,6 +23,7 @@ def add_arguments(p) -> None:
     p.add_argument("--quick", action="store_true", help="a short sweep (well under 2 minutes)")
     p.add_argument("--output", required=True, help="DIR: where bench.json, bench.csv and the charts go")
     p.add_argument("--no-charts", action="store_true", help="write bench.json and bench.csv only")
+    p.add_argument("--markdown", help="FILE.md: also write the report (tables, fits, machine) there")
 
 
 def run(args) -> int:
@@ -32,6 +33,8 @@ def run(args) -> int:
         raise cli.CliError(f"--output {args.output}: not a folder")
     if not os.path.isdir(parent):
         raise cli.CliError(f"--output {args.output}: the folder {parent} does not exist")
+    if args.markdown:
+        cli.check_output_path(args.markdown, (".md",), "markdown")
     os.makedirs(out, exist_ok=True)
 
     def progress(message):
@@ -52,6 +55,14 @@ def run(args) -> int:
             charts = bench_charts.write_all(result, out)
         except ImportError as err:
             print(f"shading_lab: warning: no charts ({err}); install matplotlib", file=sys.stderr)
+    if args.markdown:
+        md = os.path.abspath(args.markdown)
+        rel = os.path.relpath(out, os.path.dirname(md))
+
+        def write_md(tmp):
+            with open(tmp, "w", encoding="utf-8") as f:
+                f.write(bench_sweep.markdown(result, rel))
+        cli.write_atomic(md, write_md)
     for key, fit in sorted(result["fits"].get("texture", {}).items()):
         print(f"shading_lab: bench: order {key}: {fit['order']:.2f} (r2 {fit['r2']:.3f}, "
               f"segments {fit['points'][0]}-{fit['points'][-1]})", file=sys.stderr)

@@ -42,3 +42,8 @@ bench-sweep: build
 	mkdir -p docs/images/bench
 	BLENDER_USER_RESOURCES=$(CURDIR)/out/bench-user $(PY53) tools/install_extension.py dist
 	BLENDER_USER_RESOURCES=$(CURDIR)/out/bench-user blender_tests/blender --command shading_lab bench --output docs/images/bench --markdown docs/bench.md
+
+# Issue 3: the picture of the result in docs/first-five-minutes.md (installs the extension into a temporary user folder).
+.PHONY: pictures
+pictures: setup
+	blender_tests/blender -b --python-exit-code 1 --python docs/make_pictures.py

@@ -157,7 +157,7 @@ def preview_material(attribute_name=None, image=None):
     if image is not None:
         src = tree.nodes.new("ShaderNodeTexImage")
         src.image = image
-        src.interpolation = "Closest"
+        src.interpolation = "Linear"
         colour = src.outputs["Color"]
     else:
         src = tree.nodes.new("ShaderNodeAttribute")

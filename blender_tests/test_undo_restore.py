@@ -229,3 +229,20 @@ def test_show_after_shade_is_off_in_background(dressed):
     before = snapshot()
     assert bpy.ops.shading_lab.shade() == {"FINISHED"}
     assert snapshot() == before
+
+
+def test_show_texture_result_then_restore(dressed):
+    """The texture target is shown through the preview material's image node."""
+    assert bpy.ops.shading_lab.shade(mode="PHONG", target="TEXTURE", resolution=64) == {"FINISHED"}
+    image = bpy.data.images["ShadingLab Sphere"]
+    before = snapshot()
+    s = bpy.context.scene.shading_lab
+    s.mode, s.target, s.resolution = "PHONG", "TEXTURE", 64
+    assert bpy.ops.shading_lab.show_result(mode="SOLID") == {"FINISHED"}  # a texture is always shown as material
+    mat = sphere().material_slots[0].material
+    assert mat.name.startswith("ShadingLab Preview")
+    tex = [n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage"]
+    assert tex and tex[0].image == image
+    assert bpy.ops.shading_lab.restore_view() == {"FINISHED"}
+    after = snapshot()
+    assert after == before

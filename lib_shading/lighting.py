@@ -208,99 +208,177 @@ def _soa(a: np.ndarray, dt, origin=None):
 
 def _shade_chunk(points, normals, valid, material, lights, viewer, options):
     dt = options.dtype
-    o = options.origin
     with np.errstate(all="ignore"):
-        px, py, pz = _soa(points, dt, o)
+        px, py, pz = _soa(points, dt, options.origin)
         nx, ny, nz = _soa(normals, dt)
-        ok = valid & np.isfinite(px) & np.isfinite(py) & np.isfinite(pz)
-        ok &= np.isfinite(nx) & np.isfinite(ny) & np.isfinite(nz)
-        # Sanitise so that no NaN can flow through arithmetic; masked anyway.
-        for arr in (px, py, pz, nx, ny, nz):
-            arr[~ok] = 0.0
+    rgb = shade_soa(px, py, pz, nx, ny, nz, valid, material, lights, viewer, options)
+    return np.stack(rgb, axis=1)
+
+
+def _pow01(t: np.ndarray, n: float, dt) -> np.ndarray:
+    """``t ** n`` for ``t (k,)`` in [0, 1] and ``n >= 0``, with ``0 ** n = 0``
+    (also for ``n = 0``: the callers zero ``t`` where there is no specular).
+
+    In float32, ``exp(n * log(t))``, which NumPy evaluates with SIMD about
+    four times faster than ``np.power`` (absolute error below 1e-7 on [0, 1]).
+    Modifies ``t`` in place and returns it.
+    """
+    if n == 0.0:
+        return np.greater(t, 0, out=np.empty(t.shape, dtype=bool)).astype(dt)
+    if n == 1.0:
+        return t
+    if dt == np.float32:
+        np.log(t, out=t)
+        np.multiply(t, dt(n), out=t)
+        return np.exp(t, out=t)
+    return np.power(t, dt(n), out=t)
+
+
+def shade_soa(px, py, pz, nx, ny, nz, valid, material: Material, lights, viewer: Viewer | None,
+              options: ShadeOptions | None = None, *, finite: bool = False):
+    """The lighting model on structure-of-arrays input (the kernel of
+    :func:`shade_points`).
+
+    - ``px, py, pz`` ``(n,) float``: world positions *minus* ``options.origin``.
+    - ``nx, ny, nz`` ``(n,) float``: unit world normals.
+    - ``valid`` ``(n,) bool`` or None: False where there is no normal (ambient only).
+    - ``finite``: the caller guarantees that every input is finite (skips the
+      checks; non-finite points otherwise get the ambient term only).
+
+    Arrays of another dtype than ``options.dtype`` are converted; inputs are
+    never modified. Returns ``[r, g, b]``, three ``(n,)`` arrays of
+    ``options.dtype``, finite. The material must be valid (``shade_points``
+    validates it); a missing viewer with Ks > 0 gives no specular here.
+    """
+    options = options or ShadeOptions()
+    dt = options.dtype
+    o = options.origin
+    P = [np.asarray(a, dtype=dt) for a in (px, py, pz)]
+    N = [np.asarray(a, dtype=dt) for a in (nx, ny, nz)]
+    n = len(P[0])
+    with np.errstate(all="ignore"):
+        ok = None if valid is None else np.asarray(valid, dtype=bool)
+        if not finite:
+            fin = np.isfinite(P[0]) & np.isfinite(P[1]) & np.isfinite(P[2])
+            fin &= np.isfinite(N[0]) & np.isfinite(N[1]) & np.isfinite(N[2])
+            ok = fin if ok is None else ok & fin
+        if ok is not None and not ok.all():
+            # No NaN may flow through arithmetic. A zero normal gives no diffuse
+            # and no specular term, so these points get the ambient term only.
+            P = [np.where(ok, a, dt(0.0)) for a in P]
+            N = [np.where(ok, a, dt(0.0)) for a in N]
+        px, py, pz = P
+        nx, ny, nz = N
 
         cd = np.asarray(material.base_color, dtype=np.float64)
         cs = np.asarray(material.specular_color, dtype=np.float64)
         ia = np.asarray(material.ambient_color, dtype=np.float64)
-        ambient = (ia * material.ka * cd).astype(dt)
-        acc = [np.full(len(px), ambient[i], dtype=dt) for i in range(3)]
+        ambient = ia * material.ka * cd
+        acc = [np.full(n, ambient[i], dtype=dt) for i in range(3)]
 
         use_spec = material.ks > 0.0 and viewer is not None
+        blinn = material.specular_model == "BLINN"
         if use_spec:
             if viewer.kind == "PERSPECTIVE":
                 cx, cy, cz = (viewer.position - o).astype(dt)
                 vx, vy, vz = cx - px, cy - py, cz - pz
-                vd = np.sqrt(vx * vx + vy * vy + vz * vz)
-                v_ok = vd > dt(MIN_DISTANCE)
-                inv = np.where(v_ok, dt(1.0) / np.where(v_ok, vd, dt(1.0)), dt(0.0))
-                vx, vy, vz = vx * inv, vy * inv, vz * inv
+                _normalize_in_place(vx, vy, vz, dt)     # 0 where the viewer is at P
             else:
-                vx, vy, vz = (np.full(len(px), c, dtype=dt) for c in viewer.direction)
-                v_ok = np.ones(len(px), dtype=bool)
-        shin = dt(material.shininess)
-        blinn = material.specular_model == "BLINN"
+                vx, vy, vz = (dt(c) for c in viewer.direction)
+            # A viewer behind the surface (N.V <= 0) sees no highlight; this
+            # also covers a viewer at P (V = 0).
+            ndv = nx * vx + ny * vy + nz * vz
+            front = ndv > 0
         physical = options.units == "PHYSICAL"
         inverse_square = options.attenuation == "INVERSE_SQUARE" or physical
+        tmp = np.empty(n, dtype=dt)
 
         for light in lights:
             if not (np.all(np.isfinite(light.color)) and np.any(light.color != 0)):
                 continue
+            att = None
             if light.kind == "SUN":
-                lx, ly, lz = (np.full(len(px), -c, dtype=dt) for c in light.axis)
-                l_ok = ok.copy()
-                att = None
+                lx, ly, lz = (dt(-c) for c in light.axis)
+                ndl = nx * lx + ny * ly + nz * lz
             else:
                 if not np.all(np.isfinite(light.position)):
                     continue
                 qx, qy, qz = (light.position - o).astype(dt)
                 lx, ly, lz = qx - px, qy - py, qz - pz
-                d2 = lx * lx + ly * ly + lz * lz
-                d = np.sqrt(d2)
-                l_ok = ok & (d > dt(MIN_DISTANCE)) & np.isfinite(d)
-                inv = np.where(l_ok, dt(1.0) / np.where(l_ok, d, dt(1.0)), dt(0.0))
-                lx, ly, lz = lx * inv, ly * inv, lz * inv
-                att = None
                 if inverse_square:
-                    att = np.where(l_ok, dt(1.0) / np.where(l_ok, d2, dt(1.0)), dt(0.0))
+                    att = np.multiply(lx, lx)
+                    att += np.multiply(ly, ly, out=tmp)
+                    att += np.multiply(lz, lz, out=tmp)
+                good = _normalize_in_place(lx, ly, lz, dt)    # 0 where the light is at P
+                if inverse_square:
+                    # 1/d^2, and 0 where the light sits at P.
+                    np.divide(dt(1.0), att, out=att, where=good)
+                    att[~good] = 0.0
                 if light.kind == "SPOT":
                     ax, ay, az = light.axis.astype(dt)
                     cos_a = -(lx * ax + ly * ay + lz * az)
                     mask = spot_mask(cos_a, light.spot_size, light.spot_blend, dt)
-                    att = mask if att is None else att * mask
-            ndl = nx * lx + ny * ly + nz * lz
-            lit = l_ok & (ndl > 0)
-            diffuse = np.where(lit, ndl, dt(0.0))
-            term_d = dt(material.kd) * diffuse
+                    att = mask if att is None else np.multiply(att, mask, out=att)
+                ndl = nx * lx
+                ndl += np.multiply(ny, ly, out=tmp)
+                ndl += np.multiply(nz, lz, out=tmp)
+            diffuse = np.maximum(ndl, dt(0.0))
             if att is not None:
-                term_d = term_d * att
+                diffuse *= att
             spec = None
             if use_spec:
-                # A viewer behind the surface (N.V <= 0) sees no highlight.
-                ndv = nx * vx + ny * vy + nz * vz
                 if blinn:
                     hx, hy, hz = lx + vx, ly + vy, lz + vz
-                    hl = np.sqrt(hx * hx + hy * hy + hz * hz)
-                    h_ok = hl > dt(MIN_DISTANCE)
-                    x = (nx * hx + ny * hy + nz * hz) / np.where(h_ok, hl, dt(1.0))
-                    s_ok = lit & v_ok & (ndv > 0) & h_ok & (x > 0)
+                    hinv = _inverse_length(hx, hy, hz, dt)
+                    t = nx * hx + ny * hy + nz * hz
+                    t *= hinv
                 else:
                     # R.V with R = 2(N.L)N - L, without forming R.
                     ldv = lx * vx + ly * vy + lz * vz
-                    x = dt(2.0) * ndl * ndv - ldv
-                    s_ok = lit & v_ok & (ndv > 0) & (x > 0)
-                x = np.clip(np.where(s_ok, x, dt(0.0)), dt(0.0), dt(1.0))
-                spec = np.where(s_ok, np.power(x, shin), dt(0.0))
-                spec = dt(material.ks) * spec
+                    t = np.multiply(ndl, ndv)
+                    t *= dt(2.0)
+                    t -= ldv
+                # spec where N.L > 0, N.V > 0 and R.V (N.H) > 0, else 0
+                # (the clip below zeroes R.V <= 0 and 0 ** n is 0).
+                t = np.where((ndl > 0) & front, t, dt(0.0))
+                np.clip(t, dt(0.0), dt(1.0), out=t)
+                spec = _pow01(t, material.shininess, dt)
                 if att is not None:
-                    spec = spec * att
+                    spec *= att
             for i in range(3):
-                il = dt(light.color[i])
-                contrib = term_d * dt(cd[i])
+                il = light.color[i]
+                acc[i] += np.multiply(diffuse, dt(il * material.kd * cd[i]), out=tmp)
                 if spec is not None:
-                    contrib = contrib + spec * dt(cs[i])
-                acc[i] += il * contrib
-        out = np.stack(acc, axis=1)
-        out[~np.isfinite(out)] = 0.0
-    return out
+                    acc[i] += np.multiply(spec, dt(il * material.ks * cs[i]), out=tmp)
+        for a in acc:
+            if not np.isfinite(a).all():
+                a[~np.isfinite(a)] = 0.0
+    return acc
+
+
+def _normalize_in_place(x, y, z, dt):
+    """Normalise the ``(n,)`` arrays ``x, y, z`` in place; rows whose length
+    is not above ``MIN_DISTANCE`` or not finite become 0. Returns the
+    ``(n,) bool`` mask of the rows that had a length."""
+    inv = _inverse_length(x, y, z, dt)
+    good = inv > 0
+    bad = None if good.all() else ~good
+    for a in (x, y, z):
+        a *= inv
+        if bad is not None:
+            a[bad] = 0.0
+    return good
+
+
+def _inverse_length(x, y, z, dt):
+    """``1 / |(x, y, z)|`` for ``(n,)`` arrays, 0 where the length is not above
+    ``MIN_DISTANCE`` or not finite."""
+    d = np.asarray(x * x + y * y + z * z, dtype=dt)
+    np.sqrt(d, out=d)
+    good = (d > dt(MIN_DISTANCE)) & np.isfinite(d)
+    out = np.zeros_like(d)
+    np.divide(dt(1.0), d, out=out, where=good)
+    return out if out.ndim else dt(out)
 
 
 def spot_mask(cos_angle: np.ndarray, spot_size: float, spot_blend: float, dt=np.float32) -> np.ndarray:

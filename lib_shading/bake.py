@@ -1,0 +1,585 @@
+"""The texture target (spec 6): FLAT, GOURAUD or PHONG shading baked in UV space.
+
+    mesh + UV map --raster.uv_to_pixel--> UV triangles in pixel space
+    --raster.Rasterizer--> covered texels, as (triangle, row) spans
+    --barycentric interpolation along each span--> per-texel values
+    --lighting.shade_soa (PHONG) --> RGBA image --fill_margin--> RGBA image
+
+Conventions (spec 6)
+--------------------
+- The image is ``(N, N, 4) float32``, linear RGBA, rows bottom-up:
+  ``image[j, i]`` is texel ``(i, j)``, whose centre is at
+  ``u = (i + 0.5) / N``, ``v = (j + 0.5) / N``. ``image.reshape(-1)`` is the
+  order of Blender's ``Image.pixels``.
+- A texel is covered when its centre lies in a UV triangle (the top-left rule
+  of :mod:`lib_shading.raster`; an edge shared by two triangles gives each
+  texel to exactly one). Covered texels have alpha 1.
+- Where UV triangles overlap, the later one (in ``mesh.tri_corners`` order,
+  Blender's ``loop_triangles``) wins; the stats count the overlapping texels
+  and carry a warning.
+- Margin: an uncovered texel whose centre lies within ``margin`` px
+  (Euclidean distance between texel centres) of a covered texel's centre
+  takes the colour of the nearest covered texel (ties: the lower column, then
+  the lower row) and alpha 1. Every other uncovered texel is (0, 0, 0, 0).
+
+Modes (spec 5)
+--------------
+- FLAT: each texel gets its face's colour (:func:`pipelines.shade_flat`).
+- GOURAUD: the corner colours of :func:`pipelines.shade_gouraud`,
+  interpolated with the texel's barycentrics.
+- PHONG: the world position and the world corner normal, interpolated with
+  the texel's barycentrics; the normal is renormalised and the model
+  (:func:`lighting.shade_soa`) is evaluated per texel. A texel whose
+  interpolated normal has zero length gets the ambient term only.
+
+The barycentrics are those of :mod:`lib_shading.raster` (of the UV triangle
+snapped to 2**-16 texel). Interpolation runs along each span the way the
+lecture's scanline does: the values at the span's first texel, plus a
+constant step per texel, both computed in float64 from the corner values.
+
+Performance
+-----------
+The image is cut into bands of rows that are baked independently (and in
+parallel by ``threads`` threads: NumPy releases the GIL in its loops). Within
+a band, work comes in chunks of about ``chunk_samples`` texels, which keeps
+the float32 temporaries of the lighting kernel in the CPU cache. Extra memory:
+about 5 bytes per texel for the coverage (int32 owner plus flags), 8 more in
+the margin fill, plus O(triangles) and O(chunk) (the image itself is the
+output: 16 bytes per texel).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import threading
+import time
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import pipelines
+from .geometry import Mesh
+from .lighting import Material, ShadeOptions, ShadingError, Viewer, needs_viewer, shade_soa
+from .raster import Rasterizer, expand, uv_to_pixel
+from .tolerances import MIN_NORMAL_LENGTH
+
+MODES = ("FLAT", "GOURAUD", "PHONG")
+MIN_RESOLUTION = 1
+MAX_RESOLUTION = 16384
+DEFAULT_RESOLUTION = 1024
+DEFAULT_MARGIN = 16
+MAX_MARGIN = 4096
+
+#: Texels (candidate bounding-box samples) per work chunk.
+CHUNK_SAMPLES = 1 << 15
+
+#: Texels per band of rows (the unit of parallel work), at most.
+BAND_TEXELS = 1 << 20
+
+
+class Cancelled(Exception):
+    """The bake was cancelled: its progress callback returned False."""
+
+
+@dataclass
+class BakeStats:
+    """What one bake did.
+
+    - ``covered``: texels covered by a UV triangle (alpha 1, shaded).
+    - ``overlapping``: texels covered by more than one UV triangle.
+    - ``margin_filled``: uncovered texels given a colour by the margin.
+    - ``samples``: covered texels counted with multiplicity (>= covered).
+    - ``seconds``: ``setup`` (normals, corner shading, raster set-up),
+      ``shade`` (rasterize, interpolate, shade), ``margin``, ``total``.
+    - ``warnings``: messages for the user (overlapping UVs).
+    """
+
+    resolution: int
+    mode: str
+    triangles: int
+    covered: int = 0
+    overlapping: int = 0
+    margin_filled: int = 0
+    samples: int = 0
+    seconds: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    subpixel_bits: int = 0
+    threads: int = 1
+
+
+@dataclass
+class BakeResult:
+    """``image (N, N, 4) float32`` (rows bottom-up) and :class:`BakeStats`.
+    Unpacks as ``image, stats = bake_texture(...)``."""
+
+    image: np.ndarray
+    stats: BakeStats
+
+    def __iter__(self):
+        yield self.image
+        yield self.stats
+
+
+def validate_resolution(resolution) -> int:
+    """An int in [1, 16384], else :class:`ShadingError`."""
+    if isinstance(resolution, (bool, np.bool_)) or not isinstance(resolution, (int, np.integer)):
+        if not (isinstance(resolution, (float, np.floating)) and float(resolution).is_integer()):
+            raise ShadingError(f"texture resolution must be a whole number of texels, got {resolution!r}")
+    value = int(resolution)
+    if not MIN_RESOLUTION <= value <= MAX_RESOLUTION:
+        raise ShadingError(
+            f"texture resolution must lie in [{MIN_RESOLUTION}, {MAX_RESOLUTION}], got {value}")
+    return value
+
+
+def validate_margin(margin) -> int:
+    """An int in [0, 4096], else :class:`ShadingError`."""
+    if isinstance(margin, (bool, np.bool_)) or not isinstance(margin, (int, np.integer)):
+        if not (isinstance(margin, (float, np.floating)) and float(margin).is_integer()):
+            raise ShadingError(f"margin must be a whole number of texels, got {margin!r}")
+    value = int(margin)
+    if not 0 <= value <= MAX_MARGIN:
+        raise ShadingError(f"margin must lie in [0, {MAX_MARGIN}] texels, got {value}")
+    return value
+
+
+def _check_inputs(mesh: Mesh, mode: str, material: Material, viewer):
+    mode = str(mode).upper()
+    if mode not in MODES:
+        raise ShadingError(f"unknown mode {mode!r}; use FLAT, GOURAUD or PHONG")
+    if mesh.uv is None:
+        raise ShadingError(
+            "the mesh has no UV map, which the texture target needs: add one "
+            "(in Edit Mode: UV > Smart UV Project) or use the vertex-colour or render target")
+    if len(mesh.uv) != mesh.n_corners:
+        raise ShadingError(f"the UV map has {len(mesh.uv)} entries for {mesh.n_corners} face corners")
+    material.validate()
+    if needs_viewer(material) and viewer is None:
+        raise ShadingError("Ks > 0 needs a viewer: add a camera to the scene (or set Ks to 0)")
+    return mode
+
+
+# --------------------------------------------------------------------------
+# Per-triangle corner tables
+
+
+@dataclass
+class _Tables:
+    """Per-triangle corner values, float64.
+
+    - ``corner`` ``(t, 3, ch)``: values at the three corners (GOURAUD: RGB;
+      PHONG: position minus ``origin``, then the normal), or None for FLAT.
+    - ``flat``   ``(t, 3)``: FLAT only, the colour of each triangle's face.
+    - ``planes`` ``(t, 3 * ch) float32`` and ``ref_x, ref_y (t,) int64``: the
+      barycentric interpolation of ``corner`` as planes in texel indices
+      relative to a reference texel (see :func:`_value_planes`).
+    """
+
+    corner: np.ndarray = None
+    flat: np.ndarray = None
+    options: ShadeOptions = None
+    planes: np.ndarray = None
+    ref_x: np.ndarray = None
+    ref_y: np.ndarray = None
+
+
+def _value_planes(bc_planes: np.ndarray, corner: np.ndarray, reference: np.ndarray):
+    """Barycentric interpolation as planes, as float32 rows.
+
+    ``bc_planes (t, 3, 3)`` from :meth:`Rasterizer.barycentric_planes`
+    (``bc[v] = P[0, v] i + P[1, v] j + P[2, v]``), ``corner (t, 3, ch)`` and
+    a reference texel ``reference (t, 2) int64`` near each triangle give
+    ``Q (t, 3 * ch) float32`` with, for channel ``c``,
+
+        value(i, j) = sum_v bc[v] corner[v, c]
+                    = Q[c + 2 ch] + Q[c] (i - i_ref) + Q[c + ch] (j - j_ref).
+
+    Working relative to a texel near the triangle keeps float32 precise; one
+    row per triangle makes the per-span gather a single row copy.
+    """
+    q = np.einsum("tpv,tvc->tpc", bc_planes, corner)                  # (t, 3, ch) float64
+    q[:, 2] += q[:, 0] * reference[:, :1] + q[:, 1] * reference[:, 1:]
+    return np.ascontiguousarray(q.reshape(len(q), -1), dtype=np.float32)
+
+
+def _reference_texels(pixel_tris: np.ndarray, width: int, height: int) -> np.ndarray:
+    """``(t, 2) int64``: a texel near each triangle (its lowest corner, clipped)."""
+    with np.errstate(invalid="ignore"):
+        lo = np.nan_to_num(np.floor(pixel_tris.min(axis=1)), nan=0.0, posinf=0.0, neginf=0.0)
+    return np.clip(lo, 0, [width - 1, height - 1]).astype(np.int64)
+
+
+def _tables(mesh: Mesh, mode: str, material, lights, viewer, normals_method, options) -> _Tables:
+    tc = mesh.tri_corners
+    if mode == "FLAT":
+        face_rgb = pipelines.shade_flat(mesh, material, lights, viewer, options)
+        return _Tables(flat=np.asarray(face_rgb, dtype=np.float64)[mesh.tri_faces])
+    if mode == "GOURAUD":
+        corner_rgb = pipelines.shade_gouraud(mesh, material, lights, viewer, normals_method, options)
+        return _Tables(corner=np.asarray(corner_rgb, dtype=np.float64)[tc])
+    # PHONG
+    world = pipelines.world_geometry(mesh, normals_method)
+    if not np.any(options.origin):
+        # Work relative to a point near the mesh, as the pipelines do.
+        options = dataclasses.replace(options, origin=world.origin)
+    with np.errstate(invalid="ignore", over="ignore"):
+        pos = world.positions[mesh.corner_verts[tc]] - options.origin       # (t, 3, 3)
+        nrm = np.where(world.corner_valid[tc][..., None], world.corner_normals[tc], 0.0)
+        # Non-finite (or float32-overflowing) corners get the ambient term only.
+        bad = ~np.all(np.isfinite(pos) & (np.abs(pos) < 1e37), axis=2)
+    pos[bad] = 0.0
+    nrm[bad] = 0.0
+    nrm[~np.all(np.isfinite(nrm), axis=2)] = 0.0
+    return _Tables(corner=np.concatenate([pos, nrm], axis=2), options=options)
+
+
+# --------------------------------------------------------------------------
+# The bake
+
+
+def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: Viewer | None,
+                 normals_method: str = "BLENDER", options: ShadeOptions | None = None,
+                 resolution: int = DEFAULT_RESOLUTION, margin: int = DEFAULT_MARGIN, *,
+                 progress=None, threads: int | None = None, margin_filler=None,
+                 chunk_samples: int = CHUNK_SAMPLES) -> BakeResult:
+    """Bake ``mesh`` shaded in ``mode`` into an ``(N, N, 4) float32`` texture.
+
+    - ``mesh``: a :class:`Mesh` with ``uv (c, 2)`` per corner (the active
+      render UV map) and, for ``normals_method="BLENDER"``, ``corner_normals``.
+    - ``mode``: ``FLAT``, ``GOURAUD`` or ``PHONG``.
+    - ``material``, ``lights``, ``viewer``, ``options``: as for
+      :func:`lighting.shade_points`.
+    - ``resolution`` N in [1, 16384]; ``margin`` in texels, in [0, 4096].
+    - ``progress(fraction)``: called from the calling thread with a fraction
+      in [0, 1]; if it returns ``False`` the bake stops and raises
+      :class:`Cancelled`.
+    - ``threads``: worker threads (default: the number of CPUs, at most 8).
+    - ``margin_filler(image, covered, margin) -> int``: replaces
+      :func:`fill_margin` (for example an OpenImageIO push-pull fill); it
+      fills ``image (N, N, 4)`` in place given ``covered (N, N) bool`` and
+      returns the number of texels it filled.
+
+    Returns a :class:`BakeResult` ``(image, stats)``. Raises
+    :class:`ShadingError` for a bad resolution, margin or mode, a mesh with no
+    UV map, bad coefficients or a missing viewer.
+    """
+    t_start = time.perf_counter()
+    n = validate_resolution(resolution)
+    margin = validate_margin(margin)
+    mode = _check_inputs(mesh, mode, material, viewer)
+    options = options or ShadeOptions()
+    threads = max(1, min(int(threads if threads is not None else (os.cpu_count() or 1)), 8))
+    report = _Progress(progress)
+    report(0.0)
+
+    tables = _tables(mesh, mode, material, lights, viewer, normals_method, options)
+    pixel_tris = uv_to_pixel(mesh.uv[mesh.tri_corners], n, n)          # (t, 3, 2) float64
+    try:
+        rast = Rasterizer(pixel_tris, n, n)
+    except ValueError as exc:
+        raise ShadingError(f"the UV map cannot be baked: {exc}") from exc
+    if tables.corner is not None:
+        reference = _reference_texels(pixel_tris, n, n)
+        tables.planes = _value_planes(rast.barycentric_planes(), tables.corner, reference)
+        tables.ref_x, tables.ref_y = reference[:, 0].copy(), reference[:, 1].copy()
+    stats = BakeStats(resolution=n, mode=mode, triangles=mesh.n_triangles,
+                      subpixel_bits=rast.subpixel_bits, threads=threads)
+    t_setup = time.perf_counter()
+
+    image = np.zeros((n, n, 4), dtype=np.float32)
+    owner = np.full((n, n), -1, dtype=np.int32)
+    baker = _BandBaker(rast, mode, tables, material, lights, viewer, options, image, owner,
+                       max(int(chunk_samples), 1))
+    band_rows = max(1, min(-(-n // (4 * threads)), BAND_TEXELS // n))
+    bands = [(r, min(r + band_rows, n)) for r in range(0, n, band_rows)]
+    results = _run(bands, baker, threads, report, lambda done: 0.9 * done / n)
+    stats.samples = sum(r[0] for r in results)
+    stats.overlapping = sum(r[1] for r in results)
+    covered = owner >= 0
+    stats.covered = int(np.count_nonzero(covered))
+    del owner
+    t_shade = time.perf_counter()
+
+    report.check(0.9)
+    if margin > 0:
+        if margin_filler is not None:
+            stats.margin_filled = int(margin_filler(image, covered, margin))
+        else:
+            stats.margin_filled = fill_margin(image, covered, margin, threads=threads,
+                                              progress=lambda f: report.check(0.9 + 0.1 * f))
+    t_end = time.perf_counter()
+    if stats.overlapping:
+        stats.warnings.append(
+            f"{stats.overlapping} texels are covered by more than one UV triangle (overlapping UVs); "
+            "the later triangle wins there")
+    stats.seconds = {"setup": t_setup - t_start, "shade": t_shade - t_setup,
+                     "margin": t_end - t_shade, "total": t_end - t_start}
+    report(1.0)
+    return BakeResult(image, stats)
+
+
+class _Progress:
+    """Calls the user's progress callback; ``False`` from it cancels."""
+
+    def __init__(self, callback):
+        self.callback = callback
+        self.cancelled = threading.Event()
+
+    def __call__(self, fraction: float) -> None:
+        if self.callback is not None and self.callback(min(max(float(fraction), 0.0), 1.0)) is False:
+            self.cancelled.set()
+            raise Cancelled("the bake was cancelled")
+
+    def check(self, fraction: float) -> None:
+        self(fraction)
+
+
+def _run(tasks, fn, threads, report: _Progress, fraction_of):
+    """Run ``fn(task, cancelled_event)`` for every ``(r0, r1)`` task; report
+    progress (``fraction_of(rows done)``) from this thread. Returns the list
+    of results in task order."""
+    results = [None] * len(tasks)
+    done_rows = 0
+    if threads == 1 or len(tasks) == 1:
+        for k, task in enumerate(tasks):
+            results[k] = fn(task, report.cancelled)
+            done_rows += task[1] - task[0]
+            report(fraction_of(done_rows))
+        return results
+    with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="shading_lab_bake") as pool:
+        futures = {pool.submit(fn, task, report.cancelled): k for k, task in enumerate(tasks)}
+        pending = set(futures)
+        try:
+            while pending:
+                finished, pending = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    k = futures[f]
+                    results[k] = f.result()
+                    done_rows += tasks[k][1] - tasks[k][0]
+                report(fraction_of(done_rows))
+        except BaseException:
+            report.cancelled.set()
+            for f in pending:
+                f.cancel()
+            raise
+    return results
+
+
+class _BandBaker:
+    """Bakes one band of rows: coverage first (who owns each texel), then
+    interpolation and shading of the owned texels."""
+
+    def __init__(self, rast: Rasterizer, mode, tables: _Tables, material, lights, viewer,
+                 options: ShadeOptions, image, owner, chunk_samples):
+        self.rast = rast
+        self.mode = mode
+        self.tables = tables
+        self.material = material
+        self.lights = list(lights)
+        self.viewer = viewer
+        self.options = tables.options or options
+        self.image = image
+        self.owner = owner
+        self.chunk = chunk_samples
+
+    def __call__(self, rows, cancelled: threading.Event):
+        """Bake rows ``r0 <= j < r1``. Returns ``(samples, overlapping texels)``."""
+        r0, r1 = rows
+        # One pass that writes the owner map and shades. Chunks come in
+        # ascending triangle order, so across chunks the later triangle wins;
+        # within a chunk, duplicate writes have no defined winner, so overlaps
+        # (covered texels < samples) send the band through a careful pass.
+        samples = self._pass(rows, cancelled, write_owner=True, only_owned=False)
+        if cancelled.is_set():
+            return samples, 0
+        overlap = 0
+        if int(np.count_nonzero(self.owner[r0:r1] >= 0)) != samples:
+            self.owner[r0:r1] = -1
+            cov = self.rast.coverage(rows, owner=self.owner, max_samples=self.chunk)
+            overlap = cov.overlap
+            self._pass(rows, cancelled, write_owner=False, only_owned=True)
+        return samples, overlap
+
+    def _pass(self, rows, cancelled, write_owner, only_owned):
+        n = self.rast.width
+        owner_flat = self.owner.reshape(-1)
+        # RGBA texels as 16-byte items: a 1-D scatter of those is several times
+        # faster than a scatter of (k, 4) rows.
+        texels = self.image.reshape(-1).view(_TEXEL)
+        samples = 0
+        for sp in self.rast.spans(rows, self.chunk):
+            if cancelled.is_set():
+                break
+            rep, off = expand(sp.length)
+            pixel = (sp.row * n + sp.x0)[rep]
+            pixel += off                                            # (k,) int64 flat texel index
+            samples += len(pixel)
+            if write_owner:
+                owner_flat[pixel] = sp.tri[rep]
+            if only_owned:
+                keep = owner_flat[pixel] == sp.tri[rep]
+                rep, off, pixel = rep[keep], off[keep], pixel[keep]
+            rgba = np.empty((len(pixel), 4), dtype=np.float32)
+            self._shade(sp, rep, off, rgba)
+            rgba[:, 3] = 1.0
+            texels[pixel] = rgba.reshape(-1).view(_TEXEL)
+        return samples
+
+    def _shade(self, sp, rep, off, rgba):
+        """Colours of the samples ``(rep (k,) span index, off (k,) offset in
+        span)`` of the spans ``sp``, written to ``rgba[:, :3]`` (``(k, 4) float32``)."""
+        if self.mode == "FLAT":
+            face_rgb = self.tables.flat[sp.tri].astype(np.float32)       # (s, 3)
+            np.take(face_rgb, rep, axis=0, out=rgba[:, :3])
+            return
+        # Values at each span's first texel, and their step per texel in +x.
+        ch = self.tables.planes.shape[1] // 3
+        q = np.take(self.tables.planes, sp.tri, axis=0).T.copy()        # (3 ch, s) float32
+        dx = (sp.x0 - self.tables.ref_x[sp.tri]).astype(np.float32)      # (s,) texels from the reference
+        dy = (sp.row - self.tables.ref_y[sp.tri]).astype(np.float32)
+        step = q[:ch]                                                    # (ch, s) per +1 texel in x
+        start = q[:ch] * dx
+        start += q[ch:2 * ch] * dy
+        start += q[2 * ch:]                                              # (ch, s) at each span's x0
+        off32 = off.astype(np.float32)
+        values = []
+        for c in range(len(start)):
+            v = start[c][rep]
+            v += step[c][rep] * off32
+            values.append(v)
+        if self.mode == "PHONG":
+            px, py, pz, nx, ny, nz = values
+            _renormalize(nx, ny, nz)
+            values = shade_soa(px, py, pz, nx, ny, nz, None, self.material, self.lights, self.viewer,
+                               self.options, finite=True)
+        for c in range(3):
+            rgba[:, c] = values[c]
+
+
+_TEXEL = np.dtype("V16")   # one RGBA float32 texel
+
+
+def _renormalize(nx, ny, nz):
+    """Normalise ``(k,) float32`` normals in place; zero-length ones become 0
+    (they get the ambient term only)."""
+    length = nx * nx
+    length += ny * ny
+    length += nz * nz
+    np.sqrt(length, out=length)
+    good = length > np.float32(MIN_NORMAL_LENGTH)
+    inv = np.zeros_like(length)
+    np.divide(np.float32(1.0), length, out=inv, where=good)
+    nx *= inv
+    ny *= inv
+    nz *= inv
+
+
+# --------------------------------------------------------------------------
+# Margin
+
+
+def fill_margin(image: np.ndarray, covered: np.ndarray, margin: int, *, threads: int = 1,
+                progress=None) -> int:
+    """Fill the uncovered texels near covered ones, in place.
+
+    - ``image`` ``(H, W, 4) float32``: RGBA, alpha 1 on covered texels.
+    - ``covered`` ``(H, W) bool``.
+    - ``margin``: the reach in texels (Euclidean distance between texel
+      centres, ``<= margin``).
+
+    Each uncovered texel within reach gets the RGB of its nearest covered
+    texel (ties: the lower column, then the lower row) and alpha 1. Exact:
+    a separable distance transform, first per column (nearest covered texel
+    above or below, by running maxima), then per row over the ``2 margin + 1``
+    column offsets. Returns the number of texels filled. This is the NumPy
+    implementation; :func:`bake_texture` accepts another (``margin_filler``).
+    """
+    h, w = covered.shape
+    m = int(margin)
+    if m <= 0 or not covered.any():
+        return 0
+    near_row = _nearest_in_column(covered, m, threads)        # (H, W) int32, -1 beyond reach
+    d2_dtype = np.int16 if 2 * (m + 1) ** 2 < np.iinfo(np.int16).max else np.int32
+    far = np.iinfo(d2_dtype).max // 2
+    image_flat = image.reshape(-1, 4)
+    block = max(1, min(h, (1 << 18) // max(w, 1)))
+    blocks = [(r, min(r + block, h)) for r in range(0, h, block)]
+    filled = [0] * len(blocks)
+
+    def run(k):
+        r0, r1 = blocks[k]
+        rows = np.arange(r0, r1)[:, None]
+        src = near_row[r0:r1]
+        has = src >= 0
+        if not has.any():
+            return 0
+        g2 = np.full((r1 - r0, w + 2 * m), far, dtype=d2_dtype)
+        g = np.abs(rows - src)
+        g2[:, m:m + w] = np.where(has, g * g, far)
+        best = np.full((r1 - r0, w), far, dtype=d2_dtype)
+        arg = np.zeros((r1 - r0, w), dtype=np.int16)
+        cand = np.empty_like(best)
+        less = np.empty(best.shape, dtype=bool)
+        for dx in range(-m, m + 1):
+            np.add(g2[:, m + dx:m + dx + w], d2_dtype(dx * dx), out=cand)
+            np.less(cand, best, out=less)
+            np.copyto(best, cand, where=less)
+            np.copyto(arg, dx, where=less)
+        target = ~covered[r0:r1] & (best <= m * m)
+        tj, ti = np.nonzero(target)
+        if len(tj) == 0:
+            return 0
+        si = ti + arg[tj, ti]
+        sj = near_row[tj + r0, si]
+        dst = (tj + r0) * w + ti
+        image_flat[dst, :3] = image_flat[sj * w + si, :3]
+        image_flat[dst, 3] = 1.0
+        return len(dst)
+
+    if threads > 1 and len(blocks) > 1:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            for k, count in enumerate(pool.map(run, range(len(blocks)))):
+                filled[k] = count
+                if progress is not None:
+                    progress((k + 1) / len(blocks))
+    else:
+        for k in range(len(blocks)):
+            filled[k] = run(k)
+            if progress is not None:
+                progress((k + 1) / len(blocks))
+    return int(sum(filled))
+
+
+def _nearest_in_column(covered: np.ndarray, reach: int, threads: int = 1) -> np.ndarray:
+    """``(H, W) int32``: the row of the nearest covered texel in the same
+    column (the lower one on a tie), or -1 if none lies within ``reach`` rows."""
+    h, w = covered.shape
+    out = np.empty((h, w), dtype=np.int32)
+    rows = np.arange(h, dtype=np.int32)[:, None]
+    big = np.int32(2 * h + 2 * reach + 2)
+    step = max(1, (1 << 18) // max(h, 1))
+
+    def run(c0):
+        c1 = min(c0 + step, w)
+        cov = covered[:, c0:c1]
+        below = np.where(cov, rows, -big)
+        np.maximum.accumulate(below, axis=0, out=below)
+        above = np.where(cov, rows, big)
+        above = np.minimum.accumulate(above[::-1], axis=0)[::-1]
+        d_below = rows - below
+        d_above = above - rows
+        pick_below = d_below <= d_above
+        nearest = np.where(pick_below, below, above)
+        dist = np.where(pick_below, d_below, d_above)
+        out[:, c0:c1] = np.where(dist <= reach, nearest, -1)
+
+    starts = list(range(0, w, step))
+    if threads > 1 and len(starts) > 1:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            list(pool.map(run, starts))
+    else:
+        for c0 in starts:
+            run(c0)
+    return out

@@ -1,0 +1,447 @@
+"""Exact, vectorised triangle rasterization in pixel space.
+
+Used by the texture target (UV space) and meant for a camera-view renderer.
+
+Coordinates ("pixel space")
+---------------------------
+Float64 ``(x, y)``. Pixel ``(i, j)`` covers ``[i, i+1) x [j, j+1)``; its
+*sample* is its centre ``(i + 0.5, j + 0.5)``. ``y`` points up and row
+``j = 0`` is the bottom row, as in Blender's ``Image.pixels``. The flat pixel
+index is ``j * width + i``. :func:`uv_to_pixel` maps UV to pixel space
+(``x = u * width``, ``y = v * height``), so texel ``i`` has its centre at
+``u = (i + 0.5) / width`` as spec 6 says.
+
+Coverage rule
+-------------
+A sample is covered when it lies inside the triangle, either winding. A sample
+exactly on an edge belongs to the triangle only if the edge is a *left* edge
+(the interior lies on its +x side) or a *top* edge (a horizontal edge with the
+interior below it, -y): the top-left rule, written for y up. So an edge
+shared by two triangles gives each of its samples to exactly one of them, and
+a vertex shared by a fan gives its sample to exactly one triangle. In
+scanline terms: a row ``y`` is in the triangle when ``ymin < y <= ymax`` and a
+sample ``x`` of that row when ``x_left <= x < x_right``. Zero-area triangles
+cover nothing; triangles with a non-finite coordinate cover nothing.
+
+The test is exact. The vertices are snapped to a fixed-point grid of
+``2**-s`` pixel (``s`` = :func:`subpixel_bits`, 16 for every ordinary UV map,
+fewer only when some vertex lies very far outside the image) and the edge
+functions are evaluated in int64 without any rounding, as GPUs do. Snapping
+moves a vertex by at most ``2**-(s+1)`` pixel (8e-6 pixel for ``s = 16``),
+and because shared vertices snap to the same point, no gap or double cover
+can open along a shared edge.
+
+Barycentrics
+------------
+The barycentric coordinates ``bc (k, 3)`` are those of the sample in the
+snapped triangle, in the triangle's own vertex order, ``bc[:, v]`` being the
+weight of vertex ``v``. They lie in [0, 1] (up to float32 rounding) and sum
+to 1 for every covered sample; nothing is extrapolated, even for slivers.
+
+Order, overlap and memory
+-------------------------
+Fragments come in ascending triangle order (within a triangle: by row, then
+x), so when results are written in the order they come, a later triangle wins
+where triangles overlap; :meth:`Rasterizer.coverage` resolves that explicitly
+and counts the pixels covered more than once.
+
+Work is cut into chunks of about ``max_samples`` candidate samples
+(bounding-box area): small triangles are batched many to a chunk, a large one
+is split into blocks of rows. Each chunk is processed as (triangle, row)
+spans whose exact integer end points are computed for all spans of the chunk
+at once; samples are then expanded from spans. So peak memory is
+O(triangles) for the set-up plus O(max_samples) per chunk, independent of the
+image size, and no Python loop runs per pixel or per triangle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterator, NamedTuple
+
+import numpy as np
+
+#: Candidate samples (bounding-box area) per chunk.
+DEFAULT_MAX_SAMPLES = 1 << 16
+
+#: Largest number of subpixel bits used by the fixed-point snap.
+MAX_SUBPIXEL_BITS = 16
+
+#: Snapped coordinates are kept below 2**_L_MAX so that every product in the
+#: edge functions fits in int64 (see :func:`subpixel_bits`).
+_L_MAX = 29
+
+
+def uv_to_pixel(uv, width: int, height: int) -> np.ndarray:
+    """UV to pixel space: ``x = u * width``, ``y = v * height``.
+
+    ``uv (..., 2) float`` -> ``(..., 2) float64``. Texel ``(i, j)``, whose
+    centre is ``((i + 0.5) / width, (j + 0.5) / height)`` in UV, has its
+    centre at ``(i + 0.5, j + 0.5)`` in pixel space; row 0 is the bottom row
+    (v = 0), as in Blender's ``Image.pixels``.
+    """
+    uv = np.asarray(uv, dtype=np.float64)
+    return uv * np.array([float(width), float(height)])
+
+
+class Spans(NamedTuple):
+    """One chunk of covered runs, each a (triangle, row) pair.
+
+    - ``tri``    ``(s,) int64``: triangle index (into the input triangles).
+    - ``row``    ``(s,) int64``: pixel row ``j``.
+    - ``x0``     ``(s,) int64``: first covered column ``i``.
+    - ``length`` ``(s,) int64``: number of covered samples, >= 1.
+    - ``bc0``    ``(s, 3) float64``: barycentrics of the sample ``(x0, row)``
+      (None unless asked for).
+    - ``dbc``    ``(s, 3) float64``: their change per pixel in +x, so the
+      sample ``x0 + d`` has ``bc0 + d * dbc`` (None unless asked for).
+    """
+
+    tri: np.ndarray
+    row: np.ndarray
+    x0: np.ndarray
+    length: np.ndarray
+    bc0: np.ndarray = None
+    dbc: np.ndarray = None
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.length.sum())
+
+
+class Fragments(NamedTuple):
+    """One chunk of covered samples.
+
+    - ``pixel`` ``(k,) int64``: flat pixel index ``j * width + i``.
+    - ``tri``   ``(k,) int64``: triangle index.
+    - ``bc``    ``(k, 3) float32``: barycentrics (None unless asked for).
+    """
+
+    pixel: np.ndarray
+    tri: np.ndarray
+    bc: np.ndarray = None
+
+
+@dataclass
+class Coverage:
+    """Result of :meth:`Rasterizer.coverage`.
+
+    - ``owner``   ``(height, width) int32``: the triangle that covers each
+      pixel (the highest index where several do), -1 where none does.
+    - ``overlap`` ``int``: number of pixels covered by more than one triangle.
+    - ``samples`` ``int``: number of covered samples, counted with multiplicity.
+    """
+
+    owner: np.ndarray
+    overlap: int
+    samples: int
+
+
+def subpixel_bits(pixel_tris, width: int, height: int) -> int:
+    """The fixed-point precision ``s`` (vertices are snapped to ``2**-s`` px).
+
+    ``s = min(16, 29 - e)`` where ``2**e`` bounds the absolute value of every
+    coordinate of the triangles that can touch the image, and the image size.
+    Then every snapped value is below ``2**29`` and every product of the edge
+    functions below ``2**62``. Raises ``ValueError`` when a coordinate is so
+    far out (beyond ``2**28`` px) that ``s`` would fall below 1.
+    """
+    return _prepare(np.asarray(pixel_tris, dtype=np.float64).reshape(-1, 3, 2), int(width), int(height))[1]
+
+
+def _prepare(tris: np.ndarray, width: int, height: int):
+    """Cull triangles that cannot touch the image; choose the snap precision.
+
+    Returns ``(candidates (m,) int64, s)``.
+    """
+    with np.errstate(invalid="ignore"):
+        finite = np.isfinite(tris).all(axis=(1, 2))
+        x = tris[:, :, 0]
+        y = tris[:, :, 1]
+        # Conservative: exact culling happens on the snapped coordinates.
+        near = finite & (x.max(axis=1) >= 0.0) & (x.min(axis=1) <= width) \
+            & (y.max(axis=1) >= 0.0) & (y.min(axis=1) <= height)
+    candidates = np.flatnonzero(near).astype(np.int64)
+    bound = float(max(width, height, 1))
+    if len(candidates):
+        bound = max(bound, float(np.abs(tris[candidates]).max()))
+    e = math.frexp(bound)[1]  # bound < 2**e
+    s = min(MAX_SUBPIXEL_BITS, _L_MAX - e)
+    if s < 1:
+        raise ValueError(
+            f"triangle coordinates reach {bound:.3g} px, too far outside the "
+            f"{width}x{height} image to rasterize exactly"
+        )
+    return candidates, s
+
+
+class Rasterizer:
+    """Triangles in pixel space, set up once, rasterized on demand.
+
+    ``pixel_tris (t, 3, 2) float`` are the vertex coordinates in pixel space
+    (see the module docstring); ``width``, ``height`` the image size.
+
+    The set-up keeps O(t) int64 arrays: snapped vertices, the edge functions
+    ``E_k(X, Y) = alpha_k * X + gamma_k * Y + const_k`` of the three edges
+    (``k`` opposite vertex ``k``, signed so that E > 0 inside, with the
+    top-left tie-break folded into ``const_k``) and the clipped pixel
+    bounding box.
+    """
+
+    def __init__(self, pixel_tris, width: int, height: int):
+        width, height = int(width), int(height)
+        if width < 1 or height < 1:
+            raise ValueError(f"image size must be at least 1x1, got {width}x{height}")
+        self.width, self.height = width, height
+        tris = np.asarray(pixel_tris, dtype=np.float64).reshape(-1, 3, 2)
+        self.n_triangles = len(tris)
+        cand, s = _prepare(tris, width, height)
+        self.subpixel_bits = s
+        step = 1 << s
+        half = 1 << (s - 1)
+        self._step, self._half = step, half
+
+        scale = float(step)
+        X = np.rint(tris[cand, :, 0] * scale).astype(np.int64)   # (m, 3) snapped x
+        Y = np.rint(tris[cand, :, 1] * scale).astype(np.int64)   # (m, 3) snapped y
+        area2 = (X[:, 1] - X[:, 0]) * (Y[:, 2] - Y[:, 0]) - (Y[:, 1] - Y[:, 0]) * (X[:, 2] - X[:, 0])
+
+        # Sample rows j with Ys = step*j + half in (Ymin, Ymax], columns whose
+        # Xs lies in [Xmin, Xmax]; clipped to the image.
+        j0 = np.maximum((Y.min(axis=1) - half) // step + 1, 0)
+        j1 = np.minimum((Y.max(axis=1) - half) // step, height - 1)
+        i0 = np.maximum(-((half - X.min(axis=1)) // step), 0)
+        i1 = np.minimum((X.max(axis=1) - half) // step, width - 1)
+        keep = (area2 != 0) & (j0 <= j1) & (i0 <= i1)
+
+        self.tri_index = cand[keep]                    # (m,) int64 triangle ids, ascending
+        X, Y, area2 = X[keep], Y[keep], area2[keep]
+        self.j0, self.j1 = j0[keep], j1[keep]          # (m,) int64 row range
+        self.i0, self.i1 = i0[keep], i1[keep]          # (m,) int64 column range
+        sigma = np.sign(area2)                         # +1 counter-clockwise (y up), -1 clockwise
+        self.area2 = np.abs(area2)                     # (m,) int64, twice the snapped area in step^2 units
+
+        a = np.array([1, 2, 0])
+        b = np.array([2, 0, 1])
+        dX = X[:, b] - X[:, a]                         # (m, 3) edge k runs from vertex a[k] to b[k]
+        dY = Y[:, b] - Y[:, a]
+        alpha = -sigma[:, None] * dY                   # dE/dX
+        gamma = sigma[:, None] * dX                    # dE/dY
+        const = sigma[:, None] * (dY * X[:, a] - dX * Y[:, a])
+        # Top-left rule: include E == 0 when the interior normal (alpha, gamma)
+        # points to +x (left edge) or, for a horizontal edge, to -y (top edge).
+        tie = ((alpha > 0) | ((alpha == 0) & (gamma < 0))).astype(np.int64)
+        # Sample (i, j) with Ys = step*j + half: E = D*i + gamma*Ys + K, where
+        # D = alpha*step and K = const + tie + alpha*half.
+        D = alpha * step
+        K = const + tie + alpha * half
+        # Barycentric planes: bc_k(i, j) = E_k (no tie-break) / 2A
+        #                                = A_k * i + B_k * j + C_k   (float64).
+        area2f = self.area2.astype(np.float64)[:, None]
+        self._bc_planes = np.stack([
+            D.astype(np.float64) / area2f,
+            (gamma * step).astype(np.float64) / area2f,
+            (K - tie + gamma * half).astype(np.float64) / area2f,
+        ], axis=1)                                     # (m, 3 [A, B, C], 3 [vertex]) float64
+
+        # Span end points. On row Ys, E_k > 0 reads i >= lo_k for a left edge
+        # (D > 0) and i <= hi_k for a right edge (D < 0), with
+        #     lo_k = nc // D + 1,   hi_k = -(nc // -D) - 1,   nc = -(gamma*Ys + K),
+        # so lo = max(q_left) + 1 and hi = -max(q_right) - 1 with q = nc // abs(D).
+        # Every triangle has one or two left and one or two right edges; an
+        # unused slot gets nc = -2**61 (no bound). A horizontal edge bounds
+        # nothing inside the row range: a bottom edge excludes exactly the rows
+        # Ys <= Ymin and a top edge admits every row Ys <= Ymax.
+        m = len(self.tri_index)
+        order = np.argsort(-np.sign(alpha), axis=1, kind="stable")    # left edges first, right edges last
+        srt = lambda arr: np.take_along_axis(arr, order, axis=1)
+        kind_s, g_s, k_s, d_s = srt(np.sign(alpha)), srt(gamma), srt(K), srt(np.abs(D))
+        n_left = np.count_nonzero(alpha > 0, axis=1)
+        n_right = np.count_nonzero(alpha < 0, axis=1)
+        rows = np.arange(m)
+        no_bound = -(1 << 61)
+        slots = []
+        # left slot 1: column 0; left slot 2: column 1 if two left edges.
+        # right slot 1: column 2; right slot 2: column 1 if two right edges.
+        for col, use in ((0, n_left >= 1), (1, n_left == 2), (2, n_right >= 1), (1, n_right == 2)):
+            gN = np.where(use, -g_s[rows, col], 0)
+            kN = np.where(use, -k_s[rows, col], no_bound)
+            den = np.where(use, d_s[rows, col], 1)
+            slots.append((gN, kN, den))
+        assert np.all(kind_s[:, 0][n_left >= 1] > 0) and np.all(kind_s[:, 2][n_right >= 1] < 0)
+        self._slots = slots                            # 4 x (gN, kN, den), each (m,) int64
+
+    def barycentric_planes(self) -> np.ndarray:
+        """``(t, 3, 3) float64``: for every input triangle, the planes of its
+        barycentrics in pixel indices, ``bc[v] = P[0, v] * i + P[1, v] * j +
+        P[2, v]`` at the sample of pixel ``(i, j)`` (of the snapped triangle).
+        Zero for triangles that cover nothing."""
+        out = np.zeros((self.n_triangles, 3, 3))
+        out[self.tri_index] = self._bc_planes
+        return out
+
+    # ------------------------------------------------------------------ spans
+    def _select(self, rows):
+        """Set-up rows (into the kept triangles) that touch ``rows``, and their
+        row ranges clipped to it."""
+        if rows is None:
+            return np.arange(len(self.tri_index)), self.j0, self.j1
+        r0, r1 = int(rows[0]), int(rows[1])
+        sel = np.flatnonzero((self.j1 >= r0) & (self.j0 < r1))
+        return sel, np.maximum(self.j0[sel], r0), np.minimum(self.j1[sel], r1 - 1)
+
+    def spans(self, rows=None, max_samples: int = DEFAULT_MAX_SAMPLES,
+              barycentrics: bool = False) -> Iterator[Spans]:
+        """Yield :class:`Spans` chunks in ascending triangle order.
+
+        ``rows = (r0, r1)`` restricts the work to pixel rows ``r0 <= j < r1``
+        (the image is cut into bands that way, for threads). Each chunk holds
+        the spans of about ``max_samples`` candidate samples.
+        """
+        max_samples = max(int(max_samples), 1)
+        sel, jlo, jhi = self._select(rows)
+        if len(sel) == 0:
+            return
+        n_rows = jhi - jlo + 1
+        width = self.i1[sel] - self.i0[sel] + 1
+        # Work items: one per triangle, or blocks of rows of a large triangle.
+        rows_per_item = np.maximum(max_samples // width, 1)
+        n_items = -(-n_rows // rows_per_item)
+        item = np.repeat(np.arange(len(sel)), n_items)
+        first_item = np.cumsum(n_items) - n_items
+        block = np.arange(len(item)) - np.repeat(first_item, n_items)
+        item_r0 = jlo[item] + block * rows_per_item[item]
+        item_nr = np.minimum(rows_per_item[item], jhi[item] - item_r0 + 1)
+        cost = item_nr * width[item]
+        chunk_of = (np.cumsum(cost) - 1) // max_samples
+        cuts = np.flatnonzero(np.diff(chunk_of)) + 1
+        bounds = np.concatenate([[0], cuts, [len(item)]])
+        for c in range(len(bounds) - 1):
+            lo, hi = bounds[c], bounds[c + 1]
+            sp = self._chunk_spans(sel[item[lo:hi]], item_r0[lo:hi], item_nr[lo:hi], barycentrics)
+            if sp is not None:
+                yield sp
+
+    def _chunk_spans(self, t, r0, nr, barycentrics):
+        """Spans of items (set-up row ``t (n,)``, first row ``r0 (n,)``,
+        row count ``nr (n,)``)."""
+        t_pair = np.repeat(t, nr)                                  # (P,) set-up row of each pair
+        first = np.cumsum(nr) - nr
+        j = np.repeat(r0 - first, nr)
+        j += np.arange(len(t_pair))                                # (P,) pixel row
+        ys = j * self._step
+        ys += self._half                                           # (P,) snapped sample y
+        q = []
+        for gN, kN, den in self._slots:
+            nc = gN[t_pair] * ys
+            nc += kN[t_pair]
+            q.append(np.floor_divide(nc, den[t_pair], out=nc))    # exact floor division
+        lo = np.maximum(q[0], q[1])
+        lo += 1
+        np.maximum(lo, 0, out=lo)
+        hi = np.maximum(q[2], q[3])                               # hi = min_k(-q_k - 1)
+        np.negative(hi, out=hi)
+        hi -= 1
+        np.minimum(hi, self.width - 1, out=hi)
+        length = hi - lo
+        length += 1
+        good = length > 0
+        if not good.all():
+            t_pair, j, lo, length = t_pair[good], j[good], lo[good], length[good]
+        if len(t_pair) == 0:
+            return None
+        bc0 = dbc = None
+        if barycentrics:
+            planes = self._bc_planes[t_pair]                       # (s, 3, 3)
+            dbc = planes[:, 0]
+            bc0 = dbc * lo[:, None]
+            bc0 += planes[:, 1] * j[:, None]
+            bc0 += planes[:, 2]
+        return Spans(self.tri_index[t_pair], j, lo, length, bc0, dbc)
+
+    # -------------------------------------------------------------- fragments
+    def fragments(self, rows=None, max_samples: int = DEFAULT_MAX_SAMPLES,
+                  barycentrics: bool = True) -> Iterator[Fragments]:
+        """Yield :class:`Fragments` (covered samples) in ascending triangle order."""
+        for sp in self.spans(rows, max_samples, barycentrics):
+            rep, off = expand(sp.length)
+            pixel = (sp.row * self.width + sp.x0)[rep] + off
+            bc = None
+            if barycentrics:
+                bc = (sp.bc0[rep] + sp.dbc[rep] * off[:, None].astype(np.float64)).astype(np.float32)
+            yield Fragments(pixel, sp.tri[rep], bc)
+
+    # --------------------------------------------------------------- coverage
+    def coverage(self, rows=None, owner: np.ndarray | None = None,
+                 max_samples: int = DEFAULT_MAX_SAMPLES) -> Coverage:
+        """Which triangle covers each pixel; later (higher index) wins.
+
+        ``owner`` may be given as a ``(height, width) int32`` array to fill (only
+        the rows in ``rows`` are written; it must hold -1 there). Returns a
+        :class:`Coverage` whose ``overlap`` counts the pixels of ``rows``
+        covered more than once.
+        """
+        if owner is None:
+            owner = np.full((self.height, self.width), -1, dtype=np.int32)
+        r0, r1 = (0, self.height) if rows is None else (int(rows[0]), int(rows[1]))
+        flat = owner.reshape(-1)
+        samples = 0
+        # Fast path: plain writes. Chunks come in ascending triangle order, so
+        # between chunks the later triangle wins; inside a chunk, duplicate
+        # indices make the winner unspecified, so we check afterwards: if the
+        # number of covered pixels equals the number of samples, nothing overlaps.
+        for fr in self.fragments((r0, r1), max_samples, barycentrics=False):
+            flat[fr.pixel] = fr.tri
+            samples += len(fr.pixel)
+        covered = int(np.count_nonzero(owner[r0:r1] >= 0))
+        if covered == samples:
+            return Coverage(owner, 0, samples)
+        # Overlaps: redo with explicit resolution.
+        owner[r0:r1] = -1
+        multi = np.zeros((r1 - r0) * self.width, dtype=bool)
+        base = r0 * self.width
+        for fr in self.fragments((r0, r1), max_samples, barycentrics=False):
+            tri = fr.tri.astype(np.int32)
+            prev = flat[fr.pixel]
+            flat[fr.pixel] = tri
+            got = flat[fr.pixel]
+            lost = got != tri
+            if lost.any():
+                np.maximum.at(flat, fr.pixel[lost], tri[lost])
+                multi[fr.pixel[lost] - base] = True
+            multi[fr.pixel[prev >= 0] - base] = True
+        return Coverage(owner, int(np.count_nonzero(multi)), samples)
+
+
+def expand(length: np.ndarray):
+    """Span lengths to samples.
+
+    ``length (s,) int64`` -> ``(rep (k,) int64, off (k,) int64)`` where
+    ``k = length.sum()``, ``rep`` is the span of each sample and ``off`` its
+    offset within the span.
+    """
+    k = int(length.sum())
+    rep = np.repeat(np.arange(len(length)), length)
+    first = np.cumsum(length) - length
+    off = np.arange(k, dtype=np.int64) - first[rep]
+    return rep, off
+
+
+def rasterize(pixel_tris, width: int, height: int, *, barycentrics: bool = True,
+              max_samples: int = DEFAULT_MAX_SAMPLES) -> Iterator[Fragments]:
+    """Covered samples of triangles in pixel space.
+
+    ``pixel_tris (t, 3, 2) float64``: vertex coordinates in pixel space (pixel
+    ``(i, j)`` has its centre at ``(i + 0.5, j + 0.5)``). Yields
+    :class:`Fragments` ``(pixel (k,) int64, tri (k,) int64, bc (k, 3)
+    float32)`` chunks in ascending triangle order, each from about
+    ``max_samples`` candidate samples. See the module docstring for the
+    coverage rule.
+    """
+    yield from Rasterizer(pixel_tris, width, height).fragments(None, max_samples, barycentrics)
+
+
+def coverage(pixel_tris, width: int, height: int) -> Coverage:
+    """:meth:`Rasterizer.coverage` of the whole image."""
+    return Rasterizer(pixel_tris, width, height).coverage()

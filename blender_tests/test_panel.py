@@ -235,3 +235,35 @@ def test_progress_callback(scene, extension):
     params = scene.shading_lab.to_params()
     assert not progress.looks_heavy(obj, params)
     assert progress.looks_heavy(obj, params.with_overrides(target="TEXTURE", resolution=4096))
+
+
+def test_progress_begins_lazily_and_always_ends(scene, extension):
+    """With a window (forced here: background mode has none to draw in) the
+    indicator begins on the first call after the delay, and ends on exit."""
+    progress = extension.addon.progress
+    p = progress.Progress(bpy.context.window_manager, heavy=False, delay=0.0)
+    p.enabled = True
+    with p:
+        assert not p.started
+        p(0.25)
+        assert p.started and p.last == 0.25
+    assert not p.started
+    slow = progress.Progress(bpy.context.window_manager, heavy=False, delay=3600.0)
+    slow.enabled = True
+    slow(0.5)
+    assert not slow.started  # a quick shade never flashes a progress bar
+
+
+def test_shade_operator_reports_progress(scene, extension, monkeypatch):
+    progress = extension.addon.progress
+    made = []
+
+    class Recording(progress.Progress):
+        def __init__(self, *args, **kw):
+            super().__init__(*args, **kw)
+            made.append(self)
+
+    monkeypatch.setattr(progress, "Progress", Recording)
+    assert bpy.ops.shading_lab.shade(mode="PHONG", target="TEXTURE", resolution=64) == {"FINISHED"}
+    assert len(made) == 1 and made[0].calls > 0 and made[0].last == pytest.approx(1.0)
+    assert not made[0].started

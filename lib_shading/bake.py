@@ -29,7 +29,7 @@ Modes (spec 5)
   interpolated with the texel's barycentrics.
 - PHONG: the world position and the world corner normal, interpolated with
   the texel's barycentrics; the normal is renormalised and the model
-  (:func:`lighting.shade_soa`) is evaluated per texel. A texel whose
+  (:func:`lighting.shade_rows`) is evaluated per texel. A texel whose
   interpolated normal has zero length gets the ambient term only.
 
 The barycentrics are those of :mod:`lib_shading.raster` (of the UV triangle
@@ -61,7 +61,7 @@ import numpy as np
 
 from . import pipelines
 from .geometry import Mesh
-from .lighting import Material, ShadeOptions, ShadingError, Viewer, needs_viewer, shade_soa
+from .lighting import Material, ShadeOptions, ShadingError, Viewer, needs_viewer, shade_rows
 from .raster import Rasterizer, expand, uv_to_pixel
 from .tolerances import MIN_NORMAL_LENGTH
 
@@ -72,8 +72,11 @@ DEFAULT_RESOLUTION = 1024
 DEFAULT_MARGIN = 16
 MAX_MARGIN = 4096
 
-#: Texels (candidate bounding-box samples) per work chunk.
-CHUNK_SAMPLES = 1 << 15
+#: Texels (candidate bounding-box samples) per work chunk. Large chunks keep
+#: the share of time in Python (which holds the GIL) small, so that threads
+#: scale; measured best at 2**18 on a 2-core machine (2**15 is ~10% faster
+#: with one thread and no faster with two).
+CHUNK_SAMPLES = 1 << 18
 
 #: Texels per band of rows (the unit of parallel work), at most.
 BAND_TEXELS = 1 << 20
@@ -444,16 +447,15 @@ class _BandBaker:
         start += q[ch:2 * ch] * dy
         start += q[2 * ch:]                                              # (ch, s) at each span's x0
         off32 = off.astype(np.float32)
-        values = []
-        for c in range(len(start)):
-            v = start[c][rep]
-            v += step[c][rep] * off32
-            values.append(v)
+        values = np.empty((ch, len(rep)), dtype=np.float32)           # (ch, k) one row per channel
+        for c in range(ch):
+            np.take(start[c], rep, out=values[c])
+            values[c] += np.take(step[c], rep) * off32
         if self.mode == "PHONG":
-            px, py, pz, nx, ny, nz = values
-            _renormalize(nx, ny, nz)
-            values = shade_soa(px, py, pz, nx, ny, nz, None, self.material, self.lights, self.viewer,
-                               self.options, finite=True)
+            points, normals = values[:3], values[3:]                    # (3, k) each
+            _renormalize(normals)
+            values = shade_rows(points, normals, None, self.material, self.lights, self.viewer,
+                                self.options, finite=True)
         for c in range(3):
             rgba[:, c] = values[c]
 
@@ -461,19 +463,16 @@ class _BandBaker:
 _TEXEL = np.dtype("V16")   # one RGBA float32 texel
 
 
-def _renormalize(nx, ny, nz):
-    """Normalise ``(k,) float32`` normals in place; zero-length ones become 0
-    (they get the ambient term only)."""
-    length = nx * nx
-    length += ny * ny
-    length += nz * nz
+def _renormalize(normals):
+    """Normalise the columns of ``normals (3, k) float32`` in place; zero-length
+    ones become 0 (they get the ambient term only)."""
+    length = np.multiply(normals, normals).sum(axis=0)
     np.sqrt(length, out=length)
-    good = length > np.float32(MIN_NORMAL_LENGTH)
-    inv = np.zeros_like(length)
-    np.divide(np.float32(1.0), length, out=inv, where=good)
-    nx *= inv
-    ny *= inv
-    nz *= inv
+    tiny = np.float32(MIN_NORMAL_LENGTH)
+    if not length.min() > tiny:
+        length[length <= tiny] = np.inf                     # 1/inf = 0
+    np.divide(np.float32(1.0), length, out=length)
+    normals *= length
 
 
 # --------------------------------------------------------------------------
@@ -498,11 +497,18 @@ def fill_margin(image: np.ndarray, covered: np.ndarray, margin: int, *, threads:
     """
     h, w = covered.shape
     m = int(margin)
-    if m <= 0 or not covered.any():
+    if m <= 0 or not covered.any() or covered.all():
         return 0
     near_row = _nearest_in_column(covered, m, threads)        # (H, W) int32, -1 beyond reach
-    d2_dtype = np.int16 if 2 * (m + 1) ** 2 < np.iinfo(np.int16).max else np.int32
-    far = np.iinfo(d2_dtype).max // 2
+    # Phase 2 minimises, over the column offsets dx, the key
+    #     (dx^2 + g(i + dx)^2) << bits  |  (dx + m)
+    # (g: vertical distance to the column's nearest covered texel), so the
+    # smallest key is the nearest covered texel, then the lowest column.
+    bits = (2 * m).bit_length()
+    far = (m * m + 1) << bits                                 # "beyond reach", with room below the top
+    top = far + (m * m << bits) + 2 * m
+    key_dtype = next(dt for dt in (np.uint16, np.int32, np.int64) if top <= np.iinfo(dt).max)
+    low_mask = (1 << bits) - 1
     image_flat = image.reshape(-1, 4)
     block = max(1, min(h, (1 << 18) // max(w, 1)))
     blocks = [(r, min(r + block, h)) for r in range(0, h, block)]
@@ -510,28 +516,24 @@ def fill_margin(image: np.ndarray, covered: np.ndarray, margin: int, *, threads:
 
     def run(k):
         r0, r1 = blocks[k]
-        rows = np.arange(r0, r1)[:, None]
+        uncovered = ~covered[r0:r1]
         src = near_row[r0:r1]
         has = src >= 0
-        if not has.any():
+        if not uncovered.any() or not has.any():
             return 0
-        g2 = np.full((r1 - r0, w + 2 * m), far, dtype=d2_dtype)
-        g = np.abs(rows - src)
-        g2[:, m:m + w] = np.where(has, g * g, far)
-        best = np.full((r1 - r0, w), far, dtype=d2_dtype)
-        arg = np.zeros((r1 - r0, w), dtype=np.int16)
+        g = np.abs(np.arange(r0, r1)[:, None] - src)
+        padded = np.full((r1 - r0, w + 2 * m), far, dtype=key_dtype)
+        padded[:, m:m + w] = np.where(has, (g * g) << bits, far)
+        best = np.full((r1 - r0, w), top, dtype=key_dtype)
         cand = np.empty_like(best)
-        less = np.empty(best.shape, dtype=bool)
         for dx in range(-m, m + 1):
-            np.add(g2[:, m + dx:m + dx + w], d2_dtype(dx * dx), out=cand)
-            np.less(cand, best, out=less)
-            np.copyto(best, cand, where=less)
-            np.copyto(arg, dx, where=less)
-        target = ~covered[r0:r1] & (best <= m * m)
+            np.add(padded[:, m + dx:m + dx + w], key_dtype((dx * dx << bits) + dx + m), out=cand)
+            np.minimum(best, cand, out=best)
+        target = uncovered & (best <= key_dtype((m * m << bits) + low_mask))
         tj, ti = np.nonzero(target)
         if len(tj) == 0:
             return 0
-        si = ti + arg[tj, ti]
+        si = ti + (best[tj, ti] & key_dtype(low_mask)).astype(np.int64) - m
         sj = near_row[tj + r0, si]
         dst = (tj + r0) * w + ti
         image_flat[dst, :3] = image_flat[sj * w + si, :3]

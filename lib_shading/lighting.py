@@ -209,24 +209,38 @@ def _soa(a: np.ndarray, dt, origin=None):
 def _shade_chunk(points, normals, valid, material, lights, viewer, options):
     dt = options.dtype
     with np.errstate(all="ignore"):
-        px, py, pz = _soa(points, dt, options.origin)
-        nx, ny, nz = _soa(normals, dt)
-    rgb = shade_soa(px, py, pz, nx, ny, nz, valid, material, lights, viewer, options)
-    return np.stack(rgb, axis=1)
+        p = np.asarray(points, dtype=np.float64).T - options.origin[:, None]
+        rows_p = np.ascontiguousarray(p, dtype=dt)                       # (3, n)
+        rows_n = np.ascontiguousarray(np.asarray(normals, dtype=np.float64).T, dtype=dt)
+    rgb = shade_rows(rows_p, rows_n, valid, material, lights, viewer, options)
+    return np.ascontiguousarray(rgb.T)
 
 
 def _pow01(t: np.ndarray, n: float, dt) -> np.ndarray:
-    """``t ** n`` for ``t (k,)`` in [0, 1] and ``n >= 0``, with ``0 ** n = 0``
-    (also for ``n = 0``: the callers zero ``t`` where there is no specular).
+    """``t ** n`` for ``t (k,)`` in [0, 1] and ``n >= 0``, where ``t = 0``
+    means "no specular" and gives 0 (also for ``n = 0``). Modifies ``t``.
 
-    In float32, ``exp(n * log(t))``, which NumPy evaluates with SIMD about
-    four times faster than ``np.power`` (absolute error below 1e-7 on [0, 1]).
-    Modifies ``t`` in place and returns it.
+    Whole exponents up to 256 by repeated squaring (a few multiplications);
+    others in float32 as ``exp(n * log(t))``, which NumPy evaluates with SIMD
+    several times faster than ``np.power`` (absolute error below 1e-7 on
+    [0, 1]); float64 with ``np.power``.
     """
     if n == 0.0:
-        return np.greater(t, 0, out=np.empty(t.shape, dtype=bool)).astype(dt)
-    if n == 1.0:
-        return t
+        return (t > 0).astype(dt)
+    if float(n).is_integer() and n <= 256:
+        e = int(n)
+        base = t
+        result = None
+        while True:
+            if e & 1:
+                if result is None:
+                    result = base.copy() if e > 1 else base
+                else:
+                    np.multiply(result, base, out=result)
+            e >>= 1
+            if not e:
+                return result
+            np.multiply(base, base, out=base)
     if dt == np.float32:
         np.log(t, out=t)
         np.multiply(t, dt(n), out=t)
@@ -236,8 +250,7 @@ def _pow01(t: np.ndarray, n: float, dt) -> np.ndarray:
 
 def shade_soa(px, py, pz, nx, ny, nz, valid, material: Material, lights, viewer: Viewer | None,
               options: ShadeOptions | None = None, *, finite: bool = False):
-    """The lighting model on structure-of-arrays input (the kernel of
-    :func:`shade_points`).
+    """The lighting model on structure-of-arrays input.
 
     - ``px, py, pz`` ``(n,) float``: world positions *minus* ``options.origin``.
     - ``nx, ny, nz`` ``(n,) float``: unit world normals.
@@ -245,96 +258,105 @@ def shade_soa(px, py, pz, nx, ny, nz, valid, material: Material, lights, viewer:
     - ``finite``: the caller guarantees that every input is finite (skips the
       checks; non-finite points otherwise get the ambient term only).
 
-    Arrays of another dtype than ``options.dtype`` are converted; inputs are
-    never modified. Returns ``[r, g, b]``, three ``(n,)`` arrays of
-    ``options.dtype``, finite. The material must be valid (``shade_points``
-    validates it); a missing viewer with Ks > 0 gives no specular here.
+    Returns ``[r, g, b]``, three ``(n,)`` arrays of ``options.dtype``. See
+    :func:`shade_rows`, which this stacks its input for.
+    """
+    options = options or ShadeOptions()
+    dt = options.dtype
+    rows_p = np.stack([np.asarray(a, dtype=dt) for a in (px, py, pz)])
+    rows_n = np.stack([np.asarray(a, dtype=dt) for a in (nx, ny, nz)])
+    return list(shade_rows(rows_p, rows_n, valid, material, lights, viewer, options, finite=finite))
+
+
+def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
+               options: ShadeOptions | None = None, *, finite: bool = False, out=None) -> np.ndarray:
+    """The kernel of :func:`shade_points`, on stacked rows.
+
+    - ``P`` ``(3, n)``: world positions *minus* ``options.origin``, one row per
+      coordinate (each row contiguous: that is what NumPy vectorises best, and
+      one call then serves three coordinates).
+    - ``N`` ``(3, n)``: unit world normals. A zero normal gets the ambient term only.
+    - ``valid`` ``(n,) bool`` or None: False where there is no normal.
+    - ``finite``: the caller guarantees that all input is finite.
+    - ``out`` ``(3, n)``: optional output array.
+
+    Both of ``options.dtype`` (converted otherwise; never modified). Returns
+    ``(3, n)`` RGB of ``options.dtype``, finite. The material must be valid
+    (``shade_points`` validates it); with Ks > 0 and no viewer there is no
+    specular here.
     """
     options = options or ShadeOptions()
     dt = options.dtype
     o = options.origin
-    P = [np.asarray(a, dtype=dt) for a in (px, py, pz)]
-    N = [np.asarray(a, dtype=dt) for a in (nx, ny, nz)]
-    n = len(P[0])
+    P = np.asarray(P, dtype=dt)
+    N = np.asarray(N, dtype=dt)
+    n = P.shape[1]
     with np.errstate(all="ignore"):
         ok = None if valid is None else np.asarray(valid, dtype=bool)
         if not finite:
-            fin = np.isfinite(P[0]) & np.isfinite(P[1]) & np.isfinite(P[2])
-            fin &= np.isfinite(N[0]) & np.isfinite(N[1]) & np.isfinite(N[2])
+            fin = np.isfinite(P).all(axis=0) & np.isfinite(N).all(axis=0)
             ok = fin if ok is None else ok & fin
         if ok is not None and not ok.all():
             # No NaN may flow through arithmetic. A zero normal gives no diffuse
             # and no specular term, so these points get the ambient term only.
-            P = [np.where(ok, a, dt(0.0)) for a in P]
-            N = [np.where(ok, a, dt(0.0)) for a in N]
-        px, py, pz = P
-        nx, ny, nz = N
+            P = np.where(ok, P, dt(0.0))
+            N = np.where(ok, N, dt(0.0))
 
         cd = np.asarray(material.base_color, dtype=np.float64)
         cs = np.asarray(material.specular_color, dtype=np.float64)
         ia = np.asarray(material.ambient_color, dtype=np.float64)
-        ambient = ia * material.ka * cd
-        acc = [np.full(n, ambient[i], dtype=dt) for i in range(3)]
+        rgb = np.empty((3, n), dtype=dt) if out is None else out
+        rgb[...] = (ia * material.ka * cd).astype(dt)[:, None]
+        tmp3 = np.empty((3, n), dtype=dt)
 
         use_spec = material.ks > 0.0 and viewer is not None
         blinn = material.specular_model == "BLINN"
         if use_spec:
             if viewer.kind == "PERSPECTIVE":
-                cx, cy, cz = (viewer.position - o).astype(dt)
-                vx, vy, vz = cx - px, cy - py, cz - pz
-                _normalize_in_place(vx, vy, vz, dt)     # 0 where the viewer is at P
+                V = (viewer.position - o).astype(dt)[:, None] - P
+                _normalize_rows(V, dt, tmp3)                       # V = 0 where the viewer is at P
             else:
-                vx, vy, vz = (dt(c) for c in viewer.direction)
+                V = np.asarray(viewer.direction, dtype=dt)[:, None]
             # A viewer behind the surface (N.V <= 0) sees no highlight; this
             # also covers a viewer at P (V = 0).
-            ndv = nx * vx + ny * vy + nz * vz
+            ndv = np.multiply(N, V, out=tmp3).sum(axis=0)
             front = ndv > 0
         physical = options.units == "PHYSICAL"
         inverse_square = options.attenuation == "INVERSE_SQUARE" or physical
-        tmp = np.empty(n, dtype=dt)
 
         for light in lights:
             if not (np.all(np.isfinite(light.color)) and np.any(light.color != 0)):
                 continue
             att = None
             if light.kind == "SUN":
-                lx, ly, lz = (dt(-c) for c in light.axis)
-                ndl = nx * lx + ny * ly + nz * lz
+                L = (-light.axis).astype(dt)[:, None]
             else:
-                if not np.all(np.isfinite(light.position)):
+                q = (light.position - o).astype(dt)
+                if not np.all(np.isfinite(q)):
                     continue
-                qx, qy, qz = (light.position - o).astype(dt)
-                lx, ly, lz = qx - px, qy - py, qz - pz
+                L = q[:, None] - P
+                inv, d2, bad = _normalize_rows(L, dt, tmp3)          # L = 0 where the light is at P
                 if inverse_square:
-                    att = np.multiply(lx, lx)
-                    att += np.multiply(ly, ly, out=tmp)
-                    att += np.multiply(lz, lz, out=tmp)
-                good = _normalize_in_place(lx, ly, lz, dt)    # 0 where the light is at P
-                if inverse_square:
-                    # 1/d^2, and 0 where the light sits at P.
-                    np.divide(dt(1.0), att, out=att, where=good)
-                    att[~good] = 0.0
+                    att = np.divide(dt(1.0), d2, out=d2)             # 1/d^2
+                    if bad is not None:
+                        att[bad] = 0.0                               # the light sits at P
                 if light.kind == "SPOT":
-                    ax, ay, az = light.axis.astype(dt)
-                    cos_a = -(lx * ax + ly * ay + lz * az)
+                    cos_a = np.multiply(L, -light.axis.astype(dt)[:, None], out=tmp3).sum(axis=0)
                     mask = spot_mask(cos_a, light.spot_size, light.spot_blend, dt)
                     att = mask if att is None else np.multiply(att, mask, out=att)
-                ndl = nx * lx
-                ndl += np.multiply(ny, ly, out=tmp)
-                ndl += np.multiply(nz, lz, out=tmp)
+            ndl = np.multiply(N, L, out=tmp3).sum(axis=0)
             diffuse = np.maximum(ndl, dt(0.0))
             if att is not None:
                 diffuse *= att
             spec = None
             if use_spec:
                 if blinn:
-                    hx, hy, hz = lx + vx, ly + vy, lz + vz
-                    hinv = _inverse_length(hx, hy, hz, dt)
-                    t = nx * hx + ny * hy + nz * hz
-                    t *= hinv
+                    H = np.broadcast_to(L + V, (3, n)).copy()
+                    _normalize_rows(H, dt, tmp3)
+                    t = np.multiply(N, H, out=tmp3).sum(axis=0)
                 else:
                     # R.V with R = 2(N.L)N - L, without forming R.
-                    ldv = lx * vx + ly * vy + lz * vz
+                    ldv = np.multiply(L, V, out=tmp3).sum(axis=0)
                     t = np.multiply(ndl, ndv)
                     t *= dt(2.0)
                     t -= ldv
@@ -345,34 +367,37 @@ def shade_soa(px, py, pz, nx, ny, nz, valid, material: Material, lights, viewer:
                 spec = _pow01(t, material.shininess, dt)
                 if att is not None:
                     spec *= att
-            for i in range(3):
-                il = light.color[i]
-                acc[i] += np.multiply(diffuse, dt(il * material.kd * cd[i]), out=tmp)
-                if spec is not None:
-                    acc[i] += np.multiply(spec, dt(il * material.ks * cs[i]), out=tmp)
-        for a in acc:
-            if not np.isfinite(a).all():
-                a[~np.isfinite(a)] = 0.0
-    return acc
+            il = np.asarray(light.color, dtype=np.float64)
+            rgb += np.multiply((il * material.kd * cd).astype(dt)[:, None], diffuse, out=tmp3)
+            if spec is not None:
+                rgb += np.multiply((il * material.ks * cs).astype(dt)[:, None], spec, out=tmp3)
+        if not np.isfinite(np.add.reduce(rgb, axis=None)):      # cheap test; exact one below
+            rgb[~np.isfinite(rgb)] = 0.0
+    return rgb
 
 
-def _normalize_in_place(x, y, z, dt):
-    """Normalise the ``(n,)`` arrays ``x, y, z`` in place; rows whose length
-    is not above ``MIN_DISTANCE`` or not finite become 0. Returns the
-    ``(n,) bool`` mask of the rows that had a length."""
-    inv = _inverse_length(x, y, z, dt)
-    good = inv > 0
-    bad = None if good.all() else ~good
-    for a in (x, y, z):
-        a *= inv
-        if bad is not None:
-            a[bad] = 0.0
-    return good
+def _normalize_rows(v: np.ndarray, dt, tmp3: np.ndarray):
+    """Normalise the columns of ``v (3, n)`` in place; columns whose length is
+    not above ``MIN_DISTANCE`` or not finite become 0. ``tmp3 (3, n)`` is
+    scratch. Returns ``(inv (n,), d2 (n,), bad)``: ``1/|v|`` (0 for the
+    zeroed columns), ``|v|^2`` and the ``(n,) bool`` mask of the zeroed
+    columns (None if there are none)."""
+    d2 = np.multiply(v, v, out=tmp3).sum(axis=0)
+    eps = dt(MIN_DISTANCE)
+    inv = np.sqrt(d2)
+    bad = None
+    if not (inv.min() > eps and inv.max() < np.inf):      # also catches NaN
+        bad = ~((inv > eps) & (inv < np.inf))
+        inv[bad] = np.inf                                  # 1/inf = 0
+        v[:, bad] = 0.0
+    np.divide(dt(1.0), inv, out=inv)
+    v *= inv
+    return inv, d2, bad
 
 
 def _inverse_length(x, y, z, dt):
-    """``1 / |(x, y, z)|`` for ``(n,)`` arrays, 0 where the length is not above
-    ``MIN_DISTANCE`` or not finite."""
+    """``1 / |(x, y, z)|`` (arrays or scalars), 0 where the length is not
+    above ``MIN_DISTANCE`` or not finite."""
     d = np.asarray(x * x + y * y + z * z, dtype=dt)
     np.sqrt(d, out=d)
     good = (d > dt(MIN_DISTANCE)) & np.isfinite(d)

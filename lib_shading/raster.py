@@ -156,12 +156,15 @@ def _prepare(tris: np.ndarray, width: int, height: int):
     Returns ``(candidates (m,) int64, s)``.
     """
     with np.errstate(invalid="ignore"):
-        finite = np.isfinite(tris).all(axis=(1, 2))
-        x = tris[:, :, 0]
-        y = tris[:, :, 1]
+        x = [np.ascontiguousarray(tris[:, v, 0]) for v in range(3)]
+        y = [np.ascontiguousarray(tris[:, v, 1]) for v in range(3)]
+        finite = np.isfinite(x[0]) & np.isfinite(x[1]) & np.isfinite(x[2])
+        finite &= np.isfinite(y[0]) & np.isfinite(y[1]) & np.isfinite(y[2])
         # Conservative: exact culling happens on the snapped coordinates.
-        near = finite & (x.max(axis=1) >= 0.0) & (x.min(axis=1) <= width) \
-            & (y.max(axis=1) >= 0.0) & (y.min(axis=1) <= height)
+        near = finite & (np.maximum(np.maximum(x[0], x[1]), x[2]) >= 0.0) \
+            & (np.minimum(np.minimum(x[0], x[1]), x[2]) <= width) \
+            & (np.maximum(np.maximum(y[0], y[1]), y[2]) >= 0.0) \
+            & (np.minimum(np.minimum(y[0], y[1]), y[2]) <= height)
     candidates = np.flatnonzero(near).astype(np.int64)
     bound = float(max(width, height, 1))
     if len(candidates):
@@ -202,75 +205,83 @@ class Rasterizer:
         half = 1 << (s - 1)
         self._step, self._half = step, half
 
+        # Column-wise (one contiguous (m,) array per vertex) throughout: NumPy
+        # is much faster on those than on (m, 3) arrays.
         scale = float(step)
-        X = np.rint(tris[cand, :, 0] * scale).astype(np.int64)   # (m, 3) snapped x
-        Y = np.rint(tris[cand, :, 1] * scale).astype(np.int64)   # (m, 3) snapped y
-        area2 = (X[:, 1] - X[:, 0]) * (Y[:, 2] - Y[:, 0]) - (Y[:, 1] - Y[:, 0]) * (X[:, 2] - X[:, 0])
+        X = [np.rint(tris[cand, v, 0] * scale).astype(np.int64) for v in range(3)]   # snapped x
+        Y = [np.rint(tris[cand, v, 1] * scale).astype(np.int64) for v in range(3)]   # snapped y
+        area2 = (X[1] - X[0]) * (Y[2] - Y[0]) - (Y[1] - Y[0]) * (X[2] - X[0])
 
         # Sample rows j with Ys = step*j + half in (Ymin, Ymax], columns whose
         # Xs lies in [Xmin, Xmax]; clipped to the image.
-        j0 = np.maximum((Y.min(axis=1) - half) // step + 1, 0)
-        j1 = np.minimum((Y.max(axis=1) - half) // step, height - 1)
-        i0 = np.maximum(-((half - X.min(axis=1)) // step), 0)
-        i1 = np.minimum((X.max(axis=1) - half) // step, width - 1)
+        xmin, xmax = np.minimum(np.minimum(X[0], X[1]), X[2]), np.maximum(np.maximum(X[0], X[1]), X[2])
+        ymin, ymax = np.minimum(np.minimum(Y[0], Y[1]), Y[2]), np.maximum(np.maximum(Y[0], Y[1]), Y[2])
+        j0 = np.maximum((ymin - half) // step + 1, 0)
+        j1 = np.minimum((ymax - half) // step, height - 1)
+        i0 = np.maximum(-((half - xmin) // step), 0)
+        i1 = np.minimum((xmax - half) // step, width - 1)
         keep = (area2 != 0) & (j0 <= j1) & (i0 <= i1)
 
         self.tri_index = cand[keep]                    # (m,) int64 triangle ids, ascending
-        X, Y, area2 = X[keep], Y[keep], area2[keep]
+        X = [x[keep] for x in X]
+        Y = [y[keep] for y in Y]
+        area2 = area2[keep]
         self.j0, self.j1 = j0[keep], j1[keep]          # (m,) int64 row range
         self.i0, self.i1 = i0[keep], i1[keep]          # (m,) int64 column range
         sigma = np.sign(area2)                         # +1 counter-clockwise (y up), -1 clockwise
         self.area2 = np.abs(area2)                     # (m,) int64, twice the snapped area in step^2 units
-
-        a = np.array([1, 2, 0])
-        b = np.array([2, 0, 1])
-        dX = X[:, b] - X[:, a]                         # (m, 3) edge k runs from vertex a[k] to b[k]
-        dY = Y[:, b] - Y[:, a]
-        alpha = -sigma[:, None] * dY                   # dE/dX
-        gamma = sigma[:, None] * dX                    # dE/dY
-        const = sigma[:, None] * (dY * X[:, a] - dX * Y[:, a])
-        # Top-left rule: include E == 0 when the interior normal (alpha, gamma)
-        # points to +x (left edge) or, for a horizontal edge, to -y (top edge).
-        tie = ((alpha > 0) | ((alpha == 0) & (gamma < 0))).astype(np.int64)
-        # Sample (i, j) with Ys = step*j + half: E = D*i + gamma*Ys + K, where
-        # D = alpha*step and K = const + tie + alpha*half.
-        D = alpha * step
-        K = const + tie + alpha * half
-        # Barycentric planes: bc_k(i, j) = E_k (no tie-break) / 2A
-        #                                = A_k * i + B_k * j + C_k   (float64).
-        area2f = self.area2.astype(np.float64)[:, None]
-        self._bc_planes = np.stack([
-            D.astype(np.float64) / area2f,
-            (gamma * step).astype(np.float64) / area2f,
-            (K - tie + gamma * half).astype(np.float64) / area2f,
-        ], axis=1)                                     # (m, 3 [A, B, C], 3 [vertex]) float64
-
-        # Span end points. On row Ys, E_k > 0 reads i >= lo_k for a left edge
-        # (D > 0) and i <= hi_k for a right edge (D < 0), with
-        #     lo_k = nc // D + 1,   hi_k = -(nc // -D) - 1,   nc = -(gamma*Ys + K),
-        # so lo = max(q_left) + 1 and hi = -max(q_right) - 1 with q = nc // abs(D).
-        # Every triangle has one or two left and one or two right edges; an
-        # unused slot gets nc = -2**61 (no bound). A horizontal edge bounds
-        # nothing inside the row range: a bottom edge excludes exactly the rows
-        # Ys <= Ymin and a top edge admits every row Ys <= Ymax.
+        area2f = self.area2.astype(np.float64)
         m = len(self.tri_index)
-        order = np.argsort(-np.sign(alpha), axis=1, kind="stable")    # left edges first, right edges last
-        srt = lambda arr: np.take_along_axis(arr, order, axis=1)
-        kind_s, g_s, k_s, d_s = srt(np.sign(alpha)), srt(gamma), srt(K), srt(np.abs(D))
-        n_left = np.count_nonzero(alpha > 0, axis=1)
-        n_right = np.count_nonzero(alpha < 0, axis=1)
-        rows = np.arange(m)
+
+        # Edge k runs from vertex a = k+1 to b = k+2 (mod 3), opposite vertex k:
+        #     E_k(X, Y) = sigma * ((Xb - Xa)(Y - Ya) - (Yb - Ya)(X - Xa))
+        #               = alpha_k X + gamma_k Y + const_k,  > 0 inside.
+        # At the sample of pixel (i, j), X = step*i + half, Y = step*j + half:
+        #     E_k = D_k i + gamma_k Y + K_k  with D = alpha*step, K = const + tie + alpha*half,
+        # where tie = 1 folds the top-left rule in: E == 0 counts as inside when
+        # the interior normal (alpha, gamma) points to +x (a left edge) or, for a
+        # horizontal edge, to -y (a top edge).
+        #
+        # Span end points. On row Y, E_k > 0 reads i >= lo_k for a left edge
+        # (D > 0) and i <= hi_k for a right edge (D < 0), with
+        #     lo_k = nc // D + 1,   hi_k = -(nc // -D) - 1,   nc = -(gamma*Y + K),
+        # so lo = max(q_left) + 1 and hi = -max(q_right) - 1 with q = nc // abs(D).
+        # Every triangle has one or two left and one or two right edges: four
+        # slots, an unused one with nc = -2**61 (no bound). A horizontal edge
+        # bounds nothing inside the row range: a bottom edge excludes exactly
+        # the rows Y <= Ymin and a top edge admits every row Y <= Ymax.
         no_bound = -(1 << 61)
-        slots = []
-        # left slot 1: column 0; left slot 2: column 1 if two left edges.
-        # right slot 1: column 2; right slot 2: column 1 if two right edges.
-        for col, use in ((0, n_left >= 1), (1, n_left == 2), (2, n_right >= 1), (1, n_right == 2)):
-            gN = np.where(use, -g_s[rows, col], 0)
-            kN = np.where(use, -k_s[rows, col], no_bound)
-            den = np.where(use, d_s[rows, col], 1)
-            slots.append((gN, kN, den))
-        assert np.all(kind_s[:, 0][n_left >= 1] > 0) and np.all(kind_s[:, 2][n_right >= 1] < 0)
-        self._slots = slots                            # 4 x (gN, kN, den), each (m,) int64
+        slots = [[np.zeros(m, np.int64), np.full(m, no_bound, np.int64), np.ones(m, np.int64)]
+                 for _ in range(4)]                    # left 1, left 2, right 1, right 2
+        n_left = np.zeros(m, np.int64)
+        n_right = np.zeros(m, np.int64)
+        planes = np.empty((m, 3, 3))                   # (m, 3 [A, B, C], 3 [vertex])
+        for k in range(3):
+            va, vb = (k + 1) % 3, (k + 2) % 3
+            dX = X[vb] - X[va]
+            dY = Y[vb] - Y[va]
+            alpha = -sigma * dY
+            gamma = sigma * dX
+            const = sigma * (dY * X[va] - dX * Y[va])
+            tie = ((alpha > 0) | ((alpha == 0) & (gamma < 0))).astype(np.int64)
+            D = alpha * step
+            K = const + tie + alpha * half
+            # Barycentric planes: bc_k(i, j) = E_k (no tie-break) / 2A
+            #                                = A_k i + B_k j + C_k   (float64).
+            planes[:, 0, k] = D / area2f
+            planes[:, 1, k] = (gamma * step) / area2f
+            planes[:, 2, k] = (K - tie + gamma * half) / area2f
+            left, right = alpha > 0, alpha < 0
+            for slot, use in ((0, left & (n_left == 0)), (1, left & (n_left == 1)),
+                              (2, right & (n_right == 0)), (3, right & (n_right == 1))):
+                g_s, k_s, d_s = slots[slot]
+                g_s[use] = -gamma[use]
+                k_s[use] = -K[use]
+                d_s[use] = np.abs(D[use])
+            n_left += left
+            n_right += right
+        self._bc_planes = planes
+        self._slots = [tuple(sl) for sl in slots]      # 4 x (gN, kN, den), each (m,) int64
 
     def barycentric_planes(self) -> np.ndarray:
         """``(t, 3, 3) float64``: for every input triangle, the planes of its

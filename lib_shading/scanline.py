@@ -154,7 +154,8 @@ def scanline_phong(triangles, normals, width, height, s, shade=None, positions=N
       the interpolated position (or None) and the renormalised normal (or None
       where it has zero length). Default: return the normal itself.
 
-    Returns a list of ``(pixel_index, triangle_index, channels)``.
+    Returns a list of ``(pixel_index, triangle_index, channels)`` (channels
+    None where ``shade`` returns None, as the default does for a zero normal).
     """
     if shade is None:
         def shade(position, normal):
@@ -169,5 +170,6 @@ def scanline_phong(triangles, normals, width, height, s, shade=None, positions=N
             length = math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
             unit = [c / length for c in n] if length > 0.0 else None
             p = _interpolate(snapped, pvals, x, y) if pvals is not None else None
-            out.append((j * width + i, t, list(shade(p, unit))))
+            value = shade(p, unit)
+            out.append((j * width + i, t, None if value is None else list(value)))
     return out

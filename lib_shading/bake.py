@@ -19,8 +19,8 @@ Conventions (spec 6)
   and carry a warning.
 - Margin: an uncovered texel whose centre lies within ``margin`` px
   (Euclidean distance between texel centres) of a covered texel's centre
-  takes the colour of the nearest covered texel (ties: the lower column, then
-  the lower row) and alpha 1. Every other uncovered texel is (0, 0, 0, 0).
+  takes the colour of the nearest covered texel (ties: the lower row, then
+  the lower column) and alpha 1. Every other uncovered texel is (0, 0, 0, 0).
 
 Modes (spec 5)
 --------------
@@ -78,8 +78,9 @@ MAX_MARGIN = 4096
 #: with one thread and no faster with two).
 CHUNK_SAMPLES = 1 << 18
 
-#: Texels per band of rows (the unit of parallel work), at most.
-BAND_TEXELS = 1 << 20
+#: Texels per band of rows (the unit of parallel work), for bands of at
+#: least 64 rows.
+BAND_TEXELS = 1 << 19
 
 
 class Cancelled(Exception):
@@ -277,12 +278,16 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     report = _Progress(progress)
     report(0.0)
 
-    tables = _tables(mesh, mode, material, lights, viewer, normals_method, options)
     pixel_tris = uv_to_pixel(mesh.uv[mesh.tri_corners], n, n)          # (t, 3, 2) float64
-    try:
-        rast = Rasterizer(pixel_tris, n, n)
-    except ValueError as exc:
-        raise ShadingError(f"the UV map cannot be baked: {exc}") from exc
+    # The rasterizer's set-up and the corner shading are independent: run the
+    # first in a thread while this one does the second.
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        pending = pool.submit(Rasterizer, pixel_tris, n, n) if threads > 1 else None
+        tables = _tables(mesh, mode, material, lights, viewer, normals_method, options)
+        try:
+            rast = pending.result() if pending is not None else Rasterizer(pixel_tris, n, n)
+        except ValueError as exc:
+            raise ShadingError(f"the UV map cannot be baked: {exc}") from exc
     if tables.corner is not None:
         reference = _reference_texels(pixel_tris, n, n)
         tables.planes = _value_planes(rast.barycentric_planes(), tables.corner, reference)
@@ -295,7 +300,9 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     owner = np.full((n, n), -1, dtype=np.int32)
     baker = _BandBaker(rast, mode, tables, material, lights, viewer, options, image, owner,
                        max(int(chunk_samples), 1))
-    band_rows = max(1, min(-(-n // (4 * threads)), BAND_TEXELS // n))
+    # Bands depend on the resolution only, so that the image does not depend
+    # on the number of threads (column runs start at band edges).
+    band_rows = min(n, max(64, BAND_TEXELS // n))
     bands = [(r, min(r + band_rows, n)) for r in range(0, n, band_rows)]
     results = _run(bands, baker, threads, report, lambda done: 0.9 * done / n)
     stats.samples = sum(r[0] for r in results)
@@ -416,8 +423,8 @@ class _BandBaker:
             if cancelled.is_set():
                 break
             rep, off = expand(sp.length)
-            pixel = (sp.row * n + sp.x0)[rep]
-            pixel += off                                            # (k,) int64 flat texel index
+            pixel = sp.first_pixel(n)[rep]
+            pixel += off * sp.stride(n)                             # (k,) int64 flat texel index
             samples += len(pixel)
             if write_owner:
                 owner_flat[pixel] = sp.tri[rep]
@@ -437,12 +444,12 @@ class _BandBaker:
             face_rgb = self.tables.flat[sp.tri].astype(np.float32)       # (s, 3)
             np.take(face_rgb, rep, axis=0, out=rgba[:, :3])
             return
-        # Values at each span's first texel, and their step per texel in +x.
+        # Values at each run's first texel, and their step per texel along it.
         ch = self.tables.planes.shape[1] // 3
         q = np.take(self.tables.planes, sp.tri, axis=0).T.copy()        # (3 ch, s) float32
-        dx = (sp.x0 - self.tables.ref_x[sp.tri]).astype(np.float32)      # (s,) texels from the reference
-        dy = (sp.row - self.tables.ref_y[sp.tri]).astype(np.float32)
-        step = q[:ch]                                                    # (ch, s) per +1 texel in x
+        dx = (sp.i0 - self.tables.ref_x[sp.tri]).astype(np.float32)      # (s,) texels from the reference
+        dy = (sp.j0 - self.tables.ref_y[sp.tri]).astype(np.float32)
+        step = q[ch:2 * ch] if sp.vertical else q[:ch]                   # (ch, s) per texel in +y or +x
         start = q[:ch] * dx
         start += q[ch:2 * ch] * dy
         start += q[2 * ch:]                                              # (ch, s) at each span's x0
@@ -488,100 +495,98 @@ def fill_margin(image: np.ndarray, covered: np.ndarray, margin: int, *, threads:
     - ``margin``: the reach in texels (Euclidean distance between texel
       centres, ``<= margin``).
 
-    Each uncovered texel within reach gets the RGB of its nearest covered
-    texel (ties: the lower column, then the lower row) and alpha 1. Exact:
-    a separable distance transform, first per column (nearest covered texel
-    above or below, by running maxima), then per row over the ``2 margin + 1``
-    column offsets. Returns the number of texels filled. This is the NumPy
-    implementation; :func:`bake_texture` accepts another (``margin_filler``).
+    Each uncovered texel within reach gets the RGBA of its nearest covered
+    texel (ties: the lower row, then the lower column), so alpha 1. Exact: a
+    separable distance transform, first along each row (the nearest covered
+    texel left or right, by running maxima and minima), then across rows
+    over the ``2 margin + 1`` row offsets. Returns the number of texels
+    filled. This is the NumPy implementation; :func:`bake_texture` accepts
+    another (``margin_filler``), for example OpenImageIO's push-pull fill.
     """
     h, w = covered.shape
     m = int(margin)
     if m <= 0 or not covered.any() or covered.all():
         return 0
-    near_row = _nearest_in_column(covered, m, threads)        # (H, W) int32, -1 beyond reach
-    # Phase 2 minimises, over the column offsets dx, the key
-    #     (dx^2 + g(i + dx)^2) << bits  |  (dx + m)
-    # (g: vertical distance to the column's nearest covered texel), so the
-    # smallest key is the nearest covered texel, then the lowest column.
+    # Phase 2 minimises, over the row offsets dy, the key
+    #     (dy^2 + dx(j + dy)^2) << bits  |  (dy + m)
+    # (dx: distance along the row to that row's nearest covered texel), so
+    # the smallest key is the nearest covered texel, then the lowest row.
     bits = (2 * m).bit_length()
     far = (m * m + 1) << bits                                 # "beyond reach", with room below the top
     top = far + (m * m << bits) + 2 * m
     key_dtype = next(dt for dt in (np.uint16, np.int32, np.int64) if top <= np.iinfo(dt).max)
     low_mask = (1 << bits) - 1
-    image_flat = image.reshape(-1, 4)
+    near_col = np.empty((h, w), dtype=np.int16 if 2 * w + m + 2 < np.iinfo(np.int16).max else np.int32)
+    keys = np.full((h + 2 * m, w), far, dtype=key_dtype)     # dx^2 << bits per texel, padded by m rows
+    texels = image.reshape(-1).view(_TEXEL)                    # (H * W,) 16-byte RGBA items
     block = max(1, min(h, (1 << 18) // max(w, 1)))
     blocks = [(r, min(r + block, h)) for r in range(0, h, block)]
-    filled = [0] * len(blocks)
 
-    def run(k):
+    def along_rows(k):
+        r0, r1 = blocks[k]
+        near_col[r0:r1], dx = _nearest_in_row(covered[r0:r1], m, near_col.dtype.type)
+        keys[r0 + m:r1 + m] = np.where(dx <= m, (dx.astype(key_dtype) ** 2) << key_dtype(bits), far)
+
+    def across_rows(k):
         r0, r1 = blocks[k]
         uncovered = ~covered[r0:r1]
-        src = near_row[r0:r1]
-        has = src >= 0
-        if not uncovered.any() or not has.any():
+        if not uncovered.any():
             return 0
-        g = np.abs(np.arange(r0, r1)[:, None] - src)
-        padded = np.full((r1 - r0, w + 2 * m), far, dtype=key_dtype)
-        padded[:, m:m + w] = np.where(has, (g * g) << bits, far)
         best = np.full((r1 - r0, w), top, dtype=key_dtype)
         cand = np.empty_like(best)
-        for dx in range(-m, m + 1):
-            np.add(padded[:, m + dx:m + dx + w], key_dtype((dx * dx << bits) + dx + m), out=cand)
+        for dy in range(-m, m + 1):
+            np.add(keys[r0 + m + dy:r1 + m + dy], key_dtype((dy * dy << bits) + dy + m), out=cand)
             np.minimum(best, cand, out=best)
         target = uncovered & (best <= key_dtype((m * m << bits) + low_mask))
         tj, ti = np.nonzero(target)
         if len(tj) == 0:
             return 0
-        si = ti + (best[tj, ti] & key_dtype(low_mask)).astype(np.int64) - m
-        sj = near_row[tj + r0, si]
-        dst = (tj + r0) * w + ti
-        image_flat[dst, :3] = image_flat[sj * w + si, :3]
-        image_flat[dst, 3] = 1.0
-        return len(dst)
+        sj = tj + r0 + (best[tj, ti] & key_dtype(low_mask)).astype(np.int64) - m
+        si = near_col[sj, ti].astype(np.int64)
+        texels[(tj + r0) * w + ti] = texels[sj * w + si]     # RGBA of a covered texel: alpha 1
+        return len(tj)
 
-    if threads > 1 and len(blocks) > 1:
-        with ThreadPoolExecutor(max_workers=threads) as pool:
-            for k, count in enumerate(pool.map(run, range(len(blocks)))):
-                filled[k] = count
-                if progress is not None:
-                    progress((k + 1) / len(blocks))
-    else:
-        for k in range(len(blocks)):
-            filled[k] = run(k)
-            if progress is not None:
-                progress((k + 1) / len(blocks))
+    _map(along_rows, len(blocks), threads)
+    if progress is not None:
+        progress(0.5)
+    filled = _map(across_rows, len(blocks), threads,
+                  None if progress is None else (lambda done: progress(0.5 + 0.5 * done / len(blocks))))
     return int(sum(filled))
 
 
-def _nearest_in_column(covered: np.ndarray, reach: int, threads: int = 1) -> np.ndarray:
-    """``(H, W) int32``: the row of the nearest covered texel in the same
-    column (the lower one on a tie), or -1 if none lies within ``reach`` rows."""
-    h, w = covered.shape
-    out = np.empty((h, w), dtype=np.int32)
-    rows = np.arange(h, dtype=np.int32)[:, None]
-    big = np.int32(2 * h + 2 * reach + 2)
-    step = max(1, (1 << 18) // max(h, 1))
+def _nearest_in_row(covered: np.ndarray, reach: int, dtype):
+    """For ``covered (r, W) bool``: ``(col (r, W), dist (r, W))`` of the
+    nearest covered texel in the same row (the left one on a tie), by running
+    maxima (minima) of the covered columns to the left (right); ``col`` is -1
+    where none lies within ``reach``."""
+    w = covered.shape[1]
+    cols = np.arange(w, dtype=dtype)[None, :]
+    big = dtype(w + reach + 1)            # a missing texel sits beyond reach
+    left = np.where(covered, cols, -big)
+    np.maximum.accumulate(left, axis=1, out=left)
+    right = np.where(covered, cols, big)
+    right = np.minimum.accumulate(right[:, ::-1], axis=1)[:, ::-1]
+    d_left = cols - left
+    d_right = right - cols
+    dist = np.minimum(d_left, d_right)
+    col = np.where(d_left <= d_right, left, right)
+    col[dist > reach] = -1
+    return col, dist
 
-    def run(c0):
-        c1 = min(c0 + step, w)
-        cov = covered[:, c0:c1]
-        below = np.where(cov, rows, -big)
-        np.maximum.accumulate(below, axis=0, out=below)
-        above = np.where(cov, rows, big)
-        above = np.minimum.accumulate(above[::-1], axis=0)[::-1]
-        d_below = rows - below
-        d_above = above - rows
-        pick_below = d_below <= d_above
-        nearest = np.where(pick_below, below, above)
-        dist = np.where(pick_below, d_below, d_above)
-        out[:, c0:c1] = np.where(dist <= reach, nearest, -1)
 
-    starts = list(range(0, w, step))
-    if threads > 1 and len(starts) > 1:
+def _map(fn, n, threads, progress=None):
+    """``[fn(k) for k in range(n)]``, on ``threads`` threads."""
+    if threads > 1 and n > 1:
         with ThreadPoolExecutor(max_workers=threads) as pool:
-            list(pool.map(run, starts))
-    else:
-        for c0 in starts:
-            run(c0)
+            out = []
+            for k, value in enumerate(pool.map(fn, range(n))):
+                out.append(value)
+                if progress is not None:
+                    progress(k + 1)
+            return out
+    out = []
+    for k in range(n):
+        out.append(fn(k))
+        if progress is not None:
+            progress(k + 1)
     return out

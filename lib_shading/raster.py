@@ -86,28 +86,41 @@ def uv_to_pixel(uv, width: int, height: int) -> np.ndarray:
 
 
 class Spans(NamedTuple):
-    """One chunk of covered runs, each a (triangle, row) pair.
+    """One chunk of covered runs of samples.
+
+    A run is a (triangle, row) pair, or for a triangle taller than wide a
+    (triangle, column) pair (``vertical``): it covers the samples
+    ``(i0 + d, j0)``, or ``(i0, j0 + d)`` if vertical, for ``d < length``.
 
     - ``tri``    ``(s,) int64``: triangle index (into the input triangles).
-    - ``row``    ``(s,) int64``: pixel row ``j``.
-    - ``x0``     ``(s,) int64``: first covered column ``i``.
+    - ``i0``     ``(s,) int64``, ``j0 (s,) int64``: the run's first pixel.
     - ``length`` ``(s,) int64``: number of covered samples, >= 1.
-    - ``bc0``    ``(s, 3) float64``: barycentrics of the sample ``(x0, row)``
+    - ``vertical`` ``bool``: the runs of this chunk go up (+y), else right (+x).
+    - ``bc0``    ``(s, 3) float64``: barycentrics of the first sample
       (None unless asked for).
-    - ``dbc``    ``(s, 3) float64``: their change per pixel in +x, so the
-      sample ``x0 + d`` has ``bc0 + d * dbc`` (None unless asked for).
+    - ``dbc``    ``(s, 3) float64``: their change per step along the run, so
+      sample ``d`` has ``bc0 + d * dbc`` (None unless asked for).
     """
 
     tri: np.ndarray
-    row: np.ndarray
-    x0: np.ndarray
+    i0: np.ndarray
+    j0: np.ndarray
     length: np.ndarray
+    vertical: bool = False
     bc0: np.ndarray = None
     dbc: np.ndarray = None
 
     @property
     def n_samples(self) -> int:
         return int(self.length.sum())
+
+    def first_pixel(self, width: int) -> np.ndarray:
+        """``(s,) int64``: flat index of each run's first sample."""
+        return self.j0 * width + self.i0
+
+    def stride(self, width: int) -> int:
+        """Flat-index step between consecutive samples of a run."""
+        return width if self.vertical else 1
 
 
 class Fragments(NamedTuple):
@@ -223,6 +236,7 @@ class Rasterizer:
         keep = (area2 != 0) & (j0 <= j1) & (i0 <= i1)
 
         self.tri_index = cand[keep]                    # (m,) int64 triangle ids, ascending
+        X_min, X_max = xmin[keep], xmax[keep]
         X = [x[keep] for x in X]
         Y = [y[keep] for y in Y]
         area2 = area2[keep]
@@ -237,24 +251,12 @@ class Rasterizer:
         #     E_k(X, Y) = sigma * ((Xb - Xa)(Y - Ya) - (Yb - Ya)(X - Xa))
         #               = alpha_k X + gamma_k Y + const_k,  > 0 inside.
         # At the sample of pixel (i, j), X = step*i + half, Y = step*j + half:
-        #     E_k = D_k i + gamma_k Y + K_k  with D = alpha*step, K = const + tie + alpha*half,
+        #     E_k(i, j) = D_k i + G_k j + K_k,  D = alpha*step, G = gamma*step,
+        #     K = const + tie + (alpha + gamma)*half,
         # where tie = 1 folds the top-left rule in: E == 0 counts as inside when
         # the interior normal (alpha, gamma) points to +x (a left edge) or, for a
-        # horizontal edge, to -y (a top edge).
-        #
-        # Span end points. On row Y, E_k > 0 reads i >= lo_k for a left edge
-        # (D > 0) and i <= hi_k for a right edge (D < 0), with
-        #     lo_k = nc // D + 1,   hi_k = -(nc // -D) - 1,   nc = -(gamma*Y + K),
-        # so lo = max(q_left) + 1 and hi = -max(q_right) - 1 with q = nc // abs(D).
-        # Every triangle has one or two left and one or two right edges: four
-        # slots, an unused one with nc = -2**61 (no bound). A horizontal edge
-        # bounds nothing inside the row range: a bottom edge excludes exactly
-        # the rows Y <= Ymin and a top edge admits every row Y <= Ymax.
-        no_bound = -(1 << 61)
-        slots = [[np.zeros(m, np.int64), np.full(m, no_bound, np.int64), np.ones(m, np.int64)]
-                 for _ in range(4)]                    # left 1, left 2, right 1, right 2
-        n_left = np.zeros(m, np.int64)
-        n_right = np.zeros(m, np.int64)
+        # horizontal edge, to -y (a top edge). E is exact in int64.
+        D, G, K = [], [], []
         planes = np.empty((m, 3, 3))                   # (m, 3 [A, B, C], 3 [vertex])
         for k in range(3):
             va, vb = (k + 1) % 3, (k + 2) % 3
@@ -264,24 +266,31 @@ class Rasterizer:
             gamma = sigma * dX
             const = sigma * (dY * X[va] - dX * Y[va])
             tie = ((alpha > 0) | ((alpha == 0) & (gamma < 0))).astype(np.int64)
-            D = alpha * step
-            K = const + tie + alpha * half
+            D.append(alpha * step)
+            G.append(gamma * step)
+            K.append(const + tie + (alpha + gamma) * half)
             # Barycentric planes: bc_k(i, j) = E_k (no tie-break) / 2A
             #                                = A_k i + B_k j + C_k   (float64).
-            planes[:, 0, k] = D / area2f
-            planes[:, 1, k] = (gamma * step) / area2f
-            planes[:, 2, k] = (K - tie + gamma * half) / area2f
-            left, right = alpha > 0, alpha < 0
-            for slot, use in ((0, left & (n_left == 0)), (1, left & (n_left == 1)),
-                              (2, right & (n_right == 0)), (3, right & (n_right == 1))):
-                g_s, k_s, d_s = slots[slot]
-                g_s[use] = -gamma[use]
-                k_s[use] = -K[use]
-                d_s[use] = np.abs(D[use])
-            n_left += left
-            n_right += right
+            planes[:, 0, k] = D[k] / area2f
+            planes[:, 1, k] = G[k] / area2f
+            planes[:, 2, k] = (K[k] - tie) / area2f
         self._bc_planes = planes
-        self._slots = [tuple(sl) for sl in slots]      # 4 x (gN, kN, den), each (m,) int64
+        # Runs. Along a row j, E_k > 0 reads i >= lo_k where D_k > 0 and
+        # i <= hi_k where D_k < 0:
+        #     lo_k = nc // D + 1,   hi_k = -(nc // -D) - 1,   nc = -(G j + K),
+        # so lo = max(q_low) + 1 and hi = -max(q_high) - 1 with q = nc // abs(D).
+        # An edge with D = 0 (horizontal) bounds nothing inside the row range
+        # Y in (Ymin, Ymax]: a bottom edge excludes exactly Y <= Ymin and a top
+        # edge admits every Y <= Ymax. Along a column, the same with D and G
+        # swapped over the column range X in [Xmin, Xmax), where a vertical
+        # left edge admits X >= Xmin and a vertical right edge X < Xmax.
+        self._row_slots = _run_slots(D, G, K)
+        self._col_slots = _run_slots(G, D, K)
+        # Columns with Xs in [Xmin, Xmax); a triangle is scanned by columns
+        # when it has fewer of those than rows (longer runs, fewer of them).
+        self.c0 = np.maximum(-((half - X_min) // step), 0)
+        self.c1 = np.minimum(-((half - X_max) // step) - 1, width - 1)
+        self.vertical = (self.c1 - self.c0) < (self.j1 - self.j0)
 
     def barycentric_planes(self) -> np.ndarray:
         """``(t, 3, 3) float64``: for every input triangle, the planes of its
@@ -293,95 +302,119 @@ class Rasterizer:
         return out
 
     # ------------------------------------------------------------------ spans
-    def _select(self, rows):
-        """Set-up rows (into the kept triangles) that touch ``rows``, and their
-        row ranges clipped to it."""
-        if rows is None:
-            return np.arange(len(self.tri_index)), self.j0, self.j1
-        r0, r1 = int(rows[0]), int(rows[1])
+    def _items(self, rows, max_samples):
+        """Work items for the rows ``rows = (r0, r1)`` (all if None):
+        ``(setup (n,), vertical (n,) bool, start (n,), count (n,), cost (n,))``
+        in ascending triangle order. An item is a block of consecutive rows
+        (or columns, if vertical) of one triangle, of about ``max_samples``
+        candidate samples at most; small triangles have one item."""
+        r0, r1 = (0, self.height) if rows is None else (int(rows[0]), int(rows[1]))
         sel = np.flatnonzero((self.j1 >= r0) & (self.j0 < r1))
-        return sel, np.maximum(self.j0[sel], r0), np.minimum(self.j1[sel], r1 - 1)
+        jlo = np.maximum(self.j0[sel], r0)
+        jhi = np.minimum(self.j1[sel], r1 - 1)
+        vertical = self.vertical[sel]
+        lo = np.where(vertical, self.c0[sel], jlo)                 # the lines scanned
+        hi = np.where(vertical, self.c1[sel], jhi)
+        across = np.where(vertical, jhi - jlo, self.i1[sel] - self.i0[sel]) + 1   # samples per line
+        n_lines = hi - lo + 1
+        per_item = np.maximum(max_samples // across, 1)
+        n_items = -(-n_lines // per_item)
+        item = np.repeat(np.arange(len(sel)), n_items)
+        block = np.arange(len(item)) - np.repeat(np.cumsum(n_items) - n_items, n_items)
+        start = lo[item] + block * per_item[item]
+        count = np.minimum(per_item[item], hi[item] - start + 1)
+        return sel[item], vertical[item], start, count, count * across[item]
 
     def spans(self, rows=None, max_samples: int = DEFAULT_MAX_SAMPLES,
               barycentrics: bool = False) -> Iterator[Spans]:
-        """Yield :class:`Spans` chunks in ascending triangle order.
+        """Yield :class:`Spans` chunks, each of about ``max_samples`` candidate
+        samples, the chunks in ascending triangle order.
 
-        ``rows = (r0, r1)`` restricts the work to pixel rows ``r0 <= j < r1``
-        (the image is cut into bands that way, for threads). Each chunk holds
-        the spans of about ``max_samples`` candidate samples.
+        Within a chunk, row runs and column runs come as two :class:`Spans`
+        (so triangle order holds between chunks, not inside one). ``rows =
+        (r0, r1)`` restricts the work to pixel rows ``r0 <= j < r1`` (the image
+        is cut into bands that way, for threads).
         """
         max_samples = max(int(max_samples), 1)
-        sel, jlo, jhi = self._select(rows)
-        if len(sel) == 0:
+        band = (0, self.height) if rows is None else (max(int(rows[0]), 0), min(int(rows[1]), self.height))
+        setup, vertical, start, count, cost = self._items(band, max_samples)
+        if len(setup) == 0:
             return
-        n_rows = jhi - jlo + 1
-        width = self.i1[sel] - self.i0[sel] + 1
-        # Work items: one per triangle, or blocks of rows of a large triangle.
-        rows_per_item = np.maximum(max_samples // width, 1)
-        n_items = -(-n_rows // rows_per_item)
-        item = np.repeat(np.arange(len(sel)), n_items)
-        first_item = np.cumsum(n_items) - n_items
-        block = np.arange(len(item)) - np.repeat(first_item, n_items)
-        item_r0 = jlo[item] + block * rows_per_item[item]
-        item_nr = np.minimum(rows_per_item[item], jhi[item] - item_r0 + 1)
-        cost = item_nr * width[item]
         chunk_of = (np.cumsum(cost) - 1) // max_samples
         cuts = np.flatnonzero(np.diff(chunk_of)) + 1
-        bounds = np.concatenate([[0], cuts, [len(item)]])
+        bounds = np.concatenate([[0], cuts, [len(setup)]])
         for c in range(len(bounds) - 1):
-            lo, hi = bounds[c], bounds[c + 1]
-            sp = self._chunk_spans(sel[item[lo:hi]], item_r0[lo:hi], item_nr[lo:hi], barycentrics)
-            if sp is not None:
-                yield sp
+            part = slice(bounds[c], bounds[c + 1])
+            v = vertical[part]
+            for kind in (False, True):
+                pick = v == kind
+                if pick.any():
+                    sp = self._chunk_spans(setup[part][pick], start[part][pick], count[part][pick],
+                                           kind, band, barycentrics)
+                    if sp is not None:
+                        yield sp
 
-    def _chunk_spans(self, t, r0, nr, barycentrics):
-        """Spans of items (set-up row ``t (n,)``, first row ``r0 (n,)``,
-        row count ``nr (n,)``)."""
-        t_pair = np.repeat(t, nr)                                  # (P,) set-up row of each pair
-        first = np.cumsum(nr) - nr
-        j = np.repeat(r0 - first, nr)
-        j += np.arange(len(t_pair))                                # (P,) pixel row
-        ys = j * self._step
-        ys += self._half                                           # (P,) snapped sample y
+    def _chunk_spans(self, t, first, count, vertical, band, barycentrics):
+        """Runs of items (set-up index ``t (n,)``, first line ``first (n,)``,
+        number of lines ``count (n,)``), along rows or, if ``vertical``,
+        along columns clipped to the rows of ``band``."""
+        t_line = np.repeat(t, count)                               # (P,) set-up index of each run
+        line = np.repeat(first - (np.cumsum(count) - count), count)
+        line += np.arange(len(t_line))                             # (P,) its row (or column)
         q = []
-        for gN, kN, den in self._slots:
-            nc = gN[t_pair] * ys
-            nc += kN[t_pair]
-            q.append(np.floor_divide(nc, den[t_pair], out=nc))    # exact floor division
+        for gN, kN, den in (self._col_slots if vertical else self._row_slots):
+            nc = gN[t_line] * line
+            nc += kN[t_line]
+            q.append(np.floor_divide(nc, den[t_line], out=nc))    # exact floor division
         lo = np.maximum(q[0], q[1])
         lo += 1
-        np.maximum(lo, 0, out=lo)
         hi = np.maximum(q[2], q[3])                               # hi = min_k(-q_k - 1)
         np.negative(hi, out=hi)
         hi -= 1
-        np.minimum(hi, self.width - 1, out=hi)
+        if vertical:
+            np.maximum(lo, band[0], out=lo)
+            np.minimum(hi, band[1] - 1, out=hi)
+        else:
+            np.maximum(lo, 0, out=lo)
+            np.minimum(hi, self.width - 1, out=hi)
         length = hi - lo
         length += 1
         good = length > 0
         if not good.all():
-            t_pair, j, lo, length = t_pair[good], j[good], lo[good], length[good]
-        if len(t_pair) == 0:
+            t_line, line, lo, length = t_line[good], line[good], lo[good], length[good]
+        if len(t_line) == 0:
             return None
+        i0, j0 = (line, lo) if vertical else (lo, line)
         bc0 = dbc = None
         if barycentrics:
-            planes = self._bc_planes[t_pair]                       # (s, 3, 3)
-            dbc = planes[:, 0]
-            bc0 = dbc * lo[:, None]
-            bc0 += planes[:, 1] * j[:, None]
+            planes = self._bc_planes[t_line]                       # (s, 3, 3)
+            dbc = planes[:, 1 if vertical else 0]
+            bc0 = planes[:, 0] * i0[:, None]
+            bc0 += planes[:, 1] * j0[:, None]
             bc0 += planes[:, 2]
-        return Spans(self.tri_index[t_pair], j, lo, length, bc0, dbc)
+        return Spans(self.tri_index[t_line], i0, j0, length, vertical, bc0, dbc)
 
     # -------------------------------------------------------------- fragments
     def fragments(self, rows=None, max_samples: int = DEFAULT_MAX_SAMPLES,
                   barycentrics: bool = True) -> Iterator[Fragments]:
         """Yield :class:`Fragments` (covered samples) in ascending triangle order."""
+        pending = []
         for sp in self.spans(rows, max_samples, barycentrics):
             rep, off = expand(sp.length)
-            pixel = (sp.row * self.width + sp.x0)[rep] + off
+            pixel = sp.first_pixel(self.width)[rep]
+            pixel += off * sp.stride(self.width)
             bc = None
             if barycentrics:
                 bc = (sp.bc0[rep] + sp.dbc[rep] * off[:, None].astype(np.float64)).astype(np.float32)
-            yield Fragments(pixel, sp.tri[rep], bc)
+            frag = Fragments(pixel, sp.tri[rep], bc)
+            # A chunk may come as row runs then column runs: merge the two
+            # back into triangle order.
+            if pending and frag.tri[0] >= pending[-1].tri[-1]:
+                yield _merge(pending)
+                pending = []
+            pending.append(frag)
+        if pending:
+            yield _merge(pending)
 
     # --------------------------------------------------------------- coverage
     def coverage(self, rows=None, owner: np.ndarray | None = None,
@@ -398,31 +431,69 @@ class Rasterizer:
         r0, r1 = (0, self.height) if rows is None else (int(rows[0]), int(rows[1]))
         flat = owner.reshape(-1)
         samples = 0
-        # Fast path: plain writes. Chunks come in ascending triangle order, so
-        # between chunks the later triangle wins; inside a chunk, duplicate
-        # indices make the winner unspecified, so we check afterwards: if the
-        # number of covered pixels equals the number of samples, nothing overlaps.
-        for fr in self.fragments((r0, r1), max_samples, barycentrics=False):
-            flat[fr.pixel] = fr.tri
-            samples += len(fr.pixel)
+        # Fast path: plain writes, then a check. Duplicate indices leave the
+        # winner unspecified, but if the number of covered pixels equals the
+        # number of samples, no pixel was covered twice.
+        for sp in self.spans((r0, r1), max_samples):
+            rep, off = expand(sp.length)
+            pixel = sp.first_pixel(self.width)[rep]
+            pixel += off * sp.stride(self.width)
+            flat[pixel] = sp.tri[rep]
+            samples += len(pixel)
         covered = int(np.count_nonzero(owner[r0:r1] >= 0))
         if covered == samples:
             return Coverage(owner, 0, samples)
-        # Overlaps: redo with explicit resolution.
+        # Overlaps: redo, keeping the maximum explicitly.
         owner[r0:r1] = -1
         multi = np.zeros((r1 - r0) * self.width, dtype=bool)
         base = r0 * self.width
         for fr in self.fragments((r0, r1), max_samples, barycentrics=False):
             tri = fr.tri.astype(np.int32)
             prev = flat[fr.pixel]
-            flat[fr.pixel] = tri
-            got = flat[fr.pixel]
-            lost = got != tri
-            if lost.any():
-                np.maximum.at(flat, fr.pixel[lost], tri[lost])
-                multi[fr.pixel[lost] - base] = True
             multi[fr.pixel[prev >= 0] - base] = True
+            want = np.maximum(prev, tri)
+            flat[fr.pixel] = want
+            lost = flat[fr.pixel] != want                  # a duplicate inside the chunk
+            if lost.any():
+                np.maximum.at(flat, fr.pixel[lost], want[lost])
+                multi[fr.pixel[lost] - base] = True
         return Coverage(owner, int(np.count_nonzero(multi)), samples)
+
+
+def _run_slots(A, B, K):
+    """Bound slots for runs along the variable with coefficients ``A`` (three
+    (m,) arrays, one per edge) at fixed values of the variable with ``B``:
+    two lower-bound slots (A > 0) and two upper-bound slots (A < 0), each
+    ``(-B, -K, abs(A))`` as (m,) int64 arrays; an unused slot gets nc =
+    -2**61 (no bound). Every triangle has one or two edges of each kind along
+    a line (an edge with A = 0 bounds nothing inside the line range)."""
+    m = len(A[0])
+    no_bound = -(1 << 61)
+    slots = [[np.zeros(m, np.int64), np.full(m, no_bound, np.int64), np.ones(m, np.int64)] for _ in range(4)]
+    n_low = np.zeros(m, np.int64)
+    n_high = np.zeros(m, np.int64)
+    for a, b, k in zip(A, B, K):
+        low, high = a > 0, a < 0
+        for slot, use in ((0, low & (n_low == 0)), (1, low & (n_low == 1)),
+                          (2, high & (n_high == 0)), (3, high & (n_high == 1))):
+            gN, kN, den = slots[slot]
+            gN[use] = -b[use]
+            kN[use] = -k[use]
+            den[use] = np.abs(a[use])
+        n_low += low
+        n_high += high
+    return [tuple(sl) for sl in slots]
+
+
+def _merge(frags):
+    """Fragments of one chunk (row runs, then column runs) in triangle order."""
+    if len(frags) == 1:
+        return frags[0]
+    tri = np.concatenate([f.tri for f in frags])
+    order = np.argsort(tri, kind="stable")
+    pixel = np.concatenate([f.pixel for f in frags])[order]
+    bc = None if frags[0].bc is None else np.concatenate([f.bc for f in frags])[order]
+    return Fragments(pixel, tri[order], bc)
 
 
 def expand(length: np.ndarray):

@@ -350,8 +350,8 @@ def test_phong_bake_equals_the_scanline_oracle_shading_each_texel():
 # ---------------------------------------------------------------- margin
 
 def brute_force_margin(image, covered, margin):
-    """Nearest covered texel (Euclidean between centres; ties: lower column,
-    then lower row) for every uncovered texel within ``margin``."""
+    """Nearest covered texel (Euclidean between centres; ties: lower row,
+    then lower column) for every uncovered texel within ``margin``."""
     out = image.copy()
     cj, ci = np.nonzero(covered)
     h, w = covered.shape
@@ -362,7 +362,7 @@ def brute_force_margin(image, covered, margin):
             d2 = (ci - i) ** 2 + (cj - j) ** 2
             if d2.min() <= margin * margin:
                 near = np.flatnonzero(d2 == d2.min())
-                k = near[np.lexsort((cj[near], ci[near]))[0]]
+                k = near[np.lexsort((ci[near], cj[near]))[0]]
                 out[j, i, :3] = image[cj[k], ci[k], :3]
                 out[j, i, 3] = 1.0
     return out

@@ -280,18 +280,23 @@ def test_chunks_and_row_bands_give_the_same_fragments():
 
 def test_spans_describe_the_fragments():
     rng = np.random.default_rng(9)
-    tris = random_triangles(rng, "general", 15)
+    tris = np.concatenate([random_triangles(rng, "general", 15), random_triangles(rng, "one_pixel_spans", 5)])
     r = raster.Rasterizer(tris, W, H)
     pix, tri, bc = fragments(tris)
-    got_pix, got_bc = [], []
+    got = {}
+    kinds = set()
     for sp in r.spans(barycentrics=True):
         assert np.all(sp.length >= 1)
+        kinds.add(sp.vertical)
         for k in range(len(sp.tri)):
             for d in range(sp.length[k]):
-                got_pix.append(sp.row[k] * W + sp.x0[k] + d)
-                got_bc.append(sp.bc0[k] + d * sp.dbc[k])
-    np.testing.assert_array_equal(np.array(got_pix), pix)
-    np.testing.assert_allclose(np.array(got_bc), bc, atol=1e-6)
+                i, j = (sp.i0[k], sp.j0[k] + d) if sp.vertical else (sp.i0[k] + d, sp.j0[k])
+                assert sp.first_pixel(W)[k] + d * sp.stride(W) == j * W + i
+                got[(int(j * W + i), int(sp.tri[k]))] = sp.bc0[k] + d * sp.dbc[k]
+    assert kinds == {False, True}          # tall triangles run along columns
+    assert set(got) == set(zip(pix.tolist(), tri.tolist()))
+    for p, t, b in zip(pix.tolist(), tri.tolist(), bc):
+        np.testing.assert_allclose(got[(p, t)], b, atol=1e-6)
     planes = r.barycentric_planes()
     i, j = pix % W, pix // W
     from_planes = planes[tri, 0] * i[:, None] + planes[tri, 1] * j[:, None] + planes[tri, 2]

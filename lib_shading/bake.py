@@ -282,10 +282,10 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     # The rasterizer's set-up and the corner shading are independent: run the
     # first in a thread while this one does the second.
     with ThreadPoolExecutor(max_workers=1) as pool:
-        pending = pool.submit(Rasterizer, pixel_tris, n, n) if threads > 1 else None
+        pending = pool.submit(Rasterizer, pixel_tris, n, n, "tiles") if threads > 1 else None
         tables = _tables(mesh, mode, material, lights, viewer, normals_method, options)
         try:
-            rast = pending.result() if pending is not None else Rasterizer(pixel_tris, n, n)
+            rast = pending.result() if pending is not None else Rasterizer(pixel_tris, n, n, "tiles")
         except ValueError as exc:
             raise ShadingError(f"the UV map cannot be baked: {exc}") from exc
     if tables.corner is not None:
@@ -397,10 +397,11 @@ class _BandBaker:
     def __call__(self, rows, cancelled: threading.Event):
         """Bake rows ``r0 <= j < r1``. Returns ``(samples, overlapping texels)``."""
         r0, r1 = rows
-        # One pass that writes the owner map and shades. Chunks come in
-        # ascending triangle order, so across chunks the later triangle wins;
-        # within a chunk, duplicate writes have no defined winner, so overlaps
-        # (covered texels < samples) send the band through a careful pass.
+        # One pass that writes the owner map and shades. Where UV triangles
+        # overlap, these writes have no defined winner (tile order, duplicate
+        # indices); overlaps show as fewer covered texels than samples, and
+        # send the band through a careful pass: the coverage resolved (later
+        # triangle wins), then the owned texels shaded again.
         samples = self._pass(rows, cancelled, write_owner=True, only_owned=False)
         if cancelled.is_set():
             return samples, 0

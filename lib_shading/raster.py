@@ -41,15 +41,19 @@ to 1 for every covered sample; nothing is extrapolated, even for slivers.
 Order, overlap and memory
 -------------------------
 Fragments come in ascending triangle order (within a triangle: by row, then
-x), so when results are written in the order they come, a later triangle wins
-where triangles overlap; :meth:`Rasterizer.coverage` resolves that explicitly
-and counts the pixels covered more than once.
+x, or by column for a triangle scanned by columns), so when results are
+written in the order they come, a later triangle wins where triangles
+overlap; :meth:`Rasterizer.coverage` resolves that explicitly (in any
+processing order) and counts the pixels covered more than once. The texture
+bake processes triangles in tiles instead (``order="tiles"``), for memory
+locality, and resolves overlaps through the coverage.
 
 Work is cut into chunks of about ``max_samples`` candidate samples
 (bounding-box area): small triangles are batched many to a chunk, a large one
-is split into blocks of rows. Each chunk is processed as (triangle, row)
-spans whose exact integer end points are computed for all spans of the chunk
-at once; samples are then expanded from spans. So peak memory is
+is split into blocks of lines. Each chunk is processed as runs, (triangle,
+row) pairs or, for a triangle taller than wide, (triangle, column) pairs,
+whose exact integer end points are computed for all runs of the chunk at
+once; samples are then expanded from runs. So peak memory is
 O(triangles) for the set-up plus O(max_samples) per chunk, independent of the
 image size, and no Python loop runs per pixel or per triangle.
 """
@@ -205,7 +209,16 @@ class Rasterizer:
     bounding box.
     """
 
-    def __init__(self, pixel_tris, width: int, height: int):
+    def __init__(self, pixel_tris, width: int, height: int, order: str = "index"):
+        """``order``: ``"index"`` (default) processes the triangles in
+        ascending index order, so chunks and :meth:`fragments` come in that
+        order; ``"tiles"`` processes them in 32 x 32 pixel tiles, row by row
+        (by the corner of their bounding box), which keeps the writes of a
+        chunk close together in memory. Coverage, and which triangle wins
+        where they overlap, do not depend on the order."""
+        if order not in ("index", "tiles"):
+            raise ValueError(f"order must be 'index' or 'tiles', got {order!r}")
+        self.order = order
         width, height = int(width), int(height)
         if width < 1 or height < 1:
             raise ValueError(f"image size must be at least 1x1, got {width}x{height}")
@@ -234,8 +247,12 @@ class Rasterizer:
         i0 = np.maximum(-((half - xmin) // step), 0)
         i1 = np.minimum((xmax - half) // step, width - 1)
         keep = (area2 != 0) & (j0 <= j1) & (i0 <= i1)
+        if order == "tiles":
+            seq = np.flatnonzero(keep)
+            seq = seq[np.lexsort((i0[seq] >> 5, j0[seq] >> 5))]   # stable: by index within a tile
+            keep = seq
 
-        self.tri_index = cand[keep]                    # (m,) int64 triangle ids, ascending
+        self.tri_index = cand[keep]                    # (m,) int64 triangle ids, in processing order
         X_min, X_max = xmin[keep], xmax[keep]
         X = [x[keep] for x in X]
         Y = [y[keep] for y in Y]
@@ -305,7 +322,7 @@ class Rasterizer:
     def _items(self, rows, max_samples):
         """Work items for the rows ``rows = (r0, r1)`` (all if None):
         ``(setup (n,), vertical (n,) bool, start (n,), count (n,), cost (n,))``
-        in ascending triangle order. An item is a block of consecutive rows
+        in processing order. An item is a block of consecutive rows
         (or columns, if vertical) of one triangle, of about ``max_samples``
         candidate samples at most; small triangles have one item."""
         r0, r1 = (0, self.height) if rows is None else (int(rows[0]), int(rows[1]))
@@ -328,7 +345,8 @@ class Rasterizer:
     def spans(self, rows=None, max_samples: int = DEFAULT_MAX_SAMPLES,
               barycentrics: bool = False) -> Iterator[Spans]:
         """Yield :class:`Spans` chunks, each of about ``max_samples`` candidate
-        samples, the chunks in ascending triangle order.
+        samples, the chunks in processing order (ascending triangle index
+        unless ``order="tiles"``).
 
         Within a chunk, row runs and column runs come as two :class:`Spans`
         (so triangle order holds between chunks, not inside one). ``rows =
@@ -397,7 +415,8 @@ class Rasterizer:
     # -------------------------------------------------------------- fragments
     def fragments(self, rows=None, max_samples: int = DEFAULT_MAX_SAMPLES,
                   barycentrics: bool = True) -> Iterator[Fragments]:
-        """Yield :class:`Fragments` (covered samples) in ascending triangle order."""
+        """Yield :class:`Fragments` (covered samples) in ascending triangle
+        order (with ``order="tiles"``: chunk by chunk in tile order)."""
         pending = []
         for sp in self.spans(rows, max_samples, barycentrics):
             rep, off = expand(sp.length)
@@ -407,6 +426,9 @@ class Rasterizer:
             if barycentrics:
                 bc = (sp.bc0[rep] + sp.dbc[rep] * off[:, None].astype(np.float64)).astype(np.float32)
             frag = Fragments(pixel, sp.tri[rep], bc)
+            if self.order != "index":
+                yield frag
+                continue
             # A chunk may come as row runs then column runs: merge the two
             # back into triangle order.
             if pending and frag.tri[0] >= pending[-1].tri[-1]:

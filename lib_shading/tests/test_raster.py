@@ -252,11 +252,24 @@ def test_overlap_inside_one_chunk_and_across_chunks():
         for i, j in cells:
             want_owner[j, i] = k
             seen[j, i] += 1
-    for max_samples in (1, 7, 10_000):
-        r = raster.Rasterizer(tris, 16, 16)
-        cov = r.coverage(max_samples=max_samples)
-        np.testing.assert_array_equal(cov.owner, want_owner)
-        assert cov.overlap == np.count_nonzero(seen > 1)
+    for order in ("index", "tiles"):
+        for max_samples in (1, 7, 10_000):
+            r = raster.Rasterizer(tris, 16, 16, order=order)
+            cov = r.coverage(max_samples=max_samples)
+            np.testing.assert_array_equal(cov.owner, want_owner)
+            assert cov.overlap == np.count_nonzero(seen > 1)
+
+
+def test_tile_order_covers_the_same_samples():
+    rng = np.random.default_rng(12)
+    tris = random_triangles(rng, "general", 60) * 3           # over a 69 x 51 image
+    ref = fragments(tris, 3 * W, 3 * H)
+    got = [(int(p), int(t)) for fr in raster.Rasterizer(tris, 3 * W, 3 * H, order="tiles").fragments(max_samples=64)
+           for p, t in zip(fr.pixel, fr.tri)]
+    assert sorted(got) == sorted(zip(ref[0].tolist(), ref[1].tolist()))
+    assert got != list(zip(ref[0].tolist(), ref[1].tolist()))   # a different order
+    with pytest.raises(ValueError):
+        raster.Rasterizer(tris, W, H, order="random")
 
 
 # --------------------------------------------------- chunks, bands, order

@@ -1,9 +1,9 @@
 """The texture target (spec 6): FLAT, GOURAUD or PHONG shading baked in UV space.
 
     mesh + UV map --raster.uv_to_pixel--> UV triangles in pixel space
-    --raster.Rasterizer--> covered texels, as (triangle, row) spans
-    --barycentric interpolation along each span--> per-texel values
-    --lighting.shade_soa (PHONG) --> RGBA image --fill_margin--> RGBA image
+    --raster.Rasterizer--> covered texels, as runs along rows or columns
+    --barycentric interpolation along each run--> per-texel values
+    --lighting.shade_rows (PHONG)--> RGBA image --fill_margin--> RGBA image
 
 Conventions (spec 6)
 --------------------
@@ -18,9 +18,10 @@ Conventions (spec 6)
   Blender's ``loop_triangles``) wins; the stats count the overlapping texels
   and carry a warning.
 - Margin: an uncovered texel whose centre lies within ``margin`` px
-  (Euclidean distance between texel centres) of a covered texel's centre
-  takes the colour of the nearest covered texel (ties: the lower row, then
-  the lower column) and alpha 1. Every other uncovered texel is (0, 0, 0, 0).
+  (Euclidean distance between texel centres, ``<= margin``) of a covered
+  texel's centre takes the RGBA of the nearest covered texel (ties: the lower
+  row, then the lower column), so alpha 1. Every other uncovered texel is
+  (0, 0, 0, 0).
 
 Modes (spec 5)
 --------------
@@ -33,19 +34,23 @@ Modes (spec 5)
   interpolated normal has zero length gets the ambient term only.
 
 The barycentrics are those of :mod:`lib_shading.raster` (of the UV triangle
-snapped to 2**-16 texel). Interpolation runs along each span the way the
-lecture's scanline does: the values at the span's first texel, plus a
-constant step per texel, both computed in float64 from the corner values.
+snapped to 2**-16 texel). They are folded into one plane per triangle and
+channel (``value = sum_v bc_v corner_v`` is affine in the texel indices), and
+interpolation runs along each run the way the lecture's scanline does: the
+value at the run's first texel plus a constant step per texel.
 
-Performance
------------
-The image is cut into bands of rows that are baked independently (and in
-parallel by ``threads`` threads: NumPy releases the GIL in its loops). Within
-a band, work comes in chunks of about ``chunk_samples`` texels, which keeps
-the float32 temporaries of the lighting kernel in the CPU cache. Extra memory:
-about 5 bytes per texel for the coverage (int32 owner plus flags), 8 more in
-the margin fill, plus O(triangles) and O(chunk) (the image itself is the
-output: 16 bytes per texel).
+Performance and memory
+----------------------
+The image is cut into bands of rows (by the resolution alone, so the result
+does not depend on the number of threads) that are baked independently, in
+parallel by ``threads`` threads (NumPy releases the GIL in its loops). Within
+a band, triangles are taken tile by tile (memory locality) in chunks of about
+``chunk_samples`` candidate texels, large enough that the Python overhead
+stays small. Extra memory beyond the image (16 bytes per texel): 1 byte per
+texel for the coverage mask, an int32 owner map only for bands where UVs
+overlap, 4-8 bytes per texel in the margin fill, plus O(triangles) (about
+0.6 kB each) and O(chunk) (about 30 MB per thread). Measured at 2048^2 and
+4096^2: 25 and 9 bytes per texel, set-up included.
 """
 
 from __future__ import annotations
@@ -79,8 +84,9 @@ MAX_MARGIN = 4096
 CHUNK_SAMPLES = 1 << 18
 
 #: Texels per band of rows (the unit of parallel work), for bands of at
-#: least 64 rows.
+#: least MIN_BAND_ROWS rows.
 BAND_TEXELS = 1 << 19
+MIN_BAND_ROWS = 64
 
 
 class Cancelled(Exception):
@@ -203,16 +209,18 @@ def _value_planes(bc_planes: np.ndarray, corner: np.ndarray, reference: np.ndarr
     Working relative to a texel near the triangle keeps float32 precise; one
     row per triangle makes the per-span gather a single row copy.
     """
-    q = np.einsum("tpv,tvc->tpc", bc_planes, corner)                  # (t, 3, ch) float64
+    q = np.matmul(bc_planes, corner)                                  # (t, 3, ch) float64
     q[:, 2] += q[:, 0] * reference[:, :1] + q[:, 1] * reference[:, 1:]
     return np.ascontiguousarray(q.reshape(len(q), -1), dtype=np.float32)
 
 
-def _reference_texels(pixel_tris: np.ndarray, width: int, height: int) -> np.ndarray:
-    """``(t, 2) int64``: a texel near each triangle (its lowest corner, clipped)."""
-    with np.errstate(invalid="ignore"):
-        lo = np.nan_to_num(np.floor(pixel_tris.min(axis=1)), nan=0.0, posinf=0.0, neginf=0.0)
-    return np.clip(lo, 0, [width - 1, height - 1]).astype(np.int64)
+def _reference_texels(rast: Rasterizer) -> np.ndarray:
+    """``(t, 2) int64``: a texel near each triangle, the lowest corner of its
+    clipped bounding box (0 for triangles that cover nothing)."""
+    ref = np.zeros((rast.n_triangles, 2), dtype=np.int64)
+    ref[rast.tri_index, 0] = rast.i0
+    ref[rast.tri_index, 1] = rast.j0
+    return ref
 
 
 def _tables(mesh: Mesh, mode: str, material, lights, viewer, normals_method, options) -> _Tables:
@@ -289,7 +297,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
         except ValueError as exc:
             raise ShadingError(f"the UV map cannot be baked: {exc}") from exc
     if tables.corner is not None:
-        reference = _reference_texels(pixel_tris, n, n)
+        reference = _reference_texels(rast)
         tables.planes = _value_planes(rast.barycentric_planes(), tables.corner, reference)
         tables.ref_x, tables.ref_y = reference[:, 0].copy(), reference[:, 1].copy()
     stats = BakeStats(resolution=n, mode=mode, triangles=mesh.n_triangles,
@@ -297,19 +305,17 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     t_setup = time.perf_counter()
 
     image = np.zeros((n, n, 4), dtype=np.float32)
-    owner = np.full((n, n), -1, dtype=np.int32)
-    baker = _BandBaker(rast, mode, tables, material, lights, viewer, options, image, owner,
+    covered = np.zeros((n, n), dtype=bool)                               # alpha == 1, set band by band
+    baker = _BandBaker(rast, mode, tables, material, lights, viewer, options, image, covered,
                        max(int(chunk_samples), 1))
     # Bands depend on the resolution only, so that the image does not depend
     # on the number of threads (column runs start at band edges).
-    band_rows = min(n, max(64, BAND_TEXELS // n))
+    band_rows = min(n, max(MIN_BAND_ROWS, BAND_TEXELS // n))
     bands = [(r, min(r + band_rows, n)) for r in range(0, n, band_rows)]
     results = _run(bands, baker, threads, report, lambda done: 0.9 * done / n)
     stats.samples = sum(r[0] for r in results)
     stats.overlapping = sum(r[1] for r in results)
-    covered = owner >= 0
     stats.covered = int(np.count_nonzero(covered))
-    del owner
     t_shade = time.perf_counter()
 
     report.check(0.9)
@@ -378,11 +384,11 @@ def _run(tasks, fn, threads, report: _Progress, fraction_of):
 
 
 class _BandBaker:
-    """Bakes one band of rows: coverage first (who owns each texel), then
-    interpolation and shading of the owned texels."""
+    """Bakes one band of rows: shades every covered texel; where UV triangles
+    overlap, resolves the coverage and shades the owned texels again."""
 
     def __init__(self, rast: Rasterizer, mode, tables: _Tables, material, lights, viewer,
-                 options: ShadeOptions, image, owner, chunk_samples):
+                 options: ShadeOptions, image, covered, chunk_samples):
         self.rast = rast
         self.mode = mode
         self.tables = tables
@@ -391,31 +397,35 @@ class _BandBaker:
         self.viewer = viewer
         self.options = tables.options or options
         self.image = image
-        self.owner = owner
+        self.covered = covered
         self.chunk = chunk_samples
 
     def __call__(self, rows, cancelled: threading.Event):
         """Bake rows ``r0 <= j < r1``. Returns ``(samples, overlapping texels)``."""
         r0, r1 = rows
-        # One pass that writes the owner map and shades. Where UV triangles
-        # overlap, these writes have no defined winner (tile order, duplicate
-        # indices); overlaps show as fewer covered texels than samples, and
+        # One pass that shades every sample. Where UV triangles overlap, its
+        # writes have no defined winner (tile order, duplicate indices);
+        # overlaps show as fewer covered texels (alpha 1) than samples, and
         # send the band through a careful pass: the coverage resolved (later
         # triangle wins), then the owned texels shaded again.
-        samples = self._pass(rows, cancelled, write_owner=True, only_owned=False)
+        samples = self._pass(rows, cancelled)
         if cancelled.is_set():
             return samples, 0
         overlap = 0
-        if int(np.count_nonzero(self.owner[r0:r1] >= 0)) != samples:
-            self.owner[r0:r1] = -1
-            cov = self.rast.coverage(rows, owner=self.owner, max_samples=self.chunk)
+        covered = np.equal(self.image[r0:r1, :, 3], 1.0, out=self.covered[r0:r1])
+        if int(np.count_nonzero(covered)) != samples:
+            owner = np.full((r1 - r0, self.rast.width), -1, dtype=np.int32)   # this band only
+            cov = self.rast.coverage(rows, owner=owner, max_samples=self.chunk)
             overlap = cov.overlap
-            self._pass(rows, cancelled, write_owner=False, only_owned=True)
+            self._pass(rows, cancelled, owner)
         return samples, overlap
 
-    def _pass(self, rows, cancelled, write_owner, only_owned):
+    def _pass(self, rows, cancelled, owner=None):
+        """Shade the samples of rows ``rows``; only those of the triangle in
+        ``owner ((r1 - r0, W) int32)`` if given. Returns the number of samples."""
         n = self.rast.width
-        owner_flat = self.owner.reshape(-1)
+        base = rows[0] * n
+        owner_flat = None if owner is None else owner.reshape(-1)
         # RGBA texels as 16-byte items: a 1-D scatter of those is several times
         # faster than a scatter of (k, 4) rows.
         texels = self.image.reshape(-1).view(_TEXEL)
@@ -427,10 +437,8 @@ class _BandBaker:
             pixel = sp.first_pixel(n)[rep]
             pixel += off * sp.stride(n)                             # (k,) int64 flat texel index
             samples += len(pixel)
-            if write_owner:
-                owner_flat[pixel] = sp.tri[rep]
-            if only_owned:
-                keep = owner_flat[pixel] == sp.tri[rep]
+            if owner_flat is not None:
+                keep = owner_flat[pixel - base] == sp.tri[rep]
                 rep, off, pixel = rep[keep], off[keep], pixel[keep]
             rgba = np.empty((len(pixel), 4), dtype=np.float32)
             self._shade(sp, rep, off, rgba)

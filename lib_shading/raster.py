@@ -443,15 +443,19 @@ class Rasterizer:
                  max_samples: int = DEFAULT_MAX_SAMPLES) -> Coverage:
         """Which triangle covers each pixel; later (higher index) wins.
 
-        ``owner`` may be given as a ``(height, width) int32`` array to fill (only
-        the rows in ``rows`` are written; it must hold -1 there). Returns a
-        :class:`Coverage` whose ``overlap`` counts the pixels of ``rows``
-        covered more than once.
+        ``owner`` may be given as an ``int32`` array to fill, holding -1 in
+        the rows ``rows``: ``(height, width)`` (only those rows are written)
+        or ``(r1 - r0, width)``, the band alone. Returns a :class:`Coverage`
+        whose ``overlap`` counts the pixels of ``rows`` covered more than once.
         """
+        r0, r1 = (0, self.height) if rows is None else (int(rows[0]), int(rows[1]))
         if owner is None:
             owner = np.full((self.height, self.width), -1, dtype=np.int32)
-        r0, r1 = (0, self.height) if rows is None else (int(rows[0]), int(rows[1]))
-        flat = owner.reshape(-1)
+        local = owner.shape[0] == r1 - r0 and owner.shape[0] != self.height
+        band = owner if local else owner[r0:r1]
+        # Indices into ``flat``: the band's own when ``owner`` is the band alone.
+        flat = band.reshape(-1) if local else owner.reshape(-1)
+        shift = r0 * self.width if local else 0
         samples = 0
         # Fast path: plain writes, then a check. Duplicate indices leave the
         # winner unspecified, but if the number of covered pixels equals the
@@ -459,25 +463,26 @@ class Rasterizer:
         for sp in self.spans((r0, r1), max_samples):
             rep, off = expand(sp.length)
             pixel = sp.first_pixel(self.width)[rep]
-            pixel += off * sp.stride(self.width)
+            pixel += off * sp.stride(self.width) - shift
             flat[pixel] = sp.tri[rep]
             samples += len(pixel)
-        covered = int(np.count_nonzero(owner[r0:r1] >= 0))
+        covered = int(np.count_nonzero(band >= 0))
         if covered == samples:
             return Coverage(owner, 0, samples)
         # Overlaps: redo, keeping the maximum explicitly.
-        owner[r0:r1] = -1
+        band[...] = -1
         multi = np.zeros((r1 - r0) * self.width, dtype=bool)
         base = r0 * self.width
         for fr in self.fragments((r0, r1), max_samples, barycentrics=False):
             tri = fr.tri.astype(np.int32)
-            prev = flat[fr.pixel]
+            pixel = fr.pixel - shift
+            prev = flat[pixel]
             multi[fr.pixel[prev >= 0] - base] = True
             want = np.maximum(prev, tri)
-            flat[fr.pixel] = want
-            lost = flat[fr.pixel] != want                  # a duplicate inside the chunk
+            flat[pixel] = want
+            lost = flat[pixel] != want                     # a duplicate inside the chunk
             if lost.any():
-                np.maximum.at(flat, fr.pixel[lost], want[lost])
+                np.maximum.at(flat, pixel[lost], want[lost])
                 multi[fr.pixel[lost] - base] = True
         return Coverage(owner, int(np.count_nonzero(multi)), samples)
 

@@ -259,6 +259,27 @@ def test_overlapping_uvs_are_counted_and_the_later_triangle_wins():
     np.testing.assert_array_equal(image[1, 1, :3], face_rgb[0])
 
 
+def test_overlaps_across_bands_match_the_rasterizer_coverage(monkeypatch):
+    # Many overlapping UV triangles, the image cut into bands of 8 rows: the
+    # winner of every texel is the highest-index triangle covering it.
+    monkeypatch.setattr(bake, "BAND_TEXELS", 8 * 96)
+    monkeypatch.setattr(bake, "MIN_BAND_ROWS", 8)
+    rng = np.random.default_rng(8)
+    n_tri = 40
+    pos = rng.normal(size=(3 * n_tri, 3))
+    mesh = Mesh.from_faces(pos, [[3 * k, 3 * k + 1, 3 * k + 2] for k in range(n_tri)],
+                           uv=rng.uniform(0, 1, size=(3 * n_tri, 2)))
+    mesh.corner_normals = unit(rng.normal(size=(3 * n_tri, 3)))
+    image, stats = bake_it(mesh, mode="FLAT", resolution=96, threads=2)
+    cov = raster.coverage(raster.uv_to_pixel(mesh.uv[mesh.tri_corners], 96, 96), 96, 96)
+    assert stats.overlapping == cov.overlap > 100
+    assert stats.covered == np.count_nonzero(cov.owner >= 0) and stats.samples == cov.samples
+    face_rgb = pipelines.shade_flat(mesh, MATERIAL, LIGHTS, VIEWER)
+    has = cov.owner >= 0
+    np.testing.assert_array_equal(image[has, :3], face_rgb[mesh.tri_faces[cov.owner[has]]])
+    np.testing.assert_array_equal(image[..., 3], has.astype(np.float32))
+
+
 # ----------------------------------------------------------------- modes
 
 def test_phong_bake_of_a_uv_sphere_matches_the_model_at_2000_texels():

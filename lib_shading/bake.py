@@ -211,7 +211,7 @@ def _value_planes(bc_planes: np.ndarray, corner: np.ndarray, reference: np.ndarr
     """
     q = np.matmul(bc_planes, corner)                                  # (t, 3, ch) float64
     q[:, 2] += q[:, 0] * reference[:, :1] + q[:, 1] * reference[:, 1:]
-    return np.ascontiguousarray(q.reshape(len(q), -1), dtype=np.float32)
+    return np.ascontiguousarray(q.reshape(len(q), 3 * corner.shape[2]), dtype=np.float32)
 
 
 def _reference_texels(rast: Rasterizer) -> np.ndarray:

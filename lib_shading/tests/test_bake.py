@@ -368,6 +368,28 @@ def test_phong_bake_equals_the_scanline_oracle_shading_each_texel():
     assert np.count_nonzero(got[:, 3]) == len({pixel for pixel, _, _ in oracle})
 
 
+@pytest.mark.parametrize("mode", ["FLAT", "GOURAUD", "PHONG"])
+@pytest.mark.parametrize("normals", ["BLENDER", "MEAN", "AREA", "ANGLE"])
+def test_every_mode_and_normal_method_gives_a_finite_image(mode, normals):
+    mesh = uv_sphere(10, 5, matrix_world=affine((1, 0, 0), 0.4, (1.0, 2.0, 0.5), (0, 0, 1)))
+    image, stats = bake.bake_texture(mesh, mode, MATERIAL, LIGHTS, VIEWER, normals, resolution=48, margin=2)
+    assert image.dtype == np.float32 and image.shape == (48, 48, 4)
+    assert np.all(np.isfinite(image)) and set(np.unique(image[..., 3])) <= {0.0, 1.0}
+    assert stats.covered > 0.8 * 48 * 48 and stats.seconds["total"] >= stats.seconds["shade"] >= 0
+
+
+def test_empty_degenerate_and_far_uvs():
+    empty = Mesh.from_faces(np.zeros((0, 3)), [], uv=np.zeros((0, 2)), corner_normals=np.zeros((0, 3)))
+    image, stats = bake_it(empty, resolution=8, margin=2)
+    assert stats.covered == 0 and not image.any()
+    nan_uv = two_faces([(np.nan, 0.1), (0.9, 0.1), (0.1, 0.9)], [(0.2, 0.2), (0.2, 0.2), (0.2, 0.2)])
+    image, stats = bake_it(nan_uv, resolution=16)
+    assert stats.covered == 0 and np.all(np.isfinite(image))
+    far = two_faces([(0.1, 0.1), (1e12, 0.1), (0.1, 0.9)], [(5, 5), (6, 5), (5, 6)])
+    with pytest.raises(ShadingError, match="UV map"):
+        bake_it(far, resolution=16)
+
+
 # ---------------------------------------------------------------- margin
 
 def brute_force_margin(image, covered, margin):

@@ -10,9 +10,13 @@ surface sees no highlight (the spec's conditions alone let one through at
 grazing angles, e.g. Phong with L at 30 degrees and V 5 degrees under the
 surface, or Blinn with almost any V just under the surface).
 
-The kernel works on structure-of-arrays float32 chunks (one 1-D array per
-coordinate), relative to an ``origin`` subtracted in float64 first, so large
-world coordinates keep their precision. It never produces NaN or Inf.
+The kernel (:func:`shade_rows`) works on float32 chunks stored as stacked
+rows, ``(3, n)`` arrays with one contiguous row per coordinate (structure of
+arrays, one NumPy call for three coordinates), relative to an ``origin``
+subtracted in float64 first, so large world coordinates keep their
+precision. It never produces NaN or Inf. :func:`shade_points` takes
+``(n, 3)`` points and normals; :func:`shade_soa` and :func:`shade_rows` take
+the per-coordinate arrays (the texture bake calls :func:`shade_rows`).
 """
 
 from __future__ import annotations
@@ -196,14 +200,6 @@ def shade_points(points, normals, valid, material: Material, lights, viewer: Vie
         out[start:stop] = _shade_chunk(points[start:stop], normals[start:stop], valid[start:stop],
                                        material, lights, viewer, options)
     return out
-
-
-def _soa(a: np.ndarray, dt, origin=None):
-    """``(n, 3)`` -> three contiguous ``(n,)`` arrays of dtype ``dt`` (minus ``origin``)."""
-    a = np.asarray(a, dtype=np.float64)
-    if origin is not None:
-        a = a - origin
-    return [np.ascontiguousarray(a[:, i], dtype=dt) for i in range(3)]
 
 
 def _shade_chunk(points, normals, valid, material, lights, viewer, options):
@@ -393,17 +389,6 @@ def _normalize_rows(v: np.ndarray, dt, tmp3: np.ndarray):
     np.divide(dt(1.0), inv, out=inv)
     v *= inv
     return inv, d2, bad
-
-
-def _inverse_length(x, y, z, dt):
-    """``1 / |(x, y, z)|`` (arrays or scalars), 0 where the length is not
-    above ``MIN_DISTANCE`` or not finite."""
-    d = np.asarray(x * x + y * y + z * z, dtype=dt)
-    np.sqrt(d, out=d)
-    good = (d > dt(MIN_DISTANCE)) & np.isfinite(d)
-    out = np.zeros_like(d)
-    np.divide(dt(1.0), d, out=out, where=good)
-    return out if out.ndim else dt(out)
 
 
 def spot_mask(cos_angle: np.ndarray, spot_size: float, spot_blend: float, dt=np.float32) -> np.ndarray:

@@ -202,11 +202,17 @@ class Rasterizer:
     ``pixel_tris (t, 3, 2) float`` are the vertex coordinates in pixel space
     (see the module docstring); ``width``, ``height`` the image size.
 
-    The set-up keeps O(t) int64 arrays: snapped vertices, the edge functions
-    ``E_k(X, Y) = alpha_k * X + gamma_k * Y + const_k`` of the three edges
-    (``k`` opposite vertex ``k``, signed so that E > 0 inside, with the
-    top-left tie-break folded into ``const_k``) and the clipped pixel
-    bounding box.
+    The set-up keeps O(t) arrays for the ``m`` triangles that can cover a
+    sample, in processing order:
+
+    - ``tri_index (m,) int64``: their indices into ``pixel_tris``;
+    - ``j0, j1`` / ``i0, i1`` / ``c0, c1`` ``(m,) int64``: the rows, columns
+      and (for column runs) columns they can cover, clipped to the image;
+    - ``vertical (m,) bool``: scanned by columns (fewer lines than rows);
+    - the edge functions at the samples, ``E_k(i, j) = D_k i + G_k j + K_k``
+      (int64, exact; ``k`` opposite vertex ``k``, positive inside, the
+      top-left tie-break folded into ``K_k``), as the bound slots of the runs,
+      and the barycentric planes (float64).
     """
 
     def __init__(self, pixel_tris, width: int, height: int, order: str = "index"):

@@ -66,7 +66,7 @@ import numpy as np
 
 from . import pipelines
 from .geometry import Mesh
-from .lighting import Material, ShadeOptions, ShadingError, Viewer, needs_viewer, shade_rows
+from .lighting import Material, ShadeOptions, ShadingError, Viewer, dot3, needs_viewer, shade_rows
 from .raster import Rasterizer, expand, uv_to_pixel
 from .tolerances import MIN_NORMAL_LENGTH
 
@@ -482,7 +482,7 @@ _TEXEL = np.dtype("V16")   # one RGBA float32 texel
 def _renormalize(normals):
     """Normalise the columns of ``normals (3, k) float32`` in place; zero-length
     ones become 0 (they get the ambient term only)."""
-    length = np.multiply(normals, normals).sum(axis=0)
+    length = dot3(normals, normals)
     np.sqrt(length, out=length)
     tiny = np.float32(MIN_NORMAL_LENGTH)
     if not length.min() > tiny:

@@ -315,7 +315,7 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
                 V = np.asarray(viewer.direction, dtype=dt)[:, None]
             # A viewer behind the surface (N.V <= 0) sees no highlight; this
             # also covers a viewer at P (V = 0).
-            ndv = np.multiply(N, V, out=tmp3).sum(axis=0)
+            ndv = dot3(N, V)
             front = ndv > 0
         physical = options.units == "PHYSICAL"
         inverse_square = options.attenuation == "INVERSE_SQUARE" or physical
@@ -337,10 +337,10 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
                     if bad is not None:
                         att[bad] = 0.0                               # the light sits at P
                 if light.kind == "SPOT":
-                    cos_a = np.multiply(L, -light.axis.astype(dt)[:, None], out=tmp3).sum(axis=0)
+                    cos_a = dot3(L, -light.axis.astype(dt)[:, None])
                     mask = spot_mask(cos_a, light.spot_size, light.spot_blend, dt)
                     att = mask if att is None else np.multiply(att, mask, out=att)
-            ndl = np.multiply(N, L, out=tmp3).sum(axis=0)
+            ndl = dot3(N, L)
             diffuse = np.maximum(ndl, dt(0.0))
             if att is not None:
                 diffuse *= att
@@ -349,10 +349,10 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
                 if blinn:
                     H = np.broadcast_to(L + V, (3, n)).copy()
                     _normalize_rows(H, dt, tmp3)
-                    t = np.multiply(N, H, out=tmp3).sum(axis=0)
+                    t = dot3(N, H)
                 else:
                     # R.V with R = 2(N.L)N - L, without forming R.
-                    ldv = np.multiply(L, V, out=tmp3).sum(axis=0)
+                    ldv = dot3(L, V)
                     t = np.multiply(ndl, ndv)
                     t *= dt(2.0)
                     t -= ldv
@@ -364,12 +364,26 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
                 if att is not None:
                     spec *= att
             il = np.asarray(light.color, dtype=np.float64)
-            rgb += np.multiply((il * material.kd * cd).astype(dt)[:, None], diffuse, out=tmp3)
-            if spec is not None:
-                rgb += np.multiply((il * material.ks * cs).astype(dt)[:, None], spec, out=tmp3)
+            kd_c = (il * material.kd * cd).astype(dt)
+            ks_c = (il * material.ks * cs).astype(dt)
+            for c in range(3):               # row by row: faster than a (3, 1) x (n,) broadcast
+                rgb[c] += np.multiply(diffuse, kd_c[c], out=tmp3[0])
+                if spec is not None:
+                    rgb[c] += np.multiply(spec, ks_c[c], out=tmp3[0])
         if not np.isfinite(np.add.reduce(rgb, axis=None)):      # cheap test; exact one below
             rgb[~np.isfinite(rgb)] = 0.0
     return rgb
+
+
+def dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Column-wise dot products of stacked rows: ``(3, n)`` and ``(3, n)``
+    (either may be a constant ``(3, 1)``) -> ``(n,)``. ``einsum`` does it in
+    one pass, about twice as fast as a product and a sum over axis 0."""
+    if a.shape[1] == b.shape[1]:
+        return np.einsum("ij,ij->j", a, b)
+    if a.shape[1] == 1:
+        return np.einsum("i,ij->j", a[:, 0], b)
+    return np.einsum("ij,i->j", a, b[:, 0])
 
 
 def _normalize_rows(v: np.ndarray, dt, tmp3: np.ndarray):
@@ -378,7 +392,7 @@ def _normalize_rows(v: np.ndarray, dt, tmp3: np.ndarray):
     scratch. Returns ``(inv (n,), d2 (n,), bad)``: ``1/|v|`` (0 for the
     zeroed columns), ``|v|^2`` and the ``(n,) bool`` mask of the zeroed
     columns (None if there are none)."""
-    d2 = np.multiply(v, v, out=tmp3).sum(axis=0)
+    d2 = dot3(v, v)
     eps = dt(MIN_DISTANCE)
     inv = np.sqrt(d2)
     bad = None

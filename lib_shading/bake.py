@@ -564,21 +564,29 @@ def fill_margin(image: np.ndarray, covered: np.ndarray, margin: int, *, threads:
 
 
 def _nearest_in_row(covered: np.ndarray, reach: int, dtype):
-    """For ``covered (r, W) bool``: ``(col (r, W), dist (r, W))`` of the
-    nearest covered texel in the same row (the left one on a tie), by running
-    maxima (minima) of the covered columns to the left (right); ``col`` is -1
-    where none lies within ``reach``."""
+    """For ``covered (r, W) bool``: ``(col (r, W) dtype, dist (r, W))`` of the
+    nearest covered texel in the same row (the left one on a tie); ``col``
+    is -1 where none lies within ``reach``.
+
+    The distances to the left and to the right come from min-plus doubling:
+    ``d = min(d, shift(d, s) + s)`` for ``s = 1, 2, 4, ...`` gives, after the
+    steps up to ``s``, the exact distance to the nearest covered texel less
+    than ``2 s`` away (others keep a value above ``reach``): log2(reach)
+    steps on small integers.
+    """
     w = covered.shape[1]
+    cap = reach + 1
+    small = np.uint8 if 3 * reach + 2 < 255 else np.uint16
+    left = np.where(covered, small(0), small(cap))          # distance to a covered texel at or left of i
+    right = left.copy()                                      # ... at or right of i
+    s = 1
+    while s <= reach and s < w:
+        np.minimum(left[:, s:], left[:, :-s] + small(s), out=left[:, s:])
+        np.minimum(right[:, :-s], right[:, s:] + small(s), out=right[:, :-s])
+        s *= 2
+    dist = np.minimum(left, right)
     cols = np.arange(w, dtype=dtype)[None, :]
-    big = dtype(w + reach + 1)            # a missing texel sits beyond reach
-    left = np.where(covered, cols, -big)
-    np.maximum.accumulate(left, axis=1, out=left)
-    right = np.where(covered, cols, big)
-    right = np.minimum.accumulate(right[:, ::-1], axis=1)[:, ::-1]
-    d_left = cols - left
-    d_right = right - cols
-    dist = np.minimum(d_left, d_right)
-    col = np.where(d_left <= d_right, left, right)
+    col = np.where(left <= right, cols - left.astype(dtype), cols + right.astype(dtype))
     col[dist > reach] = -1
     return col, dist
 

@@ -426,13 +426,13 @@ def test_margin_fills_exactly_the_texels_within_reach(margin):
 
 def test_margin_fill_on_random_masks_equals_brute_force():
     rng = np.random.default_rng(4)
-    for _ in range(20):
-        h, w = rng.integers(3, 30, 2)
-        covered = rng.random((h, w)) < rng.uniform(0.01, 0.4)
+    for trial in range(24):
+        h, w = rng.integers(3, 30, 2) if trial < 20 else rng.integers(60, 140, 2)
+        covered = rng.random((h, w)) < rng.uniform(0.001, 0.4)
         image = np.zeros((h, w, 4), np.float32)
         image[covered, :3] = rng.random((covered.sum(), 3))
         image[covered, 3] = 1.0
-        margin = int(rng.integers(1, 12))
+        margin = int(rng.integers(1, 12)) if trial < 16 else int(rng.integers(80, 200))  # wide reach too
         want = brute_force_margin(image, covered, margin)
         got = image.copy()
         bake.fill_margin(got, covered, margin, threads=int(rng.integers(1, 3)))

@@ -55,7 +55,6 @@ def uv_sphere(segments: int, rings: int) -> Mesh:
     def vid(r, k):                       # ring r = 0 .. rings - 2
         return 1 + r * segments + k
 
-    faces, uv = [], []
     top = np.stack([np.zeros(segments, int), vid(0, s), vid(0, s1)], 1)
     top_uv = np.stack([np.stack([(u0 + u1) / 2, np.ones(segments)], 1),
                        np.stack([u0, np.full(segments, 1 - 1 / rings)], 1),
@@ -77,7 +76,6 @@ def uv_sphere(segments: int, rings: int) -> Mesh:
     starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
     mesh = Mesh(pos, corner_verts, starts, sizes, uv=uv)
     mesh.corner_normals = pos[corner_verts]
-    del faces
     return mesh
 
 

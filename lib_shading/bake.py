@@ -32,6 +32,8 @@ Modes (spec 5)
   the texel's barycentrics; the normal is renormalised and the model
   (:func:`lighting.shade_rows`) is evaluated per texel. A texel whose
   interpolated normal has zero length gets the ambient term only.
+- MIXED (Auto mode, ``face_modes``): each face in its own method of the
+  three; a texel gets exactly what the bake in its face's method gives it.
 
 The barycentrics are those of :mod:`lib_shading.raster` (of the UV triangle
 snapped to 2**-16 texel). They are folded into one plane per triangle and
@@ -71,6 +73,8 @@ from .raster import Rasterizer, expand, uv_to_pixel
 from .tolerances import MIN_NORMAL_LENGTH
 
 MODES = ("FLAT", "GOURAUD", "PHONG")
+#: ``mode`` of a bake whose method is chosen per face (``face_modes``).
+MIXED = "MIXED"
 MIN_RESOLUTION = 1
 MAX_RESOLUTION = 16384
 DEFAULT_RESOLUTION = 1024
@@ -104,6 +108,8 @@ class BakeStats:
     - ``seconds``: ``setup`` (normals, corner shading, raster set-up),
       ``shade`` (rasterize, interpolate, shade), ``margin``, ``total``.
     - ``warnings``: messages for the user (overlapping UVs).
+    - ``mode_texels``: with ``face_modes``, the covered texels shaded by
+      each method (``{"FLAT": n, "GOURAUD": n, "PHONG": n}``); else empty.
     """
 
     resolution: int
@@ -117,6 +123,7 @@ class BakeStats:
     warnings: list = field(default_factory=list)
     subpixel_bits: int = 0
     threads: int = 1
+    mode_texels: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -155,9 +162,13 @@ def validate_margin(margin) -> int:
     return value
 
 
-def _check_inputs(mesh: Mesh, mode: str, material: Material, viewer):
+def _check_inputs(mesh: Mesh, mode: str, material: Material, viewer, mixed: bool = False):
     mode = str(mode).upper()
-    if mode not in MODES:
+    if mixed:
+        mode = MIXED
+    elif mode == MIXED:
+        raise ShadingError("mode MIXED needs face_modes, the method of each face")
+    if mode not in MODES and mode != MIXED:
         raise ShadingError(f"unknown mode {mode!r}; use FLAT, GOURAUD or PHONG")
     if mesh.uv is None:
         raise ShadingError(
@@ -247,6 +258,16 @@ def _tables(mesh: Mesh, mode: str, material, lights, viewer, normals_method, opt
     return _Tables(corner=np.concatenate([pos, nrm], axis=2), options=options)
 
 
+def _tri_modes(mesh: Mesh, face_modes) -> np.ndarray:
+    """``face_modes (f,)`` (0 FLAT, 1 GOURAUD, 2 PHONG) -> ``(t,) int8`` per triangle."""
+    fm = np.asarray(face_modes)
+    if fm.shape != (mesh.n_faces,):
+        raise ShadingError(f"face_modes must have one entry per face ({mesh.n_faces}), got shape {fm.shape}")
+    if fm.size and (not np.issubdtype(fm.dtype, np.integer) or fm.min() < 0 or fm.max() > 2):
+        raise ShadingError("face_modes must hold 0 (FLAT), 1 (GOURAUD) or 2 (PHONG) per face")
+    return fm.astype(np.int8)[mesh.tri_faces]
+
+
 # --------------------------------------------------------------------------
 # The bake
 
@@ -255,7 +276,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
                  normals_method: str = "BLENDER", options: ShadeOptions | None = None,
                  resolution: int = DEFAULT_RESOLUTION, margin: int = DEFAULT_MARGIN, *,
                  progress=None, threads: int | None = None, margin_filler=None,
-                 chunk_samples: int = CHUNK_SAMPLES) -> BakeResult:
+                 chunk_samples: int = CHUNK_SAMPLES, face_modes=None) -> BakeResult:
     """Bake ``mesh`` shaded in ``mode`` into an ``(N, N, 4) float32`` texture.
 
     - ``mesh``: a :class:`Mesh` with ``uv (c, 2)`` per corner (the active
@@ -272,6 +293,11 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
       :func:`fill_margin` (for example an OpenImageIO push-pull fill); it
       fills ``image (N, N, 4)`` in place given ``covered (N, N) bool`` and
       returns the number of texels it filled.
+    - ``face_modes``: ``(f,)`` integers, the method of each face (0 FLAT,
+      1 GOURAUD, 2 PHONG; Auto mode). It replaces ``mode`` (which may then be
+      ``MIXED``; ``stats.mode`` is ``MIXED``); each texel is shaded exactly
+      as the bake in its face's method would shade it, and
+      ``stats.mode_texels`` counts the covered texels per method.
 
     Returns a :class:`BakeResult` ``(image, stats)``. Raises
     :class:`ShadingError` for a bad resolution, margin or mode, a mesh with no
@@ -280,7 +306,8 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     t_start = time.perf_counter()
     n = validate_resolution(resolution)
     margin = validate_margin(margin)
-    mode = _check_inputs(mesh, mode, material, viewer)
+    mode = _check_inputs(mesh, mode, material, viewer, mixed=face_modes is not None)
+    tri_modes = _tri_modes(mesh, face_modes) if face_modes is not None else None
     options = options or ShadeOptions()
     threads = max(1, min(int(threads if threads is not None else (os.cpu_count() or 1)), 8))
     report = _Progress(progress)
@@ -291,15 +318,23 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     # first in a thread while this one does the second.
     with ThreadPoolExecutor(max_workers=1) as pool:
         pending = pool.submit(Rasterizer, pixel_tris, n, n, "tiles") if threads > 1 else None
-        tables = _tables(mesh, mode, material, lights, viewer, normals_method, options)
+        if tri_modes is None:
+            tables = _tables(mesh, mode, material, lights, viewer, normals_method, options)
+        else:  # one table per method that some face uses
+            tables = {code: _tables(mesh, MODES[code], material, lights, viewer, normals_method, options)
+                      for code in np.unique(tri_modes).tolist()}
         try:
             rast = pending.result() if pending is not None else Rasterizer(pixel_tris, n, n, "tiles")
         except ValueError as exc:
             raise ShadingError(f"the UV map cannot be baked: {exc}") from exc
-    if tables.corner is not None:
-        reference = _reference_texels(rast)
-        tables.planes = _value_planes(rast.barycentric_planes(), tables.corner, reference)
-        tables.ref_x, tables.ref_y = reference[:, 0].copy(), reference[:, 1].copy()
+    reference = None
+    for table in (tables.values() if tri_modes is not None else (tables,)):
+        if table.corner is not None:
+            if reference is None:
+                reference = _reference_texels(rast)
+                bc_planes = rast.barycentric_planes()
+            table.planes = _value_planes(bc_planes, table.corner, reference)
+            table.ref_x, table.ref_y = reference[:, 0].copy(), reference[:, 1].copy()
     stats = BakeStats(resolution=n, mode=mode, triangles=mesh.n_triangles,
                       subpixel_bits=rast.subpixel_bits, threads=threads)
     t_setup = time.perf_counter()
@@ -307,7 +342,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     image = np.zeros((n, n, 4), dtype=np.float32)
     covered = np.zeros((n, n), dtype=bool)                               # alpha == 1, set band by band
     baker = _BandBaker(rast, mode, tables, material, lights, viewer, options, image, covered,
-                       max(int(chunk_samples), 1))
+                       max(int(chunk_samples), 1), tri_modes)
     # Bands depend on the resolution only, so that the image does not depend
     # on the number of threads (column runs start at band edges).
     band_rows = min(n, max(MIN_BAND_ROWS, BAND_TEXELS // n))
@@ -316,6 +351,9 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     stats.samples = sum(r[0] for r in results)
     stats.overlapping = sum(r[1] for r in results)
     stats.covered = int(np.count_nonzero(covered))
+    if tri_modes is not None:
+        per_mode = np.sum([r[2] for r in results], axis=0) if results else np.zeros(3, np.int64)
+        stats.mode_texels = {name: int(c) for name, c in zip(MODES, per_mode)}
     t_shade = time.perf_counter()
 
     report.check(0.9)
@@ -387,42 +425,49 @@ class _BandBaker:
     """Bakes one band of rows: shades every covered texel; where UV triangles
     overlap, resolves the coverage and shades the owned texels again."""
 
-    def __init__(self, rast: Rasterizer, mode, tables: _Tables, material, lights, viewer,
-                 options: ShadeOptions, image, covered, chunk_samples):
+    def __init__(self, rast: Rasterizer, mode, tables, material, lights, viewer,
+                 options: ShadeOptions, image, covered, chunk_samples, tri_modes=None):
         self.rast = rast
         self.mode = mode
-        self.tables = tables
+        self.tables = tables      # a _Tables, or with tri_modes {method code: _Tables}
+        self.tri_modes = tri_modes
         self.material = material
         self.lights = list(lights)
         self.viewer = viewer
-        self.options = tables.options or options
+        if tri_modes is None:
+            self.options = tables.options or options
+        else:
+            phong = tables.get(2)
+            self.options = (phong.options if phong is not None else None) or options
         self.image = image
         self.covered = covered
         self.chunk = chunk_samples
 
     def __call__(self, rows, cancelled: threading.Event):
-        """Bake rows ``r0 <= j < r1``. Returns ``(samples, overlapping texels)``."""
+        """Bake rows ``r0 <= j < r1``. Returns ``(samples, overlapping texels,
+        (3,) covered texels per method)`` (the last only counted with ``tri_modes``)."""
         r0, r1 = rows
         # One pass that shades every sample. Where UV triangles overlap, its
         # writes have no defined winner (tile order, duplicate indices);
         # overlaps show as fewer covered texels (alpha 1) than samples, and
         # send the band through a careful pass: the coverage resolved (later
         # triangle wins), then the owned texels shaded again.
-        samples = self._pass(rows, cancelled)
+        samples, per_mode = self._pass(rows, cancelled)
         if cancelled.is_set():
-            return samples, 0
+            return samples, 0, per_mode
         overlap = 0
         covered = np.equal(self.image[r0:r1, :, 3], 1.0, out=self.covered[r0:r1])
         if int(np.count_nonzero(covered)) != samples:
             owner = np.full((r1 - r0, self.rast.width), -1, dtype=np.int32)   # this band only
             cov = self.rast.coverage(rows, owner=owner, max_samples=self.chunk)
             overlap = cov.overlap
-            self._pass(rows, cancelled, owner)
-        return samples, overlap
+            _, per_mode = self._pass(rows, cancelled, owner)
+        return samples, overlap, per_mode
 
     def _pass(self, rows, cancelled, owner=None):
         """Shade the samples of rows ``rows``; only those of the triangle in
-        ``owner ((r1 - r0, W) int32)`` if given. Returns the number of samples."""
+        ``owner ((r1 - r0, W) int32)`` if given. Returns the number of samples
+        and ``(3,)`` the texels written per method (with ``tri_modes``)."""
         n = self.rast.width
         base = rows[0] * n
         owner_flat = None if owner is None else owner.reshape(-1)
@@ -430,6 +475,7 @@ class _BandBaker:
         # faster than a scatter of (k, 4) rows.
         texels = self.image.reshape(-1).view(_TEXEL)
         samples = 0
+        per_mode = np.zeros(3, dtype=np.int64)
         for sp in self.rast.spans(rows, self.chunk):
             if cancelled.is_set():
                 break
@@ -441,23 +487,43 @@ class _BandBaker:
                 keep = owner_flat[pixel - base] == sp.tri[rep]
                 rep, off, pixel = rep[keep], off[keep], pixel[keep]
             rgba = np.empty((len(pixel), 4), dtype=np.float32)
-            self._shade(sp, rep, off, rgba)
+            if self.tri_modes is None:
+                self._shade(self.mode, self.tables, sp, rep, off, rgba)
+            else:
+                per_mode += self._shade_mixed(sp, rep, off, rgba)
             rgba[:, 3] = 1.0
             texels[pixel] = rgba.reshape(-1).view(_TEXEL)
-        return samples
+        return samples, per_mode
 
-    def _shade(self, sp, rep, off, rgba):
-        """Colours of the samples ``(rep (k,) span index, off (k,) offset in
-        span)`` of the spans ``sp``, written to ``rgba[:, :3]`` (``(k, 4) float32``)."""
-        if self.mode == "FLAT":
-            face_rgb = self.tables.flat[sp.tri].astype(np.float32)       # (s, 3)
+    def _shade_mixed(self, sp, rep, off, rgba):
+        """Each sample shaded by its triangle's method; returns ``(3,)`` counts."""
+        sample_mode = self.tri_modes[sp.tri][rep]
+        counts = np.bincount(sample_mode, minlength=3)
+        for code, table in self.tables.items():
+            if not counts[code]:
+                continue
+            if counts[code] == len(rep):
+                self._shade(MODES[code], table, sp, rep, off, rgba)
+                break
+            sel = np.nonzero(sample_mode == code)[0]
+            sub = np.empty((len(sel), 4), dtype=np.float32)
+            self._shade(MODES[code], table, sp, rep[sel], off[sel], sub)
+            rgba[sel, :3] = sub[:, :3]
+        return counts
+
+    def _shade(self, mode, tables: _Tables, sp, rep, off, rgba):
+        """Colours in ``mode`` (with its ``tables``) of the samples ``(rep (k,)
+        span index, off (k,) offset in span)`` of the spans ``sp``, written to
+        ``rgba[:, :3]`` (``(k, 4) float32``)."""
+        if mode == "FLAT":
+            face_rgb = tables.flat[sp.tri].astype(np.float32)            # (s, 3)
             np.take(face_rgb, rep, axis=0, out=rgba[:, :3])
             return
         # Values at each run's first texel, and their step per texel along it.
-        ch = self.tables.planes.shape[1] // 3
-        q = np.take(self.tables.planes, sp.tri, axis=0).T.copy()        # (3 ch, s) float32
-        dx = (sp.i0 - self.tables.ref_x[sp.tri]).astype(np.float32)      # (s,) texels from the reference
-        dy = (sp.j0 - self.tables.ref_y[sp.tri]).astype(np.float32)
+        ch = tables.planes.shape[1] // 3
+        q = np.take(tables.planes, sp.tri, axis=0).T.copy()             # (3 ch, s) float32
+        dx = (sp.i0 - tables.ref_x[sp.tri]).astype(np.float32)           # (s,) texels from the reference
+        dy = (sp.j0 - tables.ref_y[sp.tri]).astype(np.float32)
         step = q[ch:2 * ch] if sp.vertical else q[:ch]                   # (ch, s) per texel in +y or +x
         start = q[:ch] * dx
         start += q[ch:2 * ch] * dy
@@ -467,7 +533,7 @@ class _BandBaker:
         for c in range(ch):
             np.take(start[c], rep, out=values[c])
             values[c] += np.take(step[c], rep) * off32
-        if self.mode == "PHONG":
+        if mode == "PHONG":
             points, normals = values[:3], values[3:]                    # (3, k) each
             _renormalize(normals)
             values = shade_rows(points, normals, None, self.material, self.lights, self.viewer,

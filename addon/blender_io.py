@@ -202,8 +202,10 @@ def check_attribute_writable(me, name: str, overwrite: bool) -> None:
     )
 
 
-def write_corner_colors(me, name: str, rgb: np.ndarray, overwrite: bool) -> None:
-    """Store ``rgb (c, 3) float`` as a FLOAT_COLOR CORNER attribute, A = 1."""
+def write_corner_colors(me, name: str, rgb: np.ndarray, overwrite: bool, index=None) -> None:
+    """Store colours as a FLOAT_COLOR CORNER attribute, A = 1: ``rgb (c, 3)
+    float``, or with ``index (c,) int``, ``rgb (k, 3)`` gathered by it (one
+    gather of RGBA rows, straight into the buffer that is handed to Blender)."""
     check_attribute_writable(me, name, overwrite)
     attr = me.attributes.get(name)
     if attr is not None and (attr.domain != "CORNER" or attr.data_type != "FLOAT_COLOR"):
@@ -213,6 +215,8 @@ def write_corner_colors(me, name: str, rgb: np.ndarray, overwrite: bool) -> None
         attr = me.attributes.new(name, "FLOAT_COLOR", "CORNER")
     rgba = np.ones((len(rgb), 4), dtype=np.float32)
     rgba[:, :3] = rgb
+    if index is not None:
+        rgba = np.take(rgba, index, axis=0)
     attr.data.foreach_set("color", rgba.ravel())
     mark_owned(me, name)
     me.update()

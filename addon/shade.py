@@ -106,13 +106,13 @@ def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResul
         result.vertices, result.triangles, result.lights = mesh.n_vertices, mesh.n_triangles, len(lights)
         if not lights:
             result.warnings.append("the scene has no lights: only the ambient term is shaded")
-        rgb = pipelines.shade_corners(mesh, params.mode, params.material(), lights, viewer,
+        rgb, index = pipelines.shade_corners_indexed(mesh, params.mode, params.material(), lights, viewer,
                                       params.normals, params.options())
         t2 = time.perf_counter()
         same = blender_io.same_topology(target_me, mesh)
         if not same:
             target_me = companion_mesh(obj, depsgraph, params, result)
-    blender_io.write_corner_colors(target_me, params.attribute_name, rgb, params.overwrite)
+    blender_io.write_corner_colors(target_me, params.attribute_name, rgb, params.overwrite, index)
     result.output = f"{target_me.name}:{params.attribute_name}"
     t3 = time.perf_counter()
     result.seconds = {"read": t1 - t0, "shade": t2 - t1, "write": t3 - t2, "total": t3 - t0}

@@ -58,9 +58,20 @@ def world_geometry(mesh: Mesh, normals_method: str | None = None) -> WorldGeomet
     return WorldGeometry(world_pos, fn, fvalid, centers, cn, cvalid, _origin(world_pos))
 
 
+#: Points sampled (evenly strided) to place the working origin.
+ORIGIN_SAMPLES = 4096
+
+
 def _origin(world_pos: np.ndarray) -> np.ndarray:
-    """``(3,) float64``: the centre of the finite points' bounding box."""
-    finite = world_pos[np.all(np.isfinite(world_pos), axis=1)]
+    """``(3,) float64``: a point near the mesh that the float32 kernel works
+    relative to: the bounding-box centre of up to :data:`ORIGIN_SAMPLES`
+    evenly strided finite points (any point near the mesh keeps the
+    precision; a full pass over a large mesh would cost more than shading)."""
+    step = max(1, len(world_pos) // ORIGIN_SAMPLES)
+    sample = world_pos[::step]
+    finite = sample[np.all(np.isfinite(sample), axis=1)]
+    if not len(finite):  # the strided sample may have missed the finite points
+        finite = world_pos[np.all(np.isfinite(world_pos), axis=1)]
     return 0.5 * (finite.min(axis=0) + finite.max(axis=0)) if len(finite) else np.zeros(3)
 
 
@@ -84,6 +95,18 @@ def shade_gouraud(mesh: Mesh, material: Material, lights, viewer: Viewer | None,
     vertex, ``mesh.vertex_normals``) the model runs once per vertex and is
     gathered to corners; with BLENDER corner normals, once per corner.
     """
+    values, index = shade_gouraud_indexed(mesh, material, lights, viewer, normals_method, options, world)
+    return values if index is None else values[index]
+
+
+def shade_gouraud_indexed(mesh: Mesh, material: Material, lights, viewer: Viewer | None,
+                          normals_method: str = "BLENDER", options: ShadeOptions | None = None,
+                          world: WorldGeometry | None = None):
+    """GOURAUD as ``(values (k, 3) float32, index (c,) int64 or None)``: the
+    colour of corner ``i`` is ``values[index[i]]`` (``values[i]`` when
+    ``index`` is None). Per-vertex shading returns the vertex colours and
+    ``mesh.corner_verts``, so that a writer can gather once, straight into its
+    own buffer."""
     if normals_method.upper() == "BLENDER" and mesh.vertex_normals is not None and world is None:
         # Blender's normals are per vertex (a smooth mesh): no face work needed.
         world_pos = mesh.world_positions()
@@ -91,20 +114,18 @@ def shade_gouraud(mesh: Mesh, material: Material, lights, viewer: Viewer | None,
         # transform_normals renormalises and flags the zero ones invalid.
         vn, vvalid = normals_mod.transform_normals(mesh.vertex_normals, mesh.matrix_world)
         options = _with_origin(options, WorldGeometry(world_pos, None, None, None, origin=_origin(world_pos)))
-        per_vertex = shade_points(world_pos, vn, vvalid, material, lights, viewer, options)
-        return per_vertex[mesh.corner_verts]
+        return shade_points(world_pos, vn, vvalid, material, lights, viewer, options), mesh.corner_verts
     if normals_method.upper() == "BLENDER":
         world = world if world is not None and world.corner_normals is not None else world_geometry(mesh, "BLENDER")
         options = _with_origin(options, world)
         pos = world.positions[mesh.corner_verts]
-        return shade_points(pos, world.corner_normals, world.corner_valid, material, lights, viewer, options)
+        return shade_points(pos, world.corner_normals, world.corner_valid, material, lights, viewer, options), None
     faces = geometry.face_geometry(mesh.positions, mesh)
     vn, vvalid = normals_mod.vertex_normals(mesh.positions, mesh, normals_method, faces)
     vn, vvalid = normals_mod.transform_normals(vn, mesh.matrix_world, vvalid)
     world = world or world_geometry(mesh)
     options = _with_origin(options, world)
-    per_vertex = shade_points(world.positions, vn, vvalid, material, lights, viewer, options)
-    return per_vertex[mesh.corner_verts]
+    return shade_points(world.positions, vn, vvalid, material, lights, viewer, options), mesh.corner_verts
 
 
 def face_colors_to_corners(mesh: Mesh, face_colors: np.ndarray) -> np.ndarray:
@@ -116,11 +137,20 @@ def shade_corners(mesh: Mesh, mode: str, material: Material, lights, viewer: Vie
                   normals_method: str = "BLENDER", options: ShadeOptions | None = None) -> np.ndarray:
     """The vertex-colour target: ``(c, 3) float32`` per corner for FLAT or
     GOURAUD. PHONG cannot be stored per corner (spec 6)."""
+    values, index = shade_corners_indexed(mesh, mode, material, lights, viewer, normals_method, options)
+    return values if index is None else values[index]
+
+
+def shade_corners_indexed(mesh: Mesh, mode: str, material: Material, lights, viewer: Viewer | None,
+                          normals_method: str = "BLENDER", options: ShadeOptions | None = None):
+    """:func:`shade_corners` as ``(values (k, 3) float32, index (c,) or None)``
+    (see :func:`shade_gouraud_indexed`): FLAT gives the face colours and each
+    corner's face."""
     mode = mode.upper()
     if mode == "FLAT":
-        return face_colors_to_corners(mesh, shade_flat(mesh, material, lights, viewer, options))
+        return shade_flat(mesh, material, lights, viewer, options), mesh.corner_faces()
     if mode == "GOURAUD":
-        return shade_gouraud(mesh, material, lights, viewer, normals_method, options)
+        return shade_gouraud_indexed(mesh, material, lights, viewer, normals_method, options)
     if mode == "PHONG":
         raise ShadingError(
             "Phong shading is per pixel and cannot be stored per corner: "

@@ -37,6 +37,12 @@ def bake_texture(context, obj, params, result, progress=None) -> None:
         )
     except bake.Cancelled:
         raise ShadingError("the bake was cancelled; nothing was changed") from None
+    except ShadingError as exc:
+        if str(exc).startswith("the UV map cannot be baked"):
+            # UVs too far out for the rasterizer: say what the user can do.
+            raise ShadingError(f"{exc}: bring the UVs back near [0, 1] (in the UV Editor: UV > Pack Islands, "
+                               "or UV > Smart UV Project)") from exc
+        raise
     t2 = time.perf_counter()
     result.warnings.extend(stats.warnings)
     if stats.covered == 0:

@@ -5,7 +5,9 @@
 bpy-free: lib_shading computes the colours (FLAT and GOURAUD vertex colours
 from lib_shading.pipelines, the lighting model from lib_shading.lighting);
 this script only rasterises them with a small barycentric rasteriser of its
-own, and compares each with the analytic truth (the model evaluated in
+own (orthographic views), except the affine-warping entry, which is drawn by
+the project's own camera renderer (lib_shading.render); each is compared with
+the analytic truth (the model evaluated in
 float64 at the exact surface point with the exact normal). Every number in
 failure-modes.md is measured here, on the images shown.
 """
@@ -39,11 +41,11 @@ F64 = ShadeOptions(dtype=np.float64)
 
 # --------------------------------------------------------------------------- rasteriser
 
-def rasterize(xy, depth, attrs, w, h, persp_w=None):
+def rasterize(xy, depth, attrs, w, h):
     """Barycentric rasteriser. ``xy (t, 3, 2)`` pixel coordinates (pixel
     centres at +0.5), ``depth (t, 3)`` (smaller is nearer), ``attrs`` a list
-    of ``(t, 3, k)`` per-corner values. With ``persp_w (t, 3)`` (view depths)
-    the interpolation is perspective-correct, else affine (screen space).
+    of ``(t, 3, k)`` per-corner values, interpolated in screen space (the
+    gallery's views are orthographic, where that is exact).
     Returns ``(list of (h, w, k) images, covered (h, w) bool, tri (h, w))``."""
     zbuf = np.full((h, w), np.inf)
     tri_of = np.full((h, w), -1)
@@ -63,9 +65,6 @@ def rasterize(xy, depth, attrs, w, h, persp_w=None):
         l2 = 1.0 - l0 - l1
         inside = (l0 >= 0) & (l1 >= 0) & (l2 >= 0)
         lam = np.stack([l0, l1, l2], axis=-1)
-        if persp_w is not None:
-            q = lam / persp_w[t]
-            lam = q / q.sum(axis=-1, keepdims=True)
         z = lam @ depth[t]
         sub = zbuf[y0:y1, x0:x1]
         win = inside & (z < sub)
@@ -404,52 +403,62 @@ def normals_that_cancel():
 
 @entry
 def affine_warping():
-    """A plane receding from a perspective camera, Phong: positions and
-    normals interpolated in screen space (AFFINE) or perspective-correct."""
-    # Camera at the origin looking down -z; the plane y = -1, from z = -1.2 to z = -12.
+    """A plane receding from a perspective camera, Phong, rendered by the
+    project's own camera renderer (lib_shading.render) with interpolation
+    AFFINE (the lecture's screen space) and PERSPECTIVE (the default)."""
+    from lib_shading.camera import Camera
+    from lib_shading.render import RenderSettings, SceneObject, render
+
+    # Camera at the origin looking down -z (identity matrix); the plane y = -1, from z = -1.2 to z = -12.
     quad = np.array([(-2.5, -1, -1.2), (2.5, -1, -1.2), (2.5, -1, -12.0), (-2.5, -1, -12.0)])
     mesh = Mesh.from_faces(quad, [[0, 1, 2, 3]])
     material = Material(ka=0.05, kd=0.6, ks=0.7, shininess=40.0)
     lights = [Light("POINT", position=(1.0, 0.0, -3.5))]
-    viewer = Viewer("PERSPECTIVE", position=(0, 0, 0))
-    focal = SIZE * 0.9
+    # A 32.4 mm lens on a 36 mm sensor: 144 px per unit of X / depth; the horizon shifted up to 3/4 height.
+    lens, sensor, shift_y = 32.4, 36.0, -0.25
+    camera = Camera(np.eye(4), "PERSPECTIVE", lens=lens, sensor_width=sensor, shift_y=shift_y,
+                    clip_start=0.1, clip_end=100.0, width=SIZE, height=SIZE)
     normal = np.array([0.0, 1.0, 0.0])
-
-    def project(p):
-        return np.stack([focal * p[..., 0] / -p[..., 2] + SIZE / 2, focal * p[..., 1] / -p[..., 2] + SIZE * 0.75],
-                        axis=-1)
-
-    tc = mesh.tri_corners
-    pos = quad[mesh.corner_verts[tc]]
-    xy, wdep = project(pos), -pos[..., 2]
     out = {}
-    for name, pw in (("affine", None), ("perspective", wdep)):
-        (p,), cov, _ = rasterize(xy, wdep, [pos], SIZE, SIZE, persp_w=pw)
-        out[name] = (shade_img(p, np.broadcast_to(normal, p.shape), cov, material, lights, viewer), cov, p)
-    # Truth: the ray through each pixel centre meets the plane y = -1.
+    for name in ("AFFINE", "PERSPECTIVE"):
+        res = render([SceneObject(mesh, "Floor")], camera, material, lights, F64,
+                     RenderSettings(mode="PHONG", normals="MEAN", interpolation=name))
+        out[name] = res.rgba.astype(np.float64)
+    cov = out["PERSPECTIVE"][..., 3] == 1.0
+    assert np.array_equal(cov, out["AFFINE"][..., 3] == 1.0)
+    # Truth, computed here from the lens alone: the ray through each pixel centre meets the plane y = -1.
+    focal = lens * SIZE / sensor
     px, py = np.meshgrid(np.arange(SIZE) + 0.5, np.arange(SIZE) + 0.5)
-    d = np.stack([(px - SIZE / 2) / focal, (py - SIZE * 0.75) / focal, -np.ones_like(px)], axis=-1)
+    d = np.stack([(px - SIZE / 2) / focal, (py - (SIZE / 2 - shift_y * SIZE)) / focal, -np.ones_like(px)], axis=-1)
     with np.errstate(all="ignore"):
         t = -1.0 / d[..., 1]
-    cov = out["perspective"][1]
     hit = d * t[..., None]
-    truth = shade_img(hit, np.broadcast_to(normal, hit.shape), cov, material, lights, viewer)
-    ea = np.abs(out["affine"][0] - truth)[cov].max()
-    ep = np.abs(out["perspective"][0] - truth)[cov].max()
-    pos_err = np.linalg.norm(out["affine"][2] - hit, axis=-1)[cov].max()
-    img = save("affine_warping.png", [truth, out["affine"][0], out["perspective"][0],
-                                      err_map(out["affine"][0], truth, cov)],
+    truth = shade_img(hit, np.broadcast_to(normal, hit.shape), cov, material, lights,
+                      Viewer("PERSPECTIVE", position=(0, 0, 0)))
+    aff, per = out["AFFINE"][..., :3], out["PERSPECTIVE"][..., :3]
+    ea, ep = np.abs(aff - truth)[cov].max(), np.abs(per - truth)[cov].max()
+    ma = np.abs(aff - truth)[cov].mean()
+
+    def peak(img):
+        lum = np.where(cov, img.sum(axis=-1), -np.inf)
+        return np.array(np.unravel_index(np.argmax(lum), lum.shape), float)
+
+    shift = np.linalg.norm(peak(aff) - peak(truth))
+    img = save("affine_warping.png", [truth, aff, per, err_map(aff, truth, cov)],
                ["truth", "AFFINE (screen space)", "PERSPECTIVE", "|affine - truth|"])
     return dict(
         title="Affine warping in a camera render", image=img,
-        text=("A floor of two triangles receding from a perspective camera, Phong shading. The lecture's "
-              "scanline formulas interpolate linearly in screen space (AFFINE): the interpolated positions "
-              "slide towards the far end, so the highlight is drawn in the wrong place, and the two "
-              "triangles disagree along their shared diagonal. Perspective-correct interpolation (the default) divides "
-              "by depth and matches the truth. The rasteriser here is the gallery's own small one; the "
-              "lighting is lib_shading's."),
-        errors=[("AFFINE, largest error", ea), ("PERSPECTIVE, largest error", ep),
-                ("AFFINE, largest error in the interpolated position (scene units)", pos_err)])
+        text=("A floor of two triangles receding from a perspective camera, Phong shading, rendered by "
+              "Shading Lab's own camera renderer (`lib_shading.render`, the render target) with "
+              "`interpolation=AFFINE` and with the default `PERSPECTIVE`. The lecture's scanline formulas "
+              "interpolate linearly in screen space (AFFINE): the interpolated positions slide towards the far "
+              "end, so the highlight is drawn in the wrong place, and the two triangles disagree along their "
+              "shared diagonal. Perspective-correct interpolation divides by depth and matches the truth, "
+              "computed here from the lens alone: the model at the point where each pixel's ray meets the "
+              "floor. The renderer writes float32, so PERSPECTIVE is exact to float32 rounding."),
+        errors=[("AFFINE, largest error", ea), ("AFFINE, mean error", ma), ("PERSPECTIVE, largest error", ep),
+                ("AFFINE: distance of the brightest pixel from the truth's (pixels)", shift),
+                ("peak of the truth", truth[cov].max())])
 
 
 def _rot(axis, angle):

@@ -2,7 +2,8 @@
 analyses the active mesh and shows what Auto would choose per face and why.
 
 The analysis reads the evaluated mesh, the scene's lights and camera and the
-current settings; it changes no data (the report lives on the window
+current settings (the tolerance is ``scene.shading_lab.tolerance``, the one
+that Shade in Auto mode uses); it changes no data (the report lives on the window
 manager, not in the .blend). The numeric work is :mod:`lib_shading.auto`.
 """
 
@@ -55,7 +56,7 @@ class SHADINGLAB_OT_auto_analyse(bpy.types.Operator):
         obj = context.active_object
         wm = context.window_manager
         try:
-            report = analyse(context, obj, context.scene.shading_lab_auto_tolerance)
+            report = analyse(context, obj, context.scene.shading_lab.tolerance)
         except (ShadingError, ValueError) as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
@@ -107,7 +108,7 @@ class SHADINGLAB_PT_auto(bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         row = layout.row(align=True)
-        row.prop(context.scene, "shading_lab_auto_tolerance", text="Tolerance")
+        row.prop(context.scene.shading_lab, "tolerance", text="Tolerance")
         row.operator(SHADINGLAB_OT_auto_analyse.bl_idname, text="", icon="VIEWZOOM")
         text = context.window_manager.shading_lab_auto_report
         if text:
@@ -121,9 +122,6 @@ _classes = (SHADINGLAB_OT_auto_analyse, SHADINGLAB_PT_auto)
 
 
 def register():
-    bpy.types.Scene.shading_lab_auto_tolerance = bpy.props.FloatProperty(
-        name="Auto Tolerance", description="Largest error (per channel, linear) that Auto may leave against Phong",
-        default=auto.DEFAULT_TOLERANCE, min=1e-6, soft_max=0.2, precision=3)
     bpy.types.WindowManager.shading_lab_auto_report = bpy.props.StringProperty(options={"SKIP_SAVE"})
     for cls in _classes:
         bpy.utils.register_class(cls)
@@ -133,4 +131,3 @@ def unregister():
     for cls in reversed(_classes):
         bpy.utils.unregister_class(cls)
     del bpy.types.WindowManager.shading_lab_auto_report
-    del bpy.types.Scene.shading_lab_auto_tolerance

@@ -74,7 +74,9 @@ def _enum(*choices):
 def add_shade_arguments(p: argparse.ArgumentParser) -> None:
     """The options of spec 8 shared by ``shade`` and ``compare``."""
     p.add_argument("--object", help="object to shade (default: the active object, else the only mesh)")
-    p.add_argument("--mode", type=_enum("flat", "gouraud", "phong"))
+    p.add_argument("--mode", type=_enum("flat", "gouraud", "phong", "auto"))
+    p.add_argument("--tolerance", type=float,
+                   help="Auto mode: the largest error (per channel, linear) it may leave against Phong; > 0")
     p.add_argument("--target", type=_enum("vertex-colors", "texture", "render"))
     for name in ("ka", "kd", "ks"):
         p.add_argument(f"--{name}", type=float)
@@ -113,7 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
 PARAM_OPTIONS = (
     "mode", "target", "ka", "kd", "ks", "shininess", "base_color", "specular_color", "ambient_color",
     "specular_model", "normals", "attenuation", "units", "interpolation", "resolution", "supersample",
-    "margin", "attribute_name", "image_name", "overwrite",
+    "margin", "attribute_name", "image_name", "overwrite", "tolerance",
 )
 
 
@@ -200,6 +202,8 @@ def run_shade(args) -> int:
         write_json(args.report, report)
     for warning in result.warnings:
         print(f"shading_lab: warning: {warning}", file=sys.stderr)
+    if result.auto:
+        print(f"shading_lab: {result.auto['summary']}")
     print(f"shading_lab: shaded '{result.object}' {result.mode.lower()} -> {result.output} "
           f"({result.triangles} triangles, {result.seconds['total']:.3f} s)")
     return 0

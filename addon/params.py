@@ -10,9 +10,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields, replace
 
+from ..lib_shading.auto import DEFAULT_TOLERANCE
 from ..lib_shading.lighting import Material, ShadeOptions, ShadingError
 
-MODES = ("FLAT", "GOURAUD", "PHONG")
+#: AUTO (issue 6): per face the cheapest of FLAT, GOURAUD, PHONG within ``tolerance``.
+MODES = ("FLAT", "GOURAUD", "PHONG", "AUTO")
 TARGETS = ("VERTEX_COLORS", "TEXTURE", "RENDER")
 NORMALS = ("BLENDER", "MEAN", "AREA", "ANGLE")
 SPECULAR = ("PHONG", "BLINN")
@@ -50,6 +52,7 @@ class ShadeParams:
     attribute_name: str = "ShadingLab"
     image_name: str = ""
     overwrite: bool = False
+    tolerance: float = DEFAULT_TOLERANCE
     extra: dict = field(default_factory=dict)
 
     def validate(self) -> "ShadeParams":
@@ -68,12 +71,20 @@ class ShadeParams:
         _int_in("resolution", self.resolution, 1, MAX_RESOLUTION)
         _int_in("supersample", self.supersample, 1, MAX_SUPERSAMPLE)
         _int_in("margin", self.margin, 0, 4096)
+        tol = self.tolerance
+        if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol <= 0:
+            raise ShadingError(f"the Auto tolerance must be a number greater than 0, got {tol!r}")
         if not self.attribute_name.strip():
             raise ShadingError("the attribute name must not be empty")
         if self.mode == "PHONG" and self.target == "VERTEX_COLORS":
             raise ShadingError(
                 "Phong shading is per pixel and cannot be stored in vertex colours: "
                 "use the texture or render target, or choose Flat or Gouraud"
+            )
+        if self.mode == "AUTO" and self.target == "RENDER":
+            raise ShadingError(
+                "Auto mode is for the vertex-colour and texture targets: for a render, "
+                "choose Flat, Gouraud or Phong"
             )
         return self
 

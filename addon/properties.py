@@ -28,6 +28,8 @@ MODE_ITEMS = (
     ("FLAT", "Flat", "One colour per face, from the face normal at the face centre"),
     ("GOURAUD", "Gouraud", "Lighting at the corners, colours interpolated across each triangle"),
     ("PHONG", "Phong", "Normals interpolated, lighting evaluated per pixel or texel"),
+    ("AUTO", "Auto", "Per face, the cheapest of Flat, Gouraud and Phong whose estimated error is within "
+                     "the tolerance (vertex colours: Flat or Gouraud)"),
 )
 TARGET_ITEMS = (
     ("VERTEX_COLORS", "Vertex Colors", "A FLOAT_COLOR corner attribute on the mesh"),
@@ -114,6 +116,10 @@ def shade_properties(update=None) -> dict:
         "overwrite": BoolProperty(name="Overwrite", default=False,
                                   description="Overwrite an attribute or image of the target name "
                                               "that Shading Lab did not create"),
+        "tolerance": FloatProperty(name="Tolerance", default=_D.tolerance, soft_min=0.001, soft_max=0.2,
+                                   precision=3, step=0.1,
+                                   description="Auto mode: the largest error (per channel, linear) that Auto "
+                                               "may leave against Phong on the same mesh; greater than 0", **up),
     }
 
 
@@ -135,6 +141,7 @@ class SHADINGLAB_PG_settings(PropertyGroup):
     last_pixels: IntProperty(name="Pixels")
     last_warnings: StringProperty(name="Warnings")
     last_error: StringProperty(name="Error")
+    last_auto: StringProperty(name="Auto", description="What Auto chose in the last run, and why")
 
     def to_params(self) -> ShadeParams:
         values = {}

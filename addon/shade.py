@@ -33,6 +33,8 @@ class ShadeResult:
     output: str = ""
     lights: int = 0
     settings: dict = field(default_factory=dict)
+    #: Auto mode only (else None): what it chose and why, :func:`auto_dict`.
+    auto: dict = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -99,15 +101,18 @@ def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResul
     else:
         raise ShadingError(f"the {params.target.lower().replace('_', ' ')} target is not available in this version")
 
-    with blender_io.EvaluatedMesh(obj, depsgraph, need_triangles=False) as (mesh, me_eval):
+    with blender_io.EvaluatedMesh(obj, depsgraph, need_triangles=params.mode == "AUTO") as (mesh, me_eval):
         lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
         viewer = blender_io.scene_viewer(scene, depsgraph)
         t1 = time.perf_counter()
         result.vertices, result.triangles, result.lights = mesh.n_vertices, mesh.n_triangles, len(lights)
         if not lights:
             result.warnings.append("the scene has no lights: only the ambient term is shaded")
-        rgb, index = pipelines.shade_corners_indexed(mesh, params.mode, params.material(), lights, viewer,
-                                      params.normals, params.options())
+        if params.mode == "AUTO":
+            rgb, index = shade_auto_corners(mesh, params, lights, viewer, result), None
+        else:
+            rgb, index = pipelines.shade_corners_indexed(mesh, params.mode, params.material(), lights, viewer,
+                                                         params.normals, params.options())
         t2 = time.perf_counter()
         same = blender_io.same_topology(target_me, mesh)
         if not same:
@@ -119,6 +124,45 @@ def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResul
     result.settings = _settings_dict(params)
     record_last_run(scene, result)
     return result
+
+
+def shade_auto_corners(mesh, params: ShadeParams, lights, viewer, result: ShadeResult):
+    """Auto for vertex colours: FLAT or GOURAUD per face (Phong cannot be
+    stored per corner); fills ``result.auto``; returns ``(c, 3)`` colours."""
+    from ..lib_shading import auto
+
+    rgb, choice = auto.shade_auto_corners(mesh, params.material(), lights, viewer, params.tolerance,
+                                          params.normals, params.options())
+    rep = choice.report
+    rep.texels = {}
+    if rep.over_tolerance:
+        result.warnings.append(
+            f"Auto: {rep.over_tolerance} faces would need Phong to stay within the tolerance {rep.tolerance:g}, "
+            "which vertex colours cannot store: they are Gouraud; use the texture target for Phong there")
+    result.auto = auto_dict(rep, params.target)
+    return rgb
+
+
+def auto_dict(report, target: str) -> dict:
+    """The ``auto`` field of a report: the lib's AutoReport (tolerance, counts
+    of faces and texels per method, the reasons), the target and a summary line."""
+    d = report.to_dict()
+    d["target"] = target
+    d["summary"] = auto_summary(report)
+    return d
+
+
+def auto_summary(report) -> str:
+    """One line: the faces (and texels) per method, and the tolerance."""
+    c, t = report.counts, report.texels
+    parts = []
+    for name in ("FLAT", "GOURAUD", "PHONG"):
+        label = {"FLAT": "flat", "GOURAUD": "Gouraud", "PHONG": "Phong"}[name]
+        if t:
+            parts.append(f"{c.get(name, 0)} {label} ({t.get(name, 0)} texels)")
+        else:
+            parts.append(f"{c.get(name, 0)} {label}")
+    return f"Auto (tol {report.tolerance:g}): faces " + ", ".join(parts)
 
 
 def _settings_dict(params: ShadeParams) -> dict:
@@ -169,4 +213,5 @@ def record_last_run(scene, result: ShadeResult) -> None:
     s.last_triangles = result.triangles
     s.last_pixels = result.pixels
     s.last_warnings = "; ".join(result.warnings)
+    s.last_auto = result.auto["summary"] if result.auto else ""
     s.last_error = ""

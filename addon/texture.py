@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import time
 
-from ..lib_shading import bake
+from ..lib_shading import auto, bake
 from ..lib_shading.lighting import ShadingError
 from . import blender_io
 from .render import check_image_writable, show_in_image_editor, store_image
+from .shade import auto_dict
 
 
 def image_name(obj, params) -> str:
@@ -29,11 +30,20 @@ def bake_texture(context, obj, params, result, progress=None) -> None:
     result.vertices, result.triangles, result.lights = mesh.n_vertices, mesh.n_triangles, len(lights)
     if not lights:
         result.warnings.append("the scene has no lights: only the ambient term is shaded")
+    choice = None
+    if params.mode == "AUTO" and mesh.uv is not None:
+        # Per face the cheapest method within the tolerance, then one bake
+        # with each face in its method (lib_shading.auto, bake face_modes).
+        # Without a UV map the bake below stops with its own message.
+        choice = auto.choose(mesh, params.material(), lights, viewer, params.tolerance, params.normals,
+                             params.options(), texels=auto.expected_texels(mesh, params.resolution))
     try:
         image, stats = bake.bake_texture(
-            mesh, params.mode, params.material(), lights, viewer,
+            mesh, bake.MIXED if choice is not None else "FLAT" if params.mode == "AUTO" else params.mode,
+            params.material(), lights, viewer,
             normals_method=params.normals, options=params.options(),
             resolution=params.resolution, margin=params.margin, progress=progress,
+            face_modes=None if choice is None else choice.face_method,
         )
     except bake.Cancelled:
         raise ShadingError("the bake was cancelled; nothing was changed") from None
@@ -44,6 +54,9 @@ def bake_texture(context, obj, params, result, progress=None) -> None:
                                "or UV > Smart UV Project)") from exc
         raise
     t2 = time.perf_counter()
+    if choice is not None:
+        choice.report.texels = dict(stats.mode_texels)
+        result.auto = auto_dict(choice.report, params.target)
     result.warnings.extend(stats.warnings)
     if stats.covered == 0:
         result.warnings.append("no texel centre lies inside a UV triangle: the UVs are degenerate or outside [0, 1]")

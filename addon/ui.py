@@ -7,7 +7,7 @@
   intensity (and Use when lights are picked), the viewer.
 - Output: the target's own options (attribute; image, resolution, margin;
   supersample, interpolation).
-- Last Run: time, triangles, pixels, warnings, error.
+- Last Run: time, triangles, pixels, what Auto chose, warnings, error.
 
 An option that does not apply is drawn in a row with ``enabled = False``
 and a label that gives the reason (:mod:`.availability`).
@@ -52,6 +52,8 @@ class SHADINGLAB_PT_main(_SidebarPanel, bpy.types.Panel):
         settings = scene.shading_lab
 
         layout.row().prop(settings, "mode", expand=True)
+        if settings.mode == "AUTO":
+            layout.prop(settings, "tolerance")
         layout.prop(settings, "target", text="Target")
         problem = av.phong_vertex(settings)
         if problem:
@@ -256,6 +258,9 @@ class SHADINGLAB_PT_last_run(_SidebarPanel, bpy.types.Panel):
         col.label(text=f"Time: {s.last_seconds:.3f} s", icon="TIME")
         col.label(text=f"Triangles: {s.last_triangles:,}", icon="MESH_DATA")
         col.label(text=f"Pixels: {s.last_pixels:,}", icon="IMAGE_DATA")
+        if s.last_auto:
+            for i, line in enumerate(_wrap(s.last_auto)):
+                col.label(text=line, icon="AUTO" if i == 0 else "BLANK1")
         if s.last_warnings:
             for warning in s.last_warnings.split("; "):
                 for i, line in enumerate(_wrap(warning)):

@@ -101,6 +101,8 @@ class AutoReport:
     reason: str = ""
     reasons: dict = field(default_factory=dict)
     seconds: float = 0.0
+    #: Vertex colours only: faces left GOURAUD although its estimate exceeds the tolerance.
+    over_tolerance: int = 0
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -210,9 +212,17 @@ def choose(mesh: Mesh, material: Material, lights, viewer: Viewer | None, tolera
     method = np.full(n_faces, PHONG, dtype=np.int8)
     method[gouraud_error <= tolerance] = GOURAUD
     method[flat_error <= tolerance] = FLAT
+    over = 0
     if texels is None:  # vertex colours: Phong is not possible
+        over = int(np.count_nonzero(method == PHONG))
         method[method == PHONG] = GOURAUD
     report = _report(tolerance, method, flat_error, gouraud_error, face_peak, spread, mesh, half_width, texels)
+    if over:
+        report.over_tolerance = over
+        report.reasons["GOURAUD"] += (
+            f"; but {over} of these faces would need Phong (Gouraud estimated off by up to "
+            f"{float(gouraud_error[method == GOURAUD].max()):.3g} > {tolerance:g}), which vertex colours "
+            "cannot store: use the texture target to stay within the tolerance")
     report.sample_level = level
     report.seconds = time.perf_counter() - t0
     return AutoChoice(method, flat_error, gouraud_error, report, face_colors, corner_colors, world)
@@ -293,6 +303,20 @@ def _report(tol, method, f_err, g_err, face_peak, spread, mesh, half_width, texe
                         median_normal_spread_deg=median_spread, peak_faces=int(face_peak.sum()),
                         object_method=object_method, reason=reason, reasons=reasons)
     return report
+
+
+def expected_texels(mesh: Mesh, resolution: int) -> int:
+    """About how many texels a ``resolution``-square bake of ``mesh`` covers:
+    the UV area of its triangles (inside [0, 1]^2 at most) times N^2. Auto's
+    estimate for a texture uses it before the bake (0 without a UV map)."""
+    if mesh.uv is None or not mesh.n_triangles:
+        return 0
+    uv = mesh.uv[mesh.tri_corners]
+    with np.errstate(invalid="ignore", over="ignore"):
+        e1, e2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+        area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    area = float(np.sum(area[np.isfinite(area)]))
+    return int(round(min(area, 1.0) * int(resolution) ** 2))
 
 
 def shade_auto_texels(mesh: Mesh, cover, material: Material, lights, viewer: Viewer | None,

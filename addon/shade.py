@@ -45,7 +45,8 @@ def pick_object(scene, view_layer, name: str | None):
     if name:
         obj = scene.objects.get(name)
         if obj is None:
-            raise ShadingError(f"no object named '{name}' in scene '{scene.name}'")
+            raise ShadingError(f"no object named '{name}' in scene '{scene.name}': check the name, "
+                               "or leave it out to shade the active object")
     else:
         obj = view_layer.objects.active
         if obj is None or obj.type != "MESH":
@@ -54,7 +55,7 @@ def pick_object(scene, view_layer, name: str | None):
                 raise ShadingError(
                     "no active mesh object and the scene has "
                     f"{len(meshes)} meshes: name one (for example --object {meshes[0].name!r})"
-                    if meshes else "the scene has no mesh object to shade"
+                    if meshes else "the scene has no mesh object to shade: add a mesh (Add > Mesh)"
                 )
             obj = meshes[0]
     if obj.type != "MESH":

@@ -45,6 +45,8 @@ from .lighting import Material, ShadeOptions, ShadingError, shade_points
 from .tolerances import MIN_NORMAL_LENGTH
 
 MODES = ("FLAT", "GOURAUD", "PHONG")
+#: Each face in its own method (Auto): ``SceneObject.face_modes``.
+MIXED = "MIXED"
 INTERPOLATIONS = ("PERSPECTIVE", "AFFINE")
 
 #: Candidate samples (bounding-box samples of triangles) tested per chunk.
@@ -60,6 +62,10 @@ class SceneObject:
     mesh: Mesh
     name: str = ""
     cull_backfaces: bool = False
+    #: With ``RenderSettings.mode == "MIXED"``: ``(f,)`` the method of each
+    #: face (0 FLAT, 1 GOURAUD, 2 PHONG, as Auto chooses); a sample gets
+    #: exactly what a render in its face's method gives it.
+    face_modes: np.ndarray = None
 
 
 @dataclass
@@ -72,8 +78,8 @@ class RenderSettings:
     def validate(self) -> "RenderSettings":
         self.mode = str(self.mode).upper()
         self.interpolation = str(self.interpolation).upper()
-        if self.mode not in MODES:
-            raise ShadingError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        if self.mode not in MODES and self.mode != MIXED:
+            raise ShadingError(f"mode must be one of {', '.join(MODES)} or {MIXED}, got {self.mode!r}")
         if self.interpolation not in INTERPOLATIONS:
             raise ShadingError(f"interpolation must be PERSPECTIVE or AFFINE, got {self.interpolation!r}")
         s = self.supersample
@@ -340,6 +346,13 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     W, H = camera.width, camera.height
     Ws, Hs = W * s, H * s
     objects = list(objects)
+    if settings.mode == MIXED:
+        for obj in objects:
+            fm = None if obj.face_modes is None else np.asarray(obj.face_modes)
+            if fm is None or fm.shape != (obj.mesh.n_faces,) or (
+                    fm.size and (not np.issubdtype(fm.dtype, np.integer) or fm.min() < 0 or fm.max() > 2)):
+                raise ShadingError(f"mode MIXED needs face_modes on every object: one 0, 1 or 2 per face "
+                                   f"({obj.name or 'an object'} has {None if fm is None else fm.shape})")
     prepared = _prepare(objects, settings)
     if options.origin is None or not np.any(options.origin):
         origins = [p.world.origin for p in prepared if p.world.origin is not None]
@@ -437,13 +450,13 @@ class _Shader:
         self.offsets = np.array([p.tri_offset for p in prepared] + [sum(o.mesh.n_triangles for o in objects)])
         self._cache = {}
 
-    def _per_object(self, k, back: bool):
+    def _per_object(self, k, back: bool, mode: str):
         """FLAT: face colours; GOURAUD: corner colours (normals flipped for back faces)."""
-        key = (k, back)
+        key = (k, back, mode)
         if key not in self._cache:
             w = self.prepared[k].world
             sign = -1.0 if back else 1.0
-            if self.settings.mode == "FLAT":
+            if mode == "FLAT":
                 c = shade_points(w.face_centers, sign * w.face_normals, w.face_valid, self.material,
                                  self.lights, self.viewer, self.options)
             else:
@@ -456,36 +469,46 @@ class _Shader:
     def shade(self, src, bary, back):
         out = np.zeros((len(src), 3), np.float32)
         obj = np.searchsorted(self.offsets, src, side="right") - 1
-        mode = self.settings.mode
         for k in np.unique(obj):
             sel = np.nonzero(obj == k)[0]
-            mesh, prep = self.objects[k].mesh, self.prepared[k]
-            t = src[sel] - prep.tri_offset
-            b = bary[sel]
-            bk = back[sel]
-            if mode == "FLAT":
-                face = mesh.tri_faces[t]
-                for flag in (False, True):
-                    m = bk == flag
-                    if m.any():
-                        out[sel[m]] = self._per_object(k, flag)[face[m]]
-            elif mode == "GOURAUD":
-                corners = mesh.tri_corners[t]
-                for flag in (False, True):
-                    m = bk == flag
-                    if m.any():
-                        c = self._per_object(k, flag)[corners[m]]                 # (n, 3, 3)
-                        out[sel[m]] = np.einsum("ik,ikc->ic", b[m], c)
-            else:
-                w = prep.world
-                corners = mesh.tri_corners[t]
-                p = np.einsum("ik,ikc->ic", b, w.positions[mesh.corner_verts[corners]])
-                n = np.einsum("ik,ikc->ic", b, w.corner_normals[corners])
-                length = np.linalg.norm(n, axis=1)
-                valid = np.all(w.corner_valid[corners], axis=1) & np.isfinite(length) & (length > MIN_NORMAL_LENGTH)
-                n = n / np.where(valid, length, 1.0)[:, None]
-                n[bk] *= -1.0
-                out[sel] = shade_points(p, n, valid, self.material, self.lights, self.viewer, self.options)
+            mesh = self.objects[k].mesh
+            t = src[sel] - self.prepared[k].tri_offset
+            if self.settings.mode != MIXED:
+                self._shade_part(self.settings.mode, k, sel, t, bary[sel], back[sel], out)
+                continue
+            method = np.asarray(self.objects[k].face_modes)[mesh.tri_faces[t]]
+            for code in np.unique(method).tolist():
+                m = np.nonzero(method == code)[0]
+                self._shade_part(MODES[code], k, sel[m], t[m], bary[sel[m]], back[sel[m]], out)
+        return out
+
+    def _shade_part(self, mode, k, sel, t, b, bk, out):
+        """Samples ``sel`` of object ``k`` (triangles ``t``, weights ``b``,
+        back-facing ``bk``) in ``mode``, written to ``out[sel]``."""
+        mesh, prep = self.objects[k].mesh, self.prepared[k]
+        if mode == "FLAT":
+            face = mesh.tri_faces[t]
+            for flag in (False, True):
+                m = bk == flag
+                if m.any():
+                    out[sel[m]] = self._per_object(k, flag, mode)[face[m]]
+        elif mode == "GOURAUD":
+            corners = mesh.tri_corners[t]
+            for flag in (False, True):
+                m = bk == flag
+                if m.any():
+                    c = self._per_object(k, flag, mode)[corners[m]]           # (n, 3, 3)
+                    out[sel[m]] = np.einsum("ik,ikc->ic", b[m], c)
+        else:
+            w = prep.world
+            corners = mesh.tri_corners[t]
+            p = np.einsum("ik,ikc->ic", b, w.positions[mesh.corner_verts[corners]])
+            n = np.einsum("ik,ikc->ic", b, w.corner_normals[corners])
+            length = np.linalg.norm(n, axis=1)
+            valid = np.all(w.corner_valid[corners], axis=1) & np.isfinite(length) & (length > MIN_NORMAL_LENGTH)
+            n = n / np.where(valid, length, 1.0)[:, None]
+            n[bk] *= -1.0
+            out[sel] = shade_points(p, n, valid, self.material, self.lights, self.viewer, self.options)
         return out
 
 

@@ -1,0 +1,44 @@
+"""lib_shading.render with mode MIXED (Auto, issue 6): each face in its own
+method; a sample gets exactly what the render in its face's method gives."""
+
+import numpy as np
+import pytest
+
+from lib_shading import analytic, bench_sweep
+from lib_shading.lighting import ShadingError
+from lib_shading.render import MIXED, MODES, RenderSettings, SceneObject, render
+
+
+def _render(sc, mode, face_modes=None, size=64, supersample=1):
+    cam = bench_sweep.render_camera(sc, size)
+    obj = SceneObject(sc.mesh, "sphere", face_modes=face_modes)
+    return render([obj], cam, sc.material, sc.lights, None, RenderSettings(mode, supersample=supersample))
+
+
+@pytest.mark.parametrize("code", [0, 1, 2])
+def test_one_method_everywhere_is_that_mode_exactly(code):
+    sc = analytic.make_scene("sphere", 12)
+    fixed = _render(sc, MODES[code], supersample=2)
+    mixed = _render(sc, MIXED, np.full(sc.mesh.n_faces, code), supersample=2)
+    np.testing.assert_array_equal(mixed.rgba, fixed.rgba)
+
+
+def test_a_random_mix_takes_every_pixel_from_one_of_the_three_methods():
+    sc = analytic.make_scene("sphere", 12)
+    modes = np.random.default_rng(5).integers(0, 3, sc.mesh.n_faces)
+    images = np.stack([_render(sc, m).rgba for m in MODES])
+    mixed = _render(sc, MIXED, modes).rgba
+    hit = mixed[..., 3] > 0
+    same = np.all(images == mixed[None], axis=-1)            # (3, h, w)
+    assert same[:, hit].any(axis=0).all()
+    # Every method shows up, and not one image alone gives the mix.
+    only = same[:, hit] & (same[:, hit].sum(axis=0) == 1)
+    assert only.any(axis=1).all()
+
+
+def test_mixed_without_face_modes_is_an_error():
+    sc = analytic.make_scene("sphere", 8)
+    with pytest.raises(ShadingError, match="needs face_modes"):
+        _render(sc, MIXED)
+    with pytest.raises(ShadingError, match="needs face_modes"):
+        _render(sc, MIXED, np.full(sc.mesh.n_faces, 3))

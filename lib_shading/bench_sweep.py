@@ -11,8 +11,8 @@ of producing the result and its error against the analytic truth:
   render, compared per pixel on the pixels whose samples all hit the mesh
   and whose ray hits the true surface; the truth is the model at the
   ray-surface intersection. Sphere, plane and cube (the torus needs a
-  quartic; it is left out). Auto is texture-only (the render module shades
-  one mode per call).
+  quartic; it is left out). Auto (at the default tolerance) is
+  ``auto.choose`` plus one render with each face in its method (mode MIXED).
 - a scaling sweep: time against texels from 512^2 to 4096^2 on the
   64-segment sphere.
 
@@ -186,24 +186,46 @@ def render_truth(scene, camera):
     return rgb, spec
 
 
-def render_point(scene, size, mode, truth):
+def render_point(scene, size, mode, truth, tolerance=None):
+    """One render point; AUTO: ``auto.choose`` (pixels = size^2) then a MIXED
+    render, both timed, and compared with the Phong render too."""
     from . import render as render_mod
 
     camera = render_camera(scene, size)
     objects = [render_mod.SceneObject(scene.mesh, scene.name)]
     settings = render_mod.RenderSettings(mode=mode)
-    result, dt = _timed(render_mod.render, objects, camera, scene.material, scene.lights, None, settings)
+    choice = None
+    if mode == "AUTO":
+        t0 = time.perf_counter()
+        choice = auto.choose(scene.mesh, scene.material, scene.lights, camera.viewer(), tolerance,
+                             texels=size * size)
+        objects = [render_mod.SceneObject(scene.mesh, scene.name, face_modes=choice.face_method)]
+        settings = render_mod.RenderSettings(mode=render_mod.MIXED)
+        result = render_mod.render(objects, camera, scene.material, scene.lights, None, settings)
+        dt = time.perf_counter() - t0
+    else:
+        result, dt = _timed(render_mod.render, objects, camera, scene.material, scene.lights, None, settings)
     spec = render_mod.render(objects, camera, analytic.specular_only(scene.material), scene.lights, None,
                              settings)
     use = result.interior_object.ravel() & (result.rgba[..., 3].ravel() >= 0.999)
     t_rgb, t_spec = (np.where(use[:, None], t, np.nan) for t in truth)
     rgb = result.rgba[..., :3].reshape(-1, 3)
     row = {"scene": scene.name, "segments": scene.segments, "triangles": scene.mesh.n_triangles,
-           "faces": scene.mesh.n_faces, "target": "render", "resolution": size, "mode": mode, "tolerance": None,
+           "faces": scene.mesh.n_faces, "target": "render", "resolution": size, "mode": mode, "tolerance": tolerance,
            "texels": int(result.pixels), "compared": int(np.sum(use & np.all(np.isfinite(truth[0]), axis=1))),
            "seconds": dt}
+    if choice is not None:
+        row["auto"] = choice.report.to_dict()
+        phong = render_mod.render(objects, camera, scene.material, scene.lights, None,
+                                  render_mod.RenderSettings(mode="PHONG"))
+        cov = (result.rgba[..., 3] >= 0.999).ravel()
+        row["vs_phong_max"] = metrics.max_error(rgb_of(result)[cov], rgb_of(phong)[cov]) if cov.any() else 0.0
     row.update(metrics.all_metrics(rgb, t_rgb, spec.rgba[..., :3].reshape(-1, 3), t_spec))
     return row
+
+
+def rgb_of(result) -> np.ndarray:
+    return result.rgba[..., :3].reshape(-1, 3)
 
 
 def render_available() -> bool:
@@ -271,7 +293,7 @@ def run(quick: bool = False, progress=None, scenes=analytic.SCENES, with_render:
     jobs = len(scenes) * len(cfg["segments"]) * (len(MODES) + len(cfg["tolerances"]))
     jobs += len(cfg["scaling"]) * (len(MODES) + 1)
     if with_render:
-        jobs += len([s for s in scenes if s in RENDER_SCENES]) * len(cfg["render_segments"]) * len(MODES)
+        jobs += len([s for s in scenes if s in RENDER_SCENES]) * len(cfg["render_segments"]) * (len(MODES) + 1)
     done = 0
     for name in scenes:
         truth = None
@@ -305,10 +327,11 @@ def run(quick: bool = False, progress=None, scenes=analytic.SCENES, with_render:
                 scene = analytic.make_scene(name, seg)
                 if truth is None:
                     truth = render_truth(scene, render_camera(scene, size))
-                for mode in MODES:
+                for mode in MODES + ("AUTO",):
                     done += 1
                     say(f"[{done}/{jobs}] render {size}x{size}: {name} {seg} segments, {mode.lower()}")
-                    rows.append(render_point(scene, size, mode, truth))
+                    rows.append(render_point(scene, size, mode, truth,
+                                             auto.DEFAULT_TOLERANCE if mode == "AUTO" else None))
     fits = {"texture": convergence_fits(rows, "texture")}
     if with_render:
         fits["render"] = convergence_fits(rows, "render")

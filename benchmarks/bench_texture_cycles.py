@@ -1,0 +1,248 @@
+"""Benchmark (issue 4): the texture target's PHONG bake through the add-on,
+against Cycles' own DIFFUSE bake of the same mesh at the same resolution.
+
+For a ~100k-triangle UV sphere (``primitive_uv_sphere_add``, 317 segments x
+160 rings = 100,806 triangles, smooth, its own UV map), one point light and a
+camera, at 2048^2 and 4096^2 it prints
+
+- our PHONG texture bake through ``shade.shade_object`` (the full path: read
+  the evaluated mesh, bake, write the float image), best of ``--repeat``
+  runs: seconds of each phase, the bake's own ``stats.seconds``, and shaded
+  (covered) texels per second, over the full path, the whole bake and the
+  bake's shade phase;
+- peak memory, two ways: tracemalloc's peak over one extra full-path run
+  (the NumPy and Python allocations, which excludes Blender's own image
+  buffer and its packed copy), and the process peak RSS
+  (``resource.getrusage`` maxrss) before and after this resolution's runs
+  (a high-water mark: it only grows when a run needs more than any before);
+- Cycles' DIFFUSE bake (1 sample, direct light only, CPU, margin 16) into an
+  Image Texture node's new float image of the same resolution, timed around
+  ``bpy.ops.object.bake`` (it includes Cycles' scene sync and BVH build), and
+  the ratio Cycles / ours;
+
+and the scanline oracle's texels per second on a small case. Not a test: it
+measures. Run with a venv's python (bpy):
+
+    .venv/blender-5.3/bin/python benchmarks/bench_texture_cycles.py [--sizes 2048,4096] [--repeat 3]
+"""
+
+import argparse
+import importlib
+import os
+import resource
+import sys
+import tempfile
+import time
+import tracemalloc
+
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="shading_lab_bench_"))
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "tools"))
+
+import bpy  # noqa: E402
+import install_extension  # noqa: E402
+
+EXT = "bl_ext.user_default.shading_lab"
+GOAL_TEXELS_PER_S = 20e6
+GOAL_RATIO = 20.0
+
+
+def load_average() -> str:
+    try:
+        return " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "n/a"
+
+
+def maxrss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0   # kB on Linux
+
+
+def build(segments, rings):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    t0 = time.perf_counter()
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=rings, radius=1.0)
+    built = time.perf_counter() - t0
+    obj = bpy.context.active_object
+    obj.data.shade_smooth()
+    light = bpy.data.objects.new("Point", bpy.data.lights.new("Point", "POINT"))
+    scene.collection.objects.link(light)
+    light.location = (3, -2, 4)
+    light.data.shadow_soft_size = 0.0
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    cam.location = (0, -5, 2)
+    cam.rotation_euler = (1.19, 0, 0)
+    scene.camera = cam
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    obj.data.calc_loop_triangles()
+    return scene, obj, len(obj.data.loop_triangles), built
+
+
+class StatsRecorder:
+    """Wraps the installed add-on's ``lib_shading.bake.bake_texture`` to keep
+    the last bake's :class:`BakeStats` (``addon/texture.py`` calls it through
+    the module, so the wrapper is what it calls)."""
+
+    def __init__(self, bake_module):
+        self.module = bake_module
+        self.original = bake_module.bake_texture
+        self.last = None
+
+        def wrapper(*args, **kwargs):
+            res = self.original(*args, **kwargs)
+            self.last = res.stats
+            return res
+
+        bake_module.bake_texture = wrapper
+
+
+def bench_ours(shade, recorder, scene, obj, n, repeat):
+    params = scene.shading_lab.to_params().with_overrides(
+        mode="PHONG", target="TEXTURE", resolution=n, margin=16, ks=0.5).validate()
+    best = best_stats = None
+    rss_start = maxrss_mb()
+    for _ in range(repeat):
+        result = shade.shade_object(bpy.context, obj, params)
+        if best is None or result.seconds["total"] < best.seconds["total"]:
+            best, best_stats = result, recorder.last
+    tracemalloc.start()
+    shade.shade_object(bpy.context, obj, params)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    rss_after = maxrss_mb()
+    s, b = best.seconds, best_stats.seconds
+    covered = best_stats.covered
+    full = covered / s["total"]
+    print(f"ours PHONG {n}^2 (best of {repeat}, {best_stats.threads} threads): covered {covered} texels "
+          f"({covered / n / n:.1%}), margin filled {best_stats.margin_filled}")
+    print(f"  full path: read {s['read']:.3f} s, bake {s['shade']:.3f} s, image write {s['write']:.3f} s, "
+          f"total {s['total']:.3f} s")
+    print(f"  bake stats.seconds: setup {b['setup']:.3f} s, shade {b['shade']:.3f} s, "
+          f"margin {b['margin']:.3f} s, total {b['total']:.3f} s")
+    print(f"  shaded texels/s: {full / 1e6:.1f} M (full path)   {covered / b['total'] / 1e6:.1f} M (whole bake)   "
+          f"{covered / b['shade'] / 1e6:.1f} M (shade phase)   goal >= {GOAL_TEXELS_PER_S / 1e6:.0f} M (full path): "
+          f"{'met' if full >= GOAL_TEXELS_PER_S else 'NOT met'}")
+    print(f"  peak memory: tracemalloc {peak / 1e6:.0f} MB over one full-path run ({peak / n / n:.1f} B/texel; "
+          f"the image alone is {16 * n * n / 1e6:.0f} MB); process maxrss {rss_start:.0f} -> {rss_after:.0f} MB over these runs")
+    return s["total"], covered
+
+
+def bench_cycles(scene, obj, n):
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 1
+    scene.cycles.use_denoising = False
+    scene.cycles.max_bounces = 0
+    scene.render.bake.margin = 16
+    mat = bpy.data.materials.get("CyclesBake") or bpy.data.materials.new("CyclesBake")
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    if not obj.data.materials:
+        obj.data.materials.append(mat)
+    nodes = mat.node_tree.nodes
+    for node in [nd for nd in nodes if nd.bl_idname == "ShaderNodeTexImage"]:
+        nodes.remove(node)
+    img = bpy.data.images.new(f"CyclesBake {n}", n, n, alpha=True, float_buffer=True)
+    tex = nodes.new("ShaderNodeTexImage")
+    tex.image = img
+    tex.select = True
+    nodes.active = tex
+    bpy.ops.object.select_all(action="DESELECT")
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    rss_before = maxrss_mb()
+    t0 = time.perf_counter()
+    res = bpy.ops.object.bake(type="DIFFUSE", pass_filter={"DIRECT"}, target="IMAGE_TEXTURES", margin=16,
+                              use_clear=True)
+    seconds = time.perf_counter() - t0
+    if res != {"FINISHED"}:
+        raise SystemExit(f"cycles bake failed: {res}")
+    rss_after = maxrss_mb()
+    import numpy as np
+
+    px = np.empty(n * n * 4, dtype=np.float32)
+    img.pixels.foreach_get(px)
+    rgb = px.reshape(-1, 4)[:, :3]
+    print(f"cycles DIFFUSE bake {n}^2 (1 sample, direct only, CPU, margin 16): {seconds:.3f} s, "
+          f"{n * n / seconds / 1e6:.2f} M texels/s of the image; process maxrss {rss_before:.0f} -> {rss_after:.0f} MB; "
+          f"(check: {np.count_nonzero(rgb.max(1) > 0) / (n * n):.1%} of texels lit, mean RGB {rgb.mean():.3f})")
+    bpy.data.images.remove(img)
+    return seconds
+
+
+def bench_oracle(ext):
+    """The scanline oracle (pure Python) on a small case: a 12 x 6 UV sphere
+    at 64^2, Phong with a plain-Python per-texel Lambert."""
+    import math
+
+    raster = importlib.import_module(f"{ext}.lib_shading.raster")
+    scanline = importlib.import_module(f"{ext}.lib_shading.scanline")
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=12, ring_count=6, radius=1.0)
+    me = bpy.context.active_object.data
+    me.shade_smooth()
+    me.calc_loop_triangles()
+    n = 64
+    uvl = me.uv_layers.active.data
+    tri_uv, tri_pos, tri_nrm = [], [], []
+    for lt in me.loop_triangles:
+        tri_uv.append([(uvl[c].uv[0] * n, uvl[c].uv[1] * n) for c in lt.loops])
+        tri_pos.append([tuple(me.vertices[me.loops[c].vertex_index].co) for c in lt.loops])
+        tri_nrm.append([tuple(me.corner_normals[c].vector) for c in lt.loops])
+    import numpy as np
+
+    tris = np.asarray(tri_uv, dtype=np.float64)
+    light = (3.0, -2.0, 4.0)
+
+    def shade(p, nn):
+        if nn is None:
+            return (0.1,)
+        lx, ly, lz = (light[k] - p[k] for k in range(3))
+        ll = math.sqrt(lx * lx + ly * ly + lz * lz)
+        return (0.1 + 0.7 * max(0.0, (nn[0] * lx + nn[1] * ly + nn[2] * lz) / ll),)
+
+    s = raster.subpixel_bits(tris, n, n)
+    t0 = time.perf_counter()
+    out = scanline.scanline_phong(tris.tolist(), tri_nrm, n, n, s, shade, positions=tri_pos)
+    dt = time.perf_counter() - t0
+    print(f"scanline oracle (pure Python, Phong), {len(tris)} triangles at {n}^2: {len(out)} texels in {dt:.3f} s "
+          f"= {len(out) / dt / 1e3:.1f} k texels/s")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="2048,4096")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--segments", type=int, default=317)
+    ap.add_argument("--rings", type=int, default=160)
+    args = ap.parse_args()
+    sizes = [int(v) for v in args.sizes.split(",")]
+    install_extension.main(tempfile.mkdtemp(prefix="shading_lab_dist_"))
+    shade = importlib.import_module(f"{EXT}.addon.shade")
+    importlib.import_module(f"{EXT}.addon.texture")
+    recorder = StatsRecorder(importlib.import_module(f"{EXT}.lib_shading.bake"))
+    import numpy as np
+
+    print(f"bench_texture_cycles: Blender {bpy.app.version_string}, python {sys.version.split()[0]}, "
+          f"numpy {np.__version__}, {os.cpu_count()} CPUs, load average {load_average()}")
+    scene, obj, tris, built = build(args.segments, args.rings)
+    print(f"mesh: UV sphere {args.segments} x {args.rings}, {len(obj.data.vertices)} vertices, {tris} triangles "
+          f"(primitive_uv_sphere_add {built:.2f} s)")
+    rows = []
+    for n in sizes:
+        ours, covered = bench_ours(shade, recorder, scene, obj, n, args.repeat)
+        rows.append((n, ours, covered))
+    for n, ours, _covered in rows:
+        cyc = bench_cycles(scene, obj, n)
+        ratio = cyc / ours
+        print(f"ratio cycles / ours at {n}^2: {ratio:.1f}x (ours {ours:.3f} s full path, cycles {cyc:.3f} s; "
+              f"goal >= {GOAL_RATIO:.0f}x: {'met' if ratio >= GOAL_RATIO else 'NOT met'})")
+    bench_oracle(EXT)
+    print(f"load average after: {load_average()}")
+
+
+if __name__ == "__main__":
+    main()

@@ -243,7 +243,7 @@ def _tables(mesh: Mesh, mode: str, material, lights, viewer, normals_method, opt
         corner_rgb = pipelines.shade_gouraud(mesh, material, lights, viewer, normals_method, options)
         return _Tables(corner=np.asarray(corner_rgb, dtype=np.float64)[tc])
     # PHONG
-    world = pipelines.world_geometry(mesh, normals_method)
+    world = pipelines.world_geometry(mesh, normals_method, need_faces=False)
     if not np.any(options.origin):
         # Work relative to a point near the mesh, as the pipelines do.
         options = dataclasses.replace(options, origin=world.origin)

@@ -159,6 +159,10 @@ def corner_normals(positions: np.ndarray, mesh: Mesh, method: str, faces: FaceGe
         out, valid = normalize(given)
         need = ~valid
         if need.any():
+            if faces is None:  # computed only when a fallback is needed
+                from .geometry import face_geometry
+
+                faces = face_geometry(positions, mesh)
             cf = mesh.corner_faces()
             has_face = need & (cf >= 0)
             fix = np.zeros_like(need)

@@ -44,13 +44,18 @@ class WorldGeometry:
     origin: np.ndarray = None
 
 
-def world_geometry(mesh: Mesh, normals_method: str | None = None) -> WorldGeometry:
+def world_geometry(mesh: Mesh, normals_method: str | None = None, need_faces: bool = True) -> WorldGeometry:
     """Face (and, if ``normals_method`` is given, corner) normals computed in
-    object space and carried to world space (spec 4)."""
-    faces = geometry.face_geometry(mesh.positions, mesh)
+    object space and carried to world space (spec 4).
+
+    With ``need_faces=False`` and BLENDER normals the face fields are None
+    (the faces are then computed only if a corner normal needs a fallback)."""
     world_pos = mesh.world_positions()
-    fn, fvalid = normals_mod.transform_normals(faces.normals, mesh.matrix_world, faces.valid)
-    centers = geometry.transform_points(faces.centers, mesh.matrix_world)
+    faces = fn = fvalid = centers = None
+    if need_faces or normals_method is None or normals_method.upper() != "BLENDER":
+        faces = geometry.face_geometry(mesh.positions, mesh)
+        fn, fvalid = normals_mod.transform_normals(faces.normals, mesh.matrix_world, faces.valid)
+        centers = geometry.transform_points(faces.centers, mesh.matrix_world)
     cn = cvalid = None
     if normals_method is not None:
         on, ovalid = normals_mod.corner_normals(mesh.positions, mesh, normals_method, faces)

@@ -109,6 +109,9 @@ def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     Non-finite points stay non-finite (no floating-point warning)."""
     m = np.asarray(matrix, dtype=np.float64)
     with np.errstate(invalid="ignore", over="ignore"):
+        if np.array_equal(m[:3, :3], np.eye(3)):  # identity or a pure translation
+            out = np.asarray(points, dtype=np.float64)
+            return out + m[:3, 3] if np.any(m[:3, 3]) else out.copy()
         return apply_matrix3(points, m[:3, :3]) + m[:3, 3]
 
 

@@ -198,7 +198,8 @@ def transform_normals(normals: np.ndarray, matrix_world: np.ndarray, valid: np.n
     Returns ``((n, 3) float64, (n,) bool)``.
     """
     nm, ok = normal_matrix(matrix_world)
-    out, v = normalize(apply_matrix3(normals, nm))
+    same = np.array_equal(nm, np.eye(3))  # no rotation or scale: only renormalise
+    out, v = normalize(normals if same else apply_matrix3(normals, nm))
     if valid is not None:
         v &= valid
     if not ok:

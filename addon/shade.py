@@ -103,12 +103,8 @@ def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResul
         raise ShadingError(f"the {params.target.lower().replace('_', ' ')} target is not available in this version")
 
     with blender_io.EvaluatedMesh(obj, depsgraph, need_triangles=params.mode == "AUTO") as (mesh, me_eval):
-        lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
-        viewer = blender_io.scene_viewer(scene, depsgraph)
+        lights, viewer = scene_inputs(scene, depsgraph, params, mesh, result)
         t1 = time.perf_counter()
-        result.vertices, result.triangles, result.lights = mesh.n_vertices, mesh.n_triangles, len(lights)
-        if not lights:
-            result.warnings.append("the scene has no lights: only the ambient term is shaded")
         if params.mode == "AUTO":
             rgb, index = shade_auto_corners(mesh, params, lights, viewer, result), None
         else:
@@ -168,6 +164,17 @@ def auto_summary(report) -> str:
 
 def _settings_dict(params: ShadeParams) -> dict:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(params).items() if k != "extra"}
+
+
+def scene_inputs(scene, depsgraph, params: ShadeParams, mesh, result: ShadeResult):
+    """The lights and viewer for one shade; records the mesh and light counts
+    (and a warning when there is no light) in ``result``."""
+    lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
+    viewer = blender_io.scene_viewer(scene, depsgraph)
+    result.vertices, result.triangles, result.lights = mesh.n_vertices, mesh.n_triangles, len(lights)
+    if not lights:
+        result.warnings.append("the scene has no lights: only the ambient term is shaded")
+    return lights, viewer
 
 
 def companion_name(obj) -> str:

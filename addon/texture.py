@@ -9,7 +9,7 @@ from ..lib_shading import auto, bake
 from ..lib_shading.lighting import ShadingError
 from . import blender_io
 from .render import check_image_writable, show_in_image_editor, store_image
-from .shade import auto_dict
+from .shade import auto_dict, scene_inputs
 
 
 def image_name(obj, params) -> str:
@@ -24,12 +24,8 @@ def bake_texture(context, obj, params, result, progress=None) -> None:
     check_image_writable(name, params.overwrite)
     depsgraph = context.evaluated_depsgraph_get()
     with blender_io.EvaluatedMesh(obj, depsgraph, need_uv=True) as (mesh, _me_eval):
-        lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
-        viewer = blender_io.scene_viewer(scene, depsgraph)
+        lights, viewer = scene_inputs(scene, depsgraph, params, mesh, result)
     t1 = time.perf_counter()
-    result.vertices, result.triangles, result.lights = mesh.n_vertices, mesh.n_triangles, len(lights)
-    if not lights:
-        result.warnings.append("the scene has no lights: only the ambient term is shaded")
     choice = None
     if params.mode == "AUTO" and mesh.uv is not None:
         # Per face the cheapest method within the tolerance, then one bake

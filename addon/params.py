@@ -24,6 +24,7 @@ INTERPOLATION = ("PERSPECTIVE", "AFFINE")
 LIGHT_SETS = ("VISIBLE", "PICKED")
 
 MAX_RESOLUTION = 16384
+_MATERIAL = Material()
 MAX_SUPERSAMPLE = 16
 
 
@@ -33,14 +34,15 @@ class ShadeParams:
 
     mode: str = "GOURAUD"
     target: str = "VERTEX_COLORS"
-    ka: float = 0.1
-    kd: float = 0.7
-    ks: float = 0.5
-    shininess: float = 32.0
-    base_color: tuple = (1.0, 1.0, 1.0)
-    specular_color: tuple = (1.0, 1.0, 1.0)
-    ambient_color: tuple = (1.0, 1.0, 1.0)
-    specular_model: str = "PHONG"
+    # The coefficients default to the lighting model's own (lib_shading.Material).
+    ka: float = _MATERIAL.ka
+    kd: float = _MATERIAL.kd
+    ks: float = _MATERIAL.ks
+    shininess: float = _MATERIAL.shininess
+    base_color: tuple = _MATERIAL.base_color
+    specular_color: tuple = _MATERIAL.specular_color
+    ambient_color: tuple = _MATERIAL.ambient_color
+    specular_model: str = _MATERIAL.specular_model
     normals: str = "BLENDER"
     attenuation: str = "NONE"
     units: str = "LECTURE"

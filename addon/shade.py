@@ -96,11 +96,8 @@ def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResul
         result.settings = _settings_dict(params)
         record_last_run(scene, result)
         return result
-    target_me = obj.data
-    if params.target == "VERTEX_COLORS":
-        blender_io.check_attribute_writable(target_me, params.attribute_name, params.overwrite)
-    else:
-        raise ShadingError(f"the {params.target.lower().replace('_', ' ')} target is not available in this version")
+    target_me = obj.data  # the vertex-colour target (params.validate() admits no other)
+    blender_io.check_attribute_writable(target_me, params.attribute_name, params.overwrite)
 
     with blender_io.EvaluatedMesh(obj, depsgraph, need_triangles=params.mode == "AUTO") as (mesh, me_eval):
         lights, viewer = scene_inputs(scene, depsgraph, params, mesh, result)

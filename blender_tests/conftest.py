@@ -16,6 +16,7 @@ import subprocess
 import sys
 import tempfile
 
+import numpy as np
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -80,6 +81,16 @@ def run_blender(*args, timeout=600, env=None):
     full_env.update(env or {})
     return subprocess.run([STANDIN, *map(str, args)], capture_output=True, text=True,
                           timeout=timeout, env=full_env)
+
+
+def read_attribute(me, name="ShadingLab"):
+    """The FLOAT_COLOR corner attribute ``name`` of ``me`` as ``(c, 4) float32``."""
+    attr = me.attributes[name]
+    assert attr.domain == "CORNER" and attr.data_type == "FLOAT_COLOR"
+    buf = np.empty(len(me.loops) * 4, dtype=np.float32)
+    if len(me.loops):  # an empty mesh has nothing to read
+        attr.data.foreach_get("color", buf)
+    return buf.reshape(-1, 4)
 
 
 def read_json(path):

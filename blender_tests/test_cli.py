@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import bpy
-from conftest import error_lines, read_json, run_blender
+from conftest import error_lines, read_attribute, read_json, run_blender
 import reference
 import scenes
 
@@ -45,10 +45,8 @@ def test_shade_writes_report_and_saved_scene(scene_file, tmp_path):
     s = scene.shading_lab
     s.kd, s.base_color, s.specular_model = 0.6, (0.9, 0.5, 0.3), "BLINN"
     sphere = scene.objects["Sphere"]
-    got = np.empty(len(sphere.data.loops) * 4, np.float32)
-    sphere.data.attributes["ShadingLab"].data.foreach_get("color", got)
     want = np.array([list(c) for c in reference.corner_reference(sphere, scene, s)])
-    np.testing.assert_allclose(got.reshape(-1, 4)[:, :3], want, atol=1e-4)
+    np.testing.assert_allclose(read_attribute(sphere.data)[:, :3], want, atol=1e-4)
 
 
 def _assert_fails(proc, tmp_path, pattern):

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import bpy
+from conftest import read_attribute
 import reference
 import scenes
 
@@ -105,15 +106,6 @@ def _equal(a, b, where):
 
 
 # --------------------------------------------------------------------------- helpers
-
-def read_attribute(me, name="ShadingLab"):
-    attr = me.attributes[name]
-    assert attr.domain == "CORNER" and attr.data_type == "FLOAT_COLOR"
-    buf = np.empty(len(me.loops) * 4, dtype=np.float32)
-    if len(me.loops):
-        attr.data.foreach_get("color", buf)
-    return buf.reshape(-1, 4)
-
 
 def shade_ok(**kw):
     """Run the operator; assert FINISHED; return the scene's warnings text."""

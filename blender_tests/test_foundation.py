@@ -10,19 +10,11 @@ import numpy as np
 import pytest
 
 import bpy
-from conftest import EXTENSION_MODULE
+from conftest import EXTENSION_MODULE, read_attribute
 import reference
 import scenes
 
 TOL = 1e-4
-
-
-def read_attribute(me, name="ShadingLab"):
-    attr = me.attributes[name]
-    assert attr.domain == "CORNER" and attr.data_type == "FLOAT_COLOR"
-    buf = np.empty(len(me.loops) * 4, dtype=np.float32)
-    attr.data.foreach_get("color", buf)
-    return buf.reshape(-1, 4)
 
 
 def expected(obj, scene, mode="GOURAUD"):

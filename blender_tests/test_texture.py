@@ -10,7 +10,7 @@ import pytest
 
 import bpy
 from mathutils import Vector
-from conftest import error_lines, run_blender
+from conftest import error_lines, read_attribute, run_blender
 import reference
 import scenes
 
@@ -101,9 +101,7 @@ def test_phong_bake_matches_independent_evaluation(sphere, empty_scene):
 
 def test_gouraud_bake_agrees_with_vertex_colours(sphere, empty_scene):
     bpy.ops.shading_lab.shade(mode="GOURAUD", target="VERTEX_COLORS")
-    corner = np.empty(len(sphere.data.loops) * 4, np.float32)
-    sphere.data.attributes["ShadingLab"].data.foreach_get("color", corner)
-    corner = corner.reshape(-1, 4)[:, :3]
+    corner = read_attribute(sphere.data)[:, :3]
     bpy.ops.shading_lab.shade(mode="GOURAUD", target="TEXTURE", resolution=RES, margin=0)
     px = image_pixels(f"ShadingLab {sphere.name}")
     uv, tris = uv_triangles(sphere.data)
@@ -117,9 +115,7 @@ def test_gouraud_bake_agrees_with_vertex_colours(sphere, empty_scene):
 
 def test_flat_bake_is_the_face_colour(sphere, empty_scene):
     bpy.ops.shading_lab.shade(mode="FLAT", target="VERTEX_COLORS")
-    corner = np.empty(len(sphere.data.loops) * 4, np.float32)
-    sphere.data.attributes["ShadingLab"].data.foreach_get("color", corner)
-    corner = corner.reshape(-1, 4)[:, :3]
+    corner = read_attribute(sphere.data)[:, :3]
     bpy.ops.shading_lab.shade(mode="FLAT", target="TEXTURE", resolution=RES, margin=0)
     px = image_pixels(f"ShadingLab {sphere.name}")
     uv, tris = uv_triangles(sphere.data)

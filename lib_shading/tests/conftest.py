@@ -20,6 +20,7 @@ if _ROOT not in sys.path:
     sys.path.insert(0, _ROOT)
 
 from lib_shading.geometry import Mesh  # noqa: E402
+from corpus import affine, rotation  # noqa: E402,F401  (one definition, shared with the corpus)
 
 
 def _orient_outward(positions, faces, center=(0.0, 0.0, 0.0)):
@@ -114,23 +115,6 @@ def make_uv_sphere(segments=32, rings=16, radius=1.0) -> Mesh:
             faces.append((ring(r, s), ring(r + 1, s), ring(r + 1, s + 1), ring(r, s + 1)))
     faces += [(south, ring(rings - 1, s + 1), ring(rings - 1, s)) for s in range(segments)]
     return Mesh.from_faces(pos, _orient_outward(pos, faces))
-
-
-def rotation(axis, angle) -> np.ndarray:
-    """``(3, 3)`` rotation about ``axis`` by ``angle`` radians (Rodrigues)."""
-    k = np.asarray(axis, dtype=np.float64)
-    k = k / np.linalg.norm(k)
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(angle) * kx + (1 - math.cos(angle)) * kx @ kx
-
-
-def affine(linear=None, translation=(0.0, 0.0, 0.0)) -> np.ndarray:
-    """A ``(4, 4)`` matrix from a ``(3, 3)`` linear part and a translation."""
-    m = np.eye(4)
-    if linear is not None:
-        m[:3, :3] = linear
-    m[:3, 3] = translation
-    return m
 
 
 @pytest.fixture

@@ -121,6 +121,7 @@ def grid_mesh(n=4, size=2.0, z=0.0) -> Mesh:
 
 
 def rotation(axis, angle) -> np.ndarray:
+    """``(3, 3)`` rotation about ``axis`` by ``angle`` radians (Rodrigues)."""
     k = np.asarray(axis, dtype=np.float64)
     k = k / np.linalg.norm(k)
     kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
@@ -128,6 +129,7 @@ def rotation(axis, angle) -> np.ndarray:
 
 
 def affine(linear=None, translation=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """A ``(4, 4)`` matrix from a ``(3, 3)`` linear part and a translation."""
     m = np.eye(4)
     if linear is not None:
         m[:3, :3] = linear

@@ -40,6 +40,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 
 import bpy  # noqa: E402
+import _scene  # noqa: E402
 import install_extension  # noqa: E402
 
 EXT = "bl_ext.user_default.shading_lab"
@@ -66,15 +67,7 @@ def build(segments, rings):
     built = time.perf_counter() - t0
     obj = bpy.context.active_object
     obj.data.shade_smooth()
-    light = bpy.data.objects.new("Point", bpy.data.lights.new("Point", "POINT"))
-    scene.collection.objects.link(light)
-    light.location = (3, -2, 4)
-    light.data.shadow_soft_size = 0.0
-    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    scene.collection.objects.link(cam)
-    cam.location = (0, -5, 2)
-    cam.rotation_euler = (1.19, 0, 0)
-    scene.camera = cam
+    _scene.add_point_light_and_camera(scene, (3, -2, 4), (0, -5, 2), (1.19, 0, 0))
     bpy.context.view_layer.objects.active = obj
     obj.select_set(True)
     obj.data.calc_loop_triangles()

@@ -16,6 +16,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 
 import bpy  # noqa: E402
+import _scene  # noqa: E402
 import install_extension  # noqa: E402
 
 
@@ -52,15 +53,7 @@ def build(segments):
     obj = bpy.data.objects.new("Torus", torus_mesh(segments))
     scene.collection.objects.link(obj)
     bpy.context.view_layer.objects.active = obj
-    light = bpy.data.objects.new("Point", bpy.data.lights.new("Point", "POINT"))
-    scene.collection.objects.link(light)
-    light.location = (3, -3, 4)
-    light.data.shadow_soft_size = 0.0
-    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    scene.collection.objects.link(cam)
-    cam.location = (0, -8, 3)
-    cam.rotation_euler = (1.2, 0, 0)
-    scene.camera = cam
+    _scene.add_point_light_and_camera(scene, (3, -3, 4), (0, -8, 3), (1.2, 0, 0))
     return scene, obj
 
 

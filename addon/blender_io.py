@@ -40,13 +40,24 @@ def _attribute(me, name, domain_len, width, dtype, prop):
     return _get(attr.data, prop, domain_len, width, dtype)
 
 
-def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangles: bool = True) -> Mesh:
+def _faces(me, n_f: int, n_c: int):
+    """``(face_starts (f,) int32, face_sizes (f,) int32)`` of ``me``."""
+    face_starts = _get(me.polygons, "loop_start", n_f, 1, np.int32)
+    face_sizes = np.diff(np.append(face_starts, n_c)) if n_f else np.zeros(0, np.int32)
+    return face_starts, face_sizes
+
+
+def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangles: bool = True,
+                      lazy_faces: bool = False) -> Mesh:
     """Read a ``bpy.types.Mesh`` (already evaluated) into a :class:`Mesh`.
 
     Positions stay in object space; ``matrix_world (4, 4) float64`` goes with
     them. Blender's own normals are read in the domain Blender keeps them
     (``Mesh.normals_domain``): per vertex for smooth meshes, else per corner.
     The triangulation (``loop_triangles``) is read only if ``need_triangles``.
+    With ``lazy_faces`` the faces (``polygons.loop_start``, about 15 ms per
+    500k faces) are read on first use only: ``me`` must then stay valid
+    while the :class:`Mesh` is used (see :class:`EvaluatedMesh`).
     """
     n_v, n_c, n_f = len(me.vertices), len(me.loops), len(me.polygons)
     positions = _attribute(me, "position", n_v, 3, np.float32, "vector")
@@ -55,8 +66,10 @@ def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangl
     corner_verts = _attribute(me, ".corner_vert", n_c, 1, np.int32, "value")
     if corner_verts is None:
         corner_verts = _get(me.loops, "vertex_index", n_c, 1, np.int32)
-    face_starts = _get(me.polygons, "loop_start", n_f, 1, np.int32)
-    face_sizes = np.diff(np.append(face_starts, n_c)) if n_f else np.zeros(0, np.int32)
+    if lazy_faces:
+        face_starts = face_sizes = None
+    else:
+        face_starts, face_sizes = _faces(me, n_f, n_c)
     tri_corners = tri_faces = None
     if need_triangles:
         me.calc_loop_triangles()
@@ -81,6 +94,7 @@ def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangl
         corner_normals=corner_normals, uv=uv,
         matrix_world=np.eye(4) if matrix_world is None else matrix_to_numpy(matrix_world),
         vertex_normals=vertex_normals, defer_triangles=not need_triangles,
+        faces_loader=(lambda: _faces(me, n_f, n_c)) if lazy_faces else None, face_count=n_f,
     )
 
 
@@ -98,12 +112,14 @@ class EvaluatedMesh:
     object the depsgraph's own evaluated mesh is read directly (its normals
     are already cached: on a 1M-triangle mesh in Blender 5.3 that saves about
     60 ms against a ``to_mesh`` copy); other objects go through a temporary
-    ``to_mesh``, freed on exit.
+    ``to_mesh``, freed on exit. With ``lazy_faces`` the faces are read on
+    first use, which must come before the exit (after it they raise).
     """
 
-    def __init__(self, obj, depsgraph, need_uv=False, need_triangles=True):
+    def __init__(self, obj, depsgraph, need_uv=False, need_triangles=True, lazy_faces=False):
         self.obj, self.depsgraph = obj, depsgraph
-        self.need_uv, self.need_triangles = need_uv, need_triangles
+        self.need_uv, self.need_triangles, self.lazy_faces = need_uv, need_triangles, lazy_faces
+        self.mesh = None
 
     def __enter__(self):
         self.obj_eval = self.obj.evaluated_get(self.depsgraph)
@@ -111,16 +127,24 @@ class EvaluatedMesh:
         self.temporary = not (self.obj.type == "MESH" and self.obj.mode != "EDIT" and isinstance(data, bpy.types.Mesh))
         self.me_eval = self.obj_eval.to_mesh() if self.temporary else data
         try:
-            mesh = mesh_from_blender(self.me_eval, self.obj_eval.matrix_world, self.need_uv, self.need_triangles)
+            self.mesh = mesh_from_blender(self.me_eval, self.obj_eval.matrix_world, self.need_uv,
+                                          self.need_triangles, self.lazy_faces)
         except BaseException:
             self.__exit__()
             raise
-        return mesh, self.me_eval
+        return self.mesh, self.me_eval
 
     def __exit__(self, *exc):
+        if self.mesh is not None and self.mesh.faces_loader is not None:
+            self.mesh.faces_loader = _faces_after_exit    # the Blender mesh may be gone
         if self.temporary:
             self.obj_eval.to_mesh_clear()
         return False
+
+
+def _faces_after_exit():
+    raise RuntimeError("the faces of an evaluated mesh were first used after its EvaluatedMesh block ended: "
+                       "read them inside the block (or pass lazy_faces=False)")
 
 
 def scene_lights(scene, depsgraph, units: str, which: str = "VISIBLE") -> list[Light]:

@@ -99,7 +99,10 @@ def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResul
     target_me = obj.data  # the vertex-colour target (params.validate() admits no other)
     blender_io.check_attribute_writable(target_me, params.attribute_name, params.overwrite)
 
-    with blender_io.EvaluatedMesh(obj, depsgraph, need_triangles=params.mode == "AUTO") as (mesh, me_eval):
+    # Faces are read only if the shading needs them (not for Gouraud with
+    # Blender's per-vertex normals): everything that uses them is in this block.
+    with blender_io.EvaluatedMesh(obj, depsgraph, need_triangles=params.mode == "AUTO",
+                                  lazy_faces=True) as (mesh, me_eval):
         lights, viewer = scene_inputs(scene, depsgraph, params, mesh, result)
         t1 = time.perf_counter()
         if params.mode == "AUTO":

@@ -49,12 +49,23 @@ class Mesh:
     vertex_normals: np.ndarray = None
     #: Skip the triangulation (the vertex-colour target needs none).
     defer_triangles: bool = False
+    #: Lazy faces: with ``face_starts = face_sizes = None``, a callable that
+    #: returns ``(face_starts, face_sizes)`` on first use, and ``face_count``,
+    #: the number of faces (every face has at least 3 corners, as in
+    #: Blender). Reading a large mesh's faces costs more than shading it when
+    #: nothing needs them (Gouraud with Blender's per-vertex normals).
+    faces_loader: object = None
+    face_count: int = None
 
     def __post_init__(self):
         self.positions = np.asarray(self.positions, dtype=np.float64).reshape(-1, 3)
         self.corner_verts = np.asarray(self.corner_verts, dtype=np.int64).ravel()
-        self.face_starts = np.asarray(self.face_starts, dtype=np.int64).ravel()
-        self.face_sizes = np.asarray(self.face_sizes, dtype=np.int64).ravel()
+        if self.face_starts is None and self.faces_loader is not None:
+            # Unset, so that the first access goes to __getattr__, which loads them.
+            del self.face_starts, self.face_sizes
+            self.face_count = int(self.face_count)
+        else:
+            self._set_faces(self.face_starts, self.face_sizes)
         self.matrix_world = np.asarray(self.matrix_world, dtype=np.float64).reshape(4, 4)
         if self.tri_corners is None:
             if not self.defer_triangles:
@@ -68,6 +79,24 @@ class Mesh:
             self.uv = np.asarray(self.uv, dtype=np.float64).reshape(-1, 2)
         if self.vertex_normals is not None:
             self.vertex_normals = np.asarray(self.vertex_normals, dtype=np.float64).reshape(-1, 3)
+
+    def _set_faces(self, face_starts, face_sizes) -> None:
+        self.face_starts = np.asarray(face_starts, dtype=np.int64).ravel()
+        self.face_sizes = np.asarray(face_sizes, dtype=np.int64).ravel()
+        self.faces_loader = None
+        self.face_count = len(self.face_starts)
+
+    def __getattr__(self, name):
+        # Called only for attributes not set: the lazy face arrays.
+        loader = self.__dict__.get("faces_loader")
+        if name in ("face_starts", "face_sizes") and loader is not None:
+            self._set_faces(*loader())
+            return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    @property
+    def faces_loaded(self) -> bool:
+        return "face_starts" in self.__dict__
 
     @classmethod
     def from_faces(cls, positions, faces, **kwargs) -> "Mesh":
@@ -87,13 +116,15 @@ class Mesh:
 
     @property
     def n_faces(self) -> int:
-        return len(self.face_starts)
+        return self.face_count
 
     @property
     def n_triangles(self) -> int:
-        if self.tri_corners is None:
-            return int(np.maximum(self.face_sizes - 2, 0).sum())
-        return len(self.tri_corners)
+        if self.tri_corners is not None:
+            return len(self.tri_corners)
+        if not self.faces_loaded:
+            return max(self.n_corners - 2 * self.face_count, 0)  # faces of 3 or more corners
+        return int(np.maximum(self.face_sizes - 2, 0).sum())
 
     def corner_faces(self) -> np.ndarray:
         """``(c,) int64``: the face of each corner."""
@@ -122,6 +153,35 @@ def apply_matrix3(vectors: np.ndarray, m3: np.ndarray) -> np.ndarray:
     several times slower and erratic (thread start-up) on large n.
     """
     return np.einsum("ij,kj->ik", np.asarray(vectors, dtype=np.float64), np.asarray(m3, dtype=np.float64))
+
+
+def affine_rows(points: np.ndarray, m3: np.ndarray, translation, dtype=np.float32) -> np.ndarray:
+    """``m3 @ p + translation`` for every row ``p`` of ``points (n, 3) float``,
+    as stacked rows ``(3, n)`` of ``dtype`` (the lighting kernel's layout).
+
+    Each output row is three multiply-adds on contiguous ``dtype`` columns:
+    several times faster than a float64 matrix product followed by a
+    transpose. The identity ``m3`` is only a copy (plus the translation).
+    """
+    dt = dtype
+    m3 = np.asarray(m3, dtype=np.float64)
+    tr = np.asarray(translation, dtype=np.float64).reshape(3)
+    points = np.asarray(points).reshape(-1, 3)
+    with np.errstate(invalid="ignore", over="ignore"):
+        cols = np.array(points.T, dtype=dt, order="C")            # (3, n), a copy, in one pass
+        if np.array_equal(m3, np.eye(3)):
+            out = cols
+        else:
+            out = np.empty_like(cols)
+            for i in range(3):
+                row = out[i]
+                np.multiply(cols[0], dt(m3[i, 0]), out=row)
+                row += cols[1] * dt(m3[i, 1])
+                row += cols[2] * dt(m3[i, 2])
+        for i in range(3):
+            if tr[i]:
+                out[i] += dt(tr[i])
+    return out
 
 
 def corner_faces(face_starts: np.ndarray, face_sizes: np.ndarray, n_corners: int) -> np.ndarray:

@@ -170,6 +170,14 @@ def needs_viewer(material: Material) -> bool:
     return material.ks > 0.0
 
 
+def check_inputs(material: Material, viewer: Viewer | None) -> None:
+    """Raise :class:`ShadingError` for out-of-range coefficients, or for a
+    missing viewer with Ks > 0 (what every shading entry point checks first)."""
+    material.validate()
+    if needs_viewer(material) and viewer is None:
+        raise ShadingError("Ks > 0 needs a viewer: add a camera to the scene (or set Ks to 0)")
+
+
 def shade_points(points, normals, valid, material: Material, lights, viewer: Viewer | None,
                  options: ShadeOptions | None = None) -> np.ndarray:
     """Evaluate the lighting model at points.
@@ -186,9 +194,7 @@ def shade_points(points, normals, valid, material: Material, lights, viewer: Vie
     viewer with Ks > 0.
     """
     options = options or ShadeOptions()
-    material.validate()
-    if needs_viewer(material) and viewer is None:
-        raise ShadingError("Ks > 0 needs a viewer: add a camera to the scene (or set Ks to 0)")
+    check_inputs(material, viewer)
     points = np.asarray(points)
     normals = np.asarray(normals)
     n = len(points)
@@ -310,7 +316,7 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
         if use_spec:
             if viewer.kind == "PERSPECTIVE":
                 V = (viewer.position - o).astype(dt)[:, None] - P
-                _normalize_rows(V, dt, tmp3)                       # V = 0 where the viewer is at P
+                normalize_rows(V, dt)                       # V = 0 where the viewer is at P
             else:
                 V = np.asarray(viewer.direction, dtype=dt)[:, None]
             # A viewer behind the surface (N.V <= 0) sees no highlight; this
@@ -331,7 +337,7 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
                 if not np.all(np.isfinite(q)):
                     continue
                 L = q[:, None] - P
-                inv, d2, bad = _normalize_rows(L, dt, tmp3)          # L = 0 where the light is at P
+                inv, d2, bad = normalize_rows(L, dt)          # L = 0 where the light is at P
                 if inverse_square:
                     att = np.divide(dt(1.0), d2, out=d2)             # 1/d^2
                     if bad is not None:
@@ -348,7 +354,7 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
             if use_spec:
                 if blinn:
                     H = np.broadcast_to(L + V, (3, n)).copy()
-                    _normalize_rows(H, dt, tmp3)
+                    normalize_rows(H, dt)
                     t = dot3(N, H)
                 else:
                     # R.V with R = 2(N.L)N - L, without forming R.
@@ -386,17 +392,17 @@ def dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("ij,i->j", a, b[:, 0])
 
 
-def _normalize_rows(v: np.ndarray, dt, tmp3: np.ndarray):
-    """Normalise the columns of ``v (3, n)`` in place; columns whose length is
-    not above ``MIN_DISTANCE`` or not finite become 0. ``tmp3 (3, n)`` is
-    scratch. Returns ``(inv (n,), d2 (n,), bad)``: ``1/|v|`` (0 for the
-    zeroed columns), ``|v|^2`` and the ``(n,) bool`` mask of the zeroed
-    columns (None if there are none)."""
+def normalize_rows(v: np.ndarray, dt, eps: float = MIN_DISTANCE):
+    """Normalise the columns of ``v (3, n)`` of ``dt`` in place; columns whose
+    length is not above ``eps`` (``MIN_DISTANCE``, for the directions to
+    lights and to the viewer) or not finite become 0. Returns ``(inv (n,),
+    d2 (n,), bad)``: ``1/|v|`` (0 for the zeroed columns), ``|v|^2`` and the
+    ``(n,) bool`` mask of the zeroed columns (None if there are none)."""
     d2 = dot3(v, v)
-    eps = dt(MIN_DISTANCE)
+    eps = dt(eps)
     inv = np.sqrt(d2)
     bad = None
-    if not (inv.min() > eps and inv.max() < np.inf):      # also catches NaN
+    if v.shape[1] and not (inv.min() > eps and inv.max() < np.inf):      # also catches NaN
         bad = ~((inv > eps) & (inv < np.inf))
         inv[bad] = np.inf                                  # 1/inf = 0
         v[:, bad] = 0.0

@@ -17,7 +17,9 @@ import numpy as np
 
 from . import geometry, normals as normals_mod
 from .geometry import Mesh
-from .lighting import Material, ShadeOptions, ShadingError, Viewer, shade_points
+from .lighting import (Material, ShadeOptions, ShadingError, Viewer, check_inputs, normalize_rows, shade_points,
+                       shade_rows)
+from .tolerances import MIN_NORMAL_LENGTH
 
 MODES = ("FLAT", "GOURAUD", "PHONG")
 
@@ -60,23 +62,30 @@ def world_geometry(mesh: Mesh, normals_method: str | None = None, need_faces: bo
     if normals_method is not None:
         on, ovalid = normals_mod.corner_normals(mesh.positions, mesh, normals_method, faces)
         cn, cvalid = normals_mod.transform_normals(on, mesh.matrix_world, ovalid)
-    return WorldGeometry(world_pos, fn, fvalid, centers, cn, cvalid, _origin(world_pos))
+    # The origin from the object-space positions, as shade_vertex_rows finds it (the same bits).
+    return WorldGeometry(world_pos, fn, fvalid, centers, cn, cvalid, _origin(mesh.positions, mesh.matrix_world))
 
 
 #: Points sampled (evenly strided) to place the working origin.
 ORIGIN_SAMPLES = 4096
 
 
-def _origin(world_pos: np.ndarray) -> np.ndarray:
+def _origin(points: np.ndarray, matrix_world: np.ndarray | None = None) -> np.ndarray:
     """``(3,) float64``: a point near the mesh that the float32 kernel works
-    relative to: the bounding-box centre of up to :data:`ORIGIN_SAMPLES`
+    relative to: the world bounding-box centre of up to :data:`ORIGIN_SAMPLES`
     evenly strided finite points (any point near the mesh keeps the
-    precision; a full pass over a large mesh would cost more than shading)."""
-    step = max(1, len(world_pos) // ORIGIN_SAMPLES)
-    sample = world_pos[::step]
+    precision; a full pass over a large mesh would cost more than shading).
+    ``points (n, 3) float`` are in world space, or in object space when
+    ``matrix_world (4, 4)`` is given (then only the sample is transformed)."""
+    def world(p):
+        return p if matrix_world is None else geometry.transform_points(p, matrix_world)
+
+    step = max(1, len(points) // ORIGIN_SAMPLES)
+    sample = world(points[::step])
     finite = sample[np.all(np.isfinite(sample), axis=1)]
     if not len(finite):  # the strided sample may have missed the finite points
-        finite = world_pos[np.all(np.isfinite(world_pos), axis=1)]
+        everything = world(points)
+        finite = everything[np.all(np.isfinite(everything), axis=1)]
     return 0.5 * (finite.min(axis=0) + finite.max(axis=0)) if len(finite) else np.zeros(3)
 
 
@@ -112,14 +121,10 @@ def shade_gouraud_indexed(mesh: Mesh, material: Material, lights, viewer: Viewer
     ``index`` is None). Per-vertex shading returns the vertex colours and
     ``mesh.corner_verts``, so that a writer can gather once, straight into its
     own buffer."""
-    if normals_method.upper() == "BLENDER" and mesh.vertex_normals is not None and world is None:
-        # Blender's normals are per vertex (a smooth mesh): no face work needed.
-        world_pos = mesh.world_positions()
-        # Blender's vertex normals are unit (or zero for a loose vertex);
-        # transform_normals renormalises and flags the zero ones invalid.
-        vn, vvalid = normals_mod.transform_normals(mesh.vertex_normals, mesh.matrix_world)
-        options = _with_origin(options, WorldGeometry(world_pos, None, None, None, origin=_origin(world_pos)))
-        return shade_points(world_pos, vn, vvalid, material, lights, viewer, options), mesh.corner_verts
+    if normals_method.upper() == "BLENDER" and mesh.vertex_normals is not None:
+        # Blender's normals are per vertex (a smooth mesh): no face work needed
+        # (``world`` or not, so that every caller gets the same bits).
+        return shade_vertex_rows(mesh, material, lights, viewer, options), mesh.corner_verts
     if normals_method.upper() == "BLENDER":
         world = world if world is not None and world.corner_normals is not None else world_geometry(mesh, "BLENDER")
         options = _with_origin(options, world)
@@ -131,6 +136,44 @@ def shade_gouraud_indexed(mesh: Mesh, material: Material, lights, viewer: Viewer
     world = world or world_geometry(mesh)
     options = _with_origin(options, world)
     return shade_points(world.positions, vn, vvalid, material, lights, viewer, options), mesh.corner_verts
+
+
+def shade_vertex_rows(mesh: Mesh, material: Material, lights, viewer: Viewer | None,
+                      options: ShadeOptions | None = None) -> np.ndarray:
+    """The model once per vertex with Blender's per-vertex normals
+    (``mesh.vertex_normals``): ``(v, 3) float32`` (a transposed view of the
+    kernel's ``(3, v)`` rows).
+
+    The fast path of the vertex-colour target: object-space positions and
+    normals go straight to the kernel's structure-of-arrays rows (world
+    space relative to the working origin, normals by the inverse transpose,
+    renormalised), with no ``(n, 3)`` float64 round trip and no face work.
+    A zero (or, for a singular ``matrix_world``, every) normal gives the
+    ambient term only, as in :func:`shade_points`.
+    """
+    check_inputs(material, viewer)
+    options = options or ShadeOptions()
+    dt = options.dtype
+    m = mesh.matrix_world
+    n = mesh.n_vertices
+    if not np.any(options.origin):
+        options = ShadeOptions(options.attenuation, options.units, options.chunk, dt, _origin(mesh.positions, m))
+    P = geometry.affine_rows(mesh.positions, m[:3, :3], m[:3, 3] - options.origin, dt)
+    nm, ok = normals_mod.normal_matrix(m)
+    if ok:
+        # Directions only: scaling the normal matrix keeps float32 away from
+        # overflow and underflow for extreme object scales.
+        N = geometry.affine_rows(mesh.vertex_normals, nm / np.abs(nm).max(), np.zeros(3), dt)
+        normalize_rows(N, dt, MIN_NORMAL_LENGTH)
+    else:
+        N = np.zeros((3, n), dtype=dt)
+    rgb = np.empty((3, n), dtype=dt)
+    step = max(int(options.chunk), 1)
+    for start in range(0, n, step):
+        stop = min(start + step, n)
+        shade_rows(P[:, start:stop], N[:, start:stop], None, material, lights, viewer, options,
+                   out=rgb[:, start:stop])
+    return rgb.T
 
 
 def face_colors_to_corners(mesh: Mesh, face_colors: np.ndarray) -> np.ndarray:

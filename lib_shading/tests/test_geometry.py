@@ -204,3 +204,42 @@ def test_world_positions_apply_matrix_world():
     mesh = make_cube(matrix_world=m)
     expected = np.array([m[:3, :3] @ p + m[:3, 3] for p in mesh.positions])
     np.testing.assert_allclose(mesh.world_positions(), expected, atol=1e-12)
+
+
+def _lazy_cube(calls):
+    """The cube with its faces behind a loader that counts its calls."""
+    cube = make_cube()
+
+    def loader():
+        calls.append(1)
+        return cube.face_starts.astype(np.int32), cube.face_sizes.astype(np.int32)
+
+    return cube, Mesh(cube.positions, cube.corner_verts, None, None, faces_loader=loader,
+                      face_count=cube.n_faces, defer_triangles=True)
+
+
+def test_lazy_faces_load_once_on_first_use():
+    calls = []
+    cube, lazy = _lazy_cube(calls)
+    assert lazy.n_faces == 6 and lazy.n_triangles == 12 and not lazy.faces_loaded and calls == []
+    np.testing.assert_array_equal(lazy.face_sizes, cube.face_sizes)
+    np.testing.assert_array_equal(lazy.face_starts, cube.face_starts)
+    assert calls == [1] and lazy.faces_loaded and lazy.face_starts.dtype == np.int64
+    assert lazy.n_triangles == 12
+    np.testing.assert_array_equal(lazy.corner_faces(), cube.corner_faces())
+    with pytest.raises(AttributeError):
+        lazy.no_such_attribute
+
+
+def test_lazy_faces_are_read_only_when_the_shading_needs_them():
+    from lib_shading.lighting import Light, Material
+    from lib_shading.pipelines import shade_corners_indexed
+
+    lights, material = [Light("SUN", axis=(0.0, 0.0, -1.0))], Material(ks=0.0)
+    calls = []
+    cube, lazy = _lazy_cube(calls)
+    lazy.vertex_normals = cube.positions / math.sqrt(3.0)       # per-vertex Blender normals
+    shade_corners_indexed(lazy, "GOURAUD", material, lights, None, "BLENDER")
+    assert calls == []                                          # no face work on this path
+    shade_corners_indexed(lazy, "FLAT", material, lights, None)
+    assert calls == [1]

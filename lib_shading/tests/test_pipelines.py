@@ -11,8 +11,8 @@ import pytest
 from conftest import affine, make_cube, make_icosphere, rotation
 from lib_shading.geometry import Mesh
 from lib_shading.lighting import Light, Material, ShadeOptions, ShadingError, Viewer, shade_points
-from lib_shading.pipelines import (face_colors_to_corners, shade_corners, shade_flat, shade_gouraud,
-                                   world_geometry)
+from lib_shading.pipelines import (face_colors_to_corners, shade_corners, shade_corners_indexed, shade_flat,
+                                   shade_gouraud, world_geometry)
 from reference_model import material_kwargs, reference_points
 
 # Tolerances, named once.
@@ -134,6 +134,70 @@ def test_gouraud_blender_normals_are_per_corner():
     got = shade_gouraud(mesh, MATERIAL, scene_lights(), scene_viewer(), normals_method="BLENDER")
     points = mesh.positions[mesh.corner_verts]
     np.testing.assert_allclose(got, reference(points, face_n[cf]), atol=TOL_F32, rtol=TOL_F32)
+
+
+def _sphere_with_blender_vertex_normals(matrix_world=np.eye(4)):
+    """An icosphere whose given (Blender) vertex normals are the analytic
+    radial ones; the corners index them through ``corner_verts``."""
+    base = make_icosphere(2)
+    radial = base.positions / np.linalg.norm(base.positions, axis=1, keepdims=True)
+    return Mesh(base.positions.astype(np.float32), base.corner_verts, base.face_starts, base.face_sizes,
+                vertex_normals=radial.astype(np.float32), matrix_world=matrix_world,
+                defer_triangles=True), radial
+
+
+@pytest.mark.parametrize("name", list(MATRICES) + ["far out"])
+def test_gouraud_blender_vertex_normals_are_shaded_per_vertex(name):
+    # Blender's normals given per vertex (a smooth mesh): the model runs once
+    # per vertex, at the world vertex with the inverse-transposed normal.
+    m = MATRICES.get(name, affine(rotation((1, 1, 0), 0.7) @ np.diag([2.0, 1.0, 0.5]), (2e5, -1e5, 3e5)))
+    mesh, radial = _sphere_with_blender_vertex_normals(m)
+    offset = m[:3, 3] if name == "far out" else np.zeros(3)
+    lights, viewer = scene_lights(offset), scene_viewer(offset)
+    values, index = shade_corners_indexed(mesh, "GOURAUD", MATERIAL, lights, viewer, "BLENDER")
+    assert values.shape == (mesh.n_vertices, 3) and values.dtype == np.float32
+    np.testing.assert_array_equal(index, mesh.corner_verts)
+    lin = m[:3, :3]
+    points = mesh.positions.astype(np.float64) @ lin.T + m[:3, 3]
+    normals = radial @ np.linalg.inv(lin)                   # rows times the inverse transpose
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    tol = TOL_TRANSLATED if name == "far out" else TOL_F32
+    expected = reference(points, normals, lights=lights, viewer=viewer)
+    np.testing.assert_allclose(values, expected, atol=tol, rtol=tol)
+    assert np.ptp(values) > 0.3                             # lit and unlit sides both present
+
+
+def test_gouraud_blender_vertex_normals_zero_nan_and_singular_give_ambient():
+    mesh, _ = _sphere_with_blender_vertex_normals()
+    mesh.vertex_normals[0] = 0.0                            # a loose vertex: Blender gives (0, 0, 0)
+    mesh.vertex_normals[1] = np.nan
+    mesh.positions[2] = np.inf
+    values, _ = shade_corners_indexed(mesh, "GOURAUD", MATERIAL, scene_lights(), scene_viewer(), "BLENDER")
+    ambient = np.asarray(MATERIAL.ambient_color) * MATERIAL.ka * np.asarray(MATERIAL.base_color)
+    assert np.isfinite(values).all()
+    np.testing.assert_allclose(values[:3], np.tile(ambient, (3, 1)), atol=1e-7)
+    assert np.ptp(values[3:]) > 0.3
+    flat_out = Mesh(mesh.positions, mesh.corner_verts, mesh.face_starts, mesh.face_sizes,
+                    vertex_normals=mesh.vertex_normals, matrix_world=affine(np.diag([1.0, 0.0, 1.0])))
+    values, _ = shade_corners_indexed(flat_out, "GOURAUD", MATERIAL, scene_lights(), scene_viewer(), "BLENDER")
+    np.testing.assert_allclose(values, np.tile(ambient, (len(values), 1)), atol=1e-7)
+    empty = Mesh(np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64),
+                 vertex_normals=np.zeros((0, 3)))
+    values, index = shade_corners_indexed(empty, "GOURAUD", MATERIAL, scene_lights(), scene_viewer(), "BLENDER")
+    assert values.shape == (0, 3) and index.shape == (0,)
+
+
+def test_gouraud_blender_vertex_normals_extreme_scale_keeps_the_directions():
+    # A normal matrix of 1e30 or 1e-30 (object scale 1e-30 or 1e30) would
+    # overflow or underflow float32 unless it is scaled first; a uniform scale
+    # keeps every normal, so the diffuse colours under a sun equal the truth.
+    material = Material(ka=0.1, kd=0.6, ks=0.0)
+    sun = [Light("SUN", axis=(0.0, 0.3, -1.0))]
+    for s in (1e-30, 1e30):
+        mesh, radial = _sphere_with_blender_vertex_normals(affine(np.eye(3) * s))
+        got, _ = shade_corners_indexed(mesh, "GOURAUD", material, sun, None, "BLENDER")
+        expected = reference(np.zeros_like(radial), radial, material=material, lights=sun)
+        np.testing.assert_allclose(got, expected, atol=TOL_F32, rtol=TOL_F32)
 
 
 def test_phong_cannot_be_stored_per_corner():

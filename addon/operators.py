@@ -5,7 +5,7 @@ import bpy
 from bpy.props import StringProperty
 
 from ..lib_shading.lighting import ShadingError
-from . import availability, progress, shade
+from . import availability, packing, progress, shade
 from .properties import shade_properties
 
 
@@ -51,6 +51,9 @@ class SHADINGLAB_OT_shade(bpy.types.Operator):
             context.scene.shading_lab.last_error = str(err)
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
+        if params.target in ("TEXTURE", "RENDER"):
+            # Before the undo step is pushed, so that undo and redo keep the pixels.
+            packing.keep_pixels(bpy.data.images[result.output])
         for warning in result.warnings:
             self.report({"WARNING"}, warning)
         self.show_after(context, obj, params)

@@ -87,12 +87,11 @@ def store_image(name: str, rgba: np.ndarray, overwrite: bool = False):
         img = bpy.data.images.new(name, w, h, alpha=True, float_buffer=True, is_data=False)
     img[blender_io.OWNED_KEY] = "image"
     img.alpha_mode = "PREMUL"
+    # Kept in the file although no material uses it (the result the user asked for).
+    img.use_fake_user = True
     img.pixels.foreach_set(np.ascontiguousarray(rgba, dtype=np.float32).ravel())
     img.update()
-    try:
-        img.pack()
-    except RuntimeError:
-        pass
+    # Not packed here: see addon/packing.py (the operator and saving pack it).
     return img
 
 

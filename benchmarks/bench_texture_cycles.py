@@ -9,7 +9,9 @@ camera, at 2048^2 and 4096^2 it prints
   the evaluated mesh, bake, write the float image), best of ``--repeat``
   runs: seconds of each phase, the bake's own ``stats.seconds``, and shaded
   (covered) texels per second, over the full path, the whole bake and the
-  bake's shade phase;
+  bake's shade phase; then, once, what the Shade operator adds, packing
+  the image for undo (``addon/packing.py``; Cycles' bake leaves its image
+  unpacked too);
 - peak memory, two ways: tracemalloc's peak over one extra full-path run
   (the NumPy and Python allocations, which excludes Blender's own image
   buffer and its packed copy), and the process peak RSS
@@ -92,7 +94,7 @@ class StatsRecorder:
         bake_module.bake_texture = wrapper
 
 
-def bench_ours(shade, recorder, scene, obj, n, repeat):
+def bench_ours(shade, packing, recorder, scene, obj, n, repeat):
     params = scene.shading_lab.to_params().with_overrides(
         mode="PHONG", target="TEXTURE", resolution=n, margin=16, ks=0.5).validate()
     best = best_stats = None
@@ -102,10 +104,15 @@ def bench_ours(shade, recorder, scene, obj, n, repeat):
         if best is None or result.seconds["total"] < best.seconds["total"]:
             best, best_stats = result, recorder.last
     tracemalloc.start()
-    shade.shade_object(bpy.context, obj, params)
+    result = shade.shade_object(bpy.context, obj, params)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     rss_after = maxrss_mb()
+    # What the Shade operator (and saving) adds: packing the image (addon/packing.py).
+    img = bpy.data.images[result.output]
+    t0 = time.perf_counter()
+    packing.keep_pixels(img)
+    pack_seconds = time.perf_counter() - t0
     s, b = best.seconds, best_stats.seconds
     covered = best_stats.covered
     full = covered / s["total"]
@@ -118,9 +125,12 @@ def bench_ours(shade, recorder, scene, obj, n, repeat):
     print(f"  shaded texels/s: {full / 1e6:.1f} M (full path)   {covered / b['total'] / 1e6:.1f} M (whole bake)   "
           f"{covered / b['shade'] / 1e6:.1f} M (shade phase)   goal >= {GOAL_TEXELS_PER_S / 1e6:.0f} M (full path): "
           f"{'met' if full >= GOAL_TEXELS_PER_S else 'NOT met'}")
+    with_pack = s["total"] + pack_seconds
+    print(f"  + packing the image, as the Shade operator does before its undo step (and saving does): "
+          f"{pack_seconds:.3f} s -> {with_pack:.3f} s, {covered / with_pack / 1e6:.1f} M texels/s")
     print(f"  peak memory: tracemalloc {peak / 1e6:.0f} MB over one full-path run ({peak / n / n:.1f} B/texel; "
           f"the image alone is {16 * n * n / 1e6:.0f} MB); process maxrss {rss_start:.0f} -> {rss_after:.0f} MB over these runs")
-    return s["total"], covered
+    return s["total"], with_pack, covered
 
 
 def bench_cycles(scene, obj, n):
@@ -215,6 +225,7 @@ def main():
     sizes = [int(v) for v in args.sizes.split(",")]
     install_extension.main(tempfile.mkdtemp(prefix="shading_lab_dist_"))
     shade = importlib.import_module(f"{EXT}.addon.shade")
+    packing = importlib.import_module(f"{EXT}.addon.packing")
     importlib.import_module(f"{EXT}.addon.texture")
     recorder = StatsRecorder(importlib.import_module(f"{EXT}.lib_shading.bake"))
     import numpy as np
@@ -226,13 +237,13 @@ def main():
           f"(primitive_uv_sphere_add {built:.2f} s)")
     rows = []
     for n in sizes:
-        ours, covered = bench_ours(shade, recorder, scene, obj, n, args.repeat)
-        rows.append((n, ours, covered))
-    for n, ours, _covered in rows:
+        rows.append((n, *bench_ours(shade, packing, recorder, scene, obj, n, args.repeat)))
+    for n, ours, with_pack, _covered in rows:
         cyc = bench_cycles(scene, obj, n)
         ratio = cyc / ours
         print(f"ratio cycles / ours at {n}^2: {ratio:.1f}x (ours {ours:.3f} s full path, cycles {cyc:.3f} s; "
-              f"goal >= {GOAL_RATIO:.0f}x: {'met' if ratio >= GOAL_RATIO else 'NOT met'})")
+              f"goal >= {GOAL_RATIO:.0f}x: {'met' if ratio >= GOAL_RATIO else 'NOT met'}); "
+              f"{cyc / with_pack:.1f}x with the operator's packing")
     bench_oracle(EXT)
     print(f"load average after: {load_average()}")
 

@@ -197,3 +197,52 @@ def test_cli_texture_png_and_bad_output(sphere, tmp_path):
                       "--output", tmp_path / "s.jpg")
     assert bad.returncode == 1 and len(error_lines(bad.stderr)) == 1
     assert not (tmp_path / "s.jpg").exists()
+
+
+# --------------------------------------------------------------------------- the pixels are kept
+# A generated image's pixels live only in memory: they survive saving, and an
+# undo then redo, only when the image is packed. The tests compare with the
+# pixels right after the shade, and (for the command line) with the file the
+# same run wrote, read back with OpenImageIO.
+
+def _reopen(path):
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    return image_pixels("ShadingLab Sphere")
+
+
+def test_image_survives_undo_and_redo(sphere, empty_scene):
+    bpy.ops.ed.undo_push(message="before shade")
+    assert bpy.ops.shading_lab.shade("EXEC_DEFAULT", True, mode="PHONG", target="TEXTURE",
+                                     resolution=RES, margin=2) == {"FINISHED"}
+    shaded = image_pixels("ShadingLab Sphere").copy()
+    assert shaded[..., 3].mean() > 0.5 and np.ptp(shaded[..., :3]) > 0.3
+    assert bpy.ops.ed.undo() == {"FINISHED"}
+    assert "ShadingLab Sphere" not in bpy.data.images
+    assert bpy.ops.ed.redo() == {"FINISHED"}
+    np.testing.assert_array_equal(image_pixels("ShadingLab Sphere"), shaded)
+
+
+def test_image_survives_saving_after_a_python_shade(sphere, extension, tmp_path):
+    # A batch script that calls the plain function (no operator) and saves.
+    shade = __import__(f"{extension.__name__}.addon.shade", fromlist=["shade"])
+    scene = bpy.context.scene
+    params = scene.shading_lab.to_params().with_overrides(mode="PHONG", target="TEXTURE", resolution=RES, margin=2)
+    shade.shade_object(bpy.context, sphere, params)
+    shaded = image_pixels("ShadingLab Sphere").copy()
+    path = tmp_path / "saved.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    np.testing.assert_array_equal(_reopen(path), shaded)
+
+
+def test_cli_saved_scene_holds_the_texture_it_wrote(sphere, tmp_path):
+    import OpenImageIO as oiio
+
+    blend, exr, saved = tmp_path / "s.blend", tmp_path / "t.exr", tmp_path / "out.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
+    proc = run_blender("--command", "shading_lab", "shade", blend, "--mode", "phong", "--target", "texture",
+                       "--resolution", RES, "--margin", 2, "--output", exr, "--save", saved)
+    assert proc.returncode == 0, proc.stderr
+    top_down = np.asarray(oiio.ImageBuf(str(exr)).get_pixels(oiio.FLOAT), dtype=np.float32)
+    stored = _reopen(saved)
+    assert stored[..., 3].mean() > 0.5
+    np.testing.assert_array_equal(stored, top_down[::-1])

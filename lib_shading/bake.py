@@ -87,6 +87,11 @@ MAX_MARGIN = 4096
 #: with one thread and no faster with two).
 CHUNK_SAMPLES = 1 << 18
 
+#: The margin fill gathers at the uncovered texels of a block of rows
+#: instead of sweeping the whole block when fewer than 1 in this many are
+#: uncovered (a gather costs several times a dense element operation).
+SPARSE_MARGIN_RATIO = 8
+
 #: Texels per band of rows (the unit of parallel work), for bands of at
 #: least MIN_BAND_ROWS rows.
 BAND_TEXELS = 1 << 19
@@ -602,21 +607,36 @@ def fill_margin(image: np.ndarray, covered: np.ndarray, margin: int, *, threads:
         near_col[r0:r1], dx = _nearest_in_row(covered[r0:r1], m, near_col.dtype.type)
         keys[r0 + m:r1 + m] = np.where(dx <= m, (dx.astype(key_dtype) ** 2) << key_dtype(bits), far)
 
+    keys_flat = keys.reshape(-1)
+    within = key_dtype((m * m << bits) + low_mask)
+
     def across_rows(k):
         r0, r1 = blocks[k]
         uncovered = ~covered[r0:r1]
-        if not uncovered.any():
+        n_unc = int(np.count_nonzero(uncovered))
+        if not n_unc:
             return 0
-        best = np.full((r1 - r0, w), top, dtype=key_dtype)
-        cand = np.empty_like(best)
-        for dy in range(-m, m + 1):
-            np.add(keys[r0 + m + dy:r1 + m + dy], key_dtype((dy * dy << bits) + dy + m), out=cand)
-            np.minimum(best, cand, out=best)
-        target = uncovered & (best <= key_dtype((m * m << bits) + low_mask))
-        tj, ti = np.nonzero(target)
+        if n_unc * SPARSE_MARGIN_RATIO < uncovered.size:
+            # Few uncovered texels (a well-packed UV map): the same minimum,
+            # gathered at those texels only, not over the whole block.
+            tj, ti = np.nonzero(uncovered)
+            at = (tj + r0 + m) * w + ti                        # (U,) flat index in keys
+            best = np.full(len(at), top, dtype=key_dtype)
+            for dy in range(-m, m + 1):
+                np.minimum(best, keys_flat[at + dy * w] + key_dtype((dy * dy << bits) + dy + m), out=best)
+            reach = best <= within
+            tj, ti, best = tj[reach], ti[reach], best[reach]
+        else:
+            best = np.full((r1 - r0, w), top, dtype=key_dtype)
+            cand = np.empty_like(best)
+            for dy in range(-m, m + 1):
+                np.add(keys[r0 + m + dy:r1 + m + dy], key_dtype((dy * dy << bits) + dy + m), out=cand)
+                np.minimum(best, cand, out=best)
+            tj, ti = np.nonzero(uncovered & (best <= within))
+            best = best[tj, ti]
         if len(tj) == 0:
             return 0
-        sj = tj + r0 + (best[tj, ti] & key_dtype(low_mask)).astype(np.int64) - m
+        sj = tj + r0 + (best & key_dtype(low_mask)).astype(np.int64) - m
         si = near_col[sj, ti].astype(np.int64)
         texels[(tj + r0) * w + ti] = texels[sj * w + si]     # RGBA of a covered texel: alpha 1
         return len(tj)

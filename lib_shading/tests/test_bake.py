@@ -439,6 +439,27 @@ def test_margin_fill_on_random_masks_equals_brute_force():
         np.testing.assert_array_equal(got, want)
 
 
+def test_margin_fill_of_a_few_holes_equals_brute_force():
+    # Mostly covered (a well-packed UV map): few uncovered texels, which the
+    # fill gathers at instead of sweeping every block; also blocks of both kinds.
+    rng = np.random.default_rng(11)
+    for trial in range(12):
+        h, w = rng.integers(20, 90, 2)
+        covered = rng.random((h, w)) < rng.uniform(0.9, 0.999)
+        if trial % 3 == 0:
+            covered[: h // 2] = rng.random((h // 2, w)) < 0.3        # a sparse half and a dense half
+        image = np.zeros((h, w, 4), np.float32)
+        image[covered, :3] = rng.random((covered.sum(), 3))
+        image[covered, 3] = 1.0
+        margin = int(rng.integers(1, 6))
+        assert (~covered).sum() * bake.SPARSE_MARGIN_RATIO < covered.size or trial % 3 == 0
+        want = brute_force_margin(image, covered, margin)
+        got = image.copy()
+        filled = bake.fill_margin(got, covered, margin, threads=int(rng.integers(1, 3)))
+        np.testing.assert_array_equal(got, want)
+        assert filled == np.count_nonzero(want[..., 3]) - np.count_nonzero(covered)
+
+
 def test_margin_filler_hook_replaces_the_numpy_fill():
     calls = []
 

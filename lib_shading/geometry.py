@@ -155,33 +155,37 @@ def apply_matrix3(vectors: np.ndarray, m3: np.ndarray) -> np.ndarray:
     return np.einsum("ij,kj->ik", np.asarray(vectors, dtype=np.float64), np.asarray(m3, dtype=np.float64))
 
 
-def affine_rows(points: np.ndarray, m3: np.ndarray, translation, dtype=np.float32) -> np.ndarray:
+def affine_rows(points: np.ndarray, m3: np.ndarray, translation, dtype=np.float32,
+                work_dtype=np.float64) -> np.ndarray:
     """``m3 @ p + translation`` for every row ``p`` of ``points (n, 3) float``,
     as stacked rows ``(3, n)`` of ``dtype`` (the lighting kernel's layout).
 
-    Each output row is three multiply-adds on contiguous ``dtype`` columns:
-    several times faster than a float64 matrix product followed by a
-    transpose. The identity ``m3`` is only a copy (plus the translation).
+    The arithmetic is in ``work_dtype``: float64 for positions, so that a
+    large translation (the working origin subtracted from coordinates far
+    from zero) cancels before anything is rounded to ``dtype``; float32 is
+    enough for directions. Each output row is three multiply-adds on
+    contiguous columns, several times faster than a float64 matrix product
+    followed by a transpose; the identity ``m3`` is only the translation.
     """
-    dt = dtype
     m3 = np.asarray(m3, dtype=np.float64)
     tr = np.asarray(translation, dtype=np.float64).reshape(3)
     points = np.asarray(points).reshape(-1, 3)
+    wt = work_dtype
     with np.errstate(invalid="ignore", over="ignore"):
-        cols = np.array(points.T, dtype=dt, order="C")            # (3, n), a copy, in one pass
+        cols = np.array(points.T, dtype=wt, order="C")             # (3, n), a copy, in one pass
         if np.array_equal(m3, np.eye(3)):
-            out = cols
+            rows = cols
         else:
-            out = np.empty_like(cols)
+            rows = np.empty_like(cols)
             for i in range(3):
-                row = out[i]
-                np.multiply(cols[0], dt(m3[i, 0]), out=row)
-                row += cols[1] * dt(m3[i, 1])
-                row += cols[2] * dt(m3[i, 2])
+                row = rows[i]
+                np.multiply(cols[0], wt(m3[i, 0]), out=row)
+                row += cols[1] * wt(m3[i, 1])
+                row += cols[2] * wt(m3[i, 2])
         for i in range(3):
             if tr[i]:
-                out[i] += dt(tr[i])
-    return out
+                rows[i] += wt(tr[i])
+        return rows if rows.dtype == dtype else rows.astype(dtype)
 
 
 def corner_faces(face_starts: np.ndarray, face_sizes: np.ndarray, n_corners: int) -> np.ndarray:

@@ -163,7 +163,7 @@ def shade_vertex_rows(mesh: Mesh, material: Material, lights, viewer: Viewer | N
     if ok:
         # Directions only: scaling the normal matrix keeps float32 away from
         # overflow and underflow for extreme object scales.
-        N = geometry.affine_rows(mesh.vertex_normals, nm / np.abs(nm).max(), np.zeros(3), dt)
+        N = geometry.affine_rows(mesh.vertex_normals, nm / np.abs(nm).max(), np.zeros(3), dt, work_dtype=dt)
         normalize_rows(N, dt, MIN_NORMAL_LENGTH)
     else:
         N = np.zeros((3, n), dtype=dt)

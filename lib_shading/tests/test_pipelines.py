@@ -167,6 +167,21 @@ def test_gouraud_blender_vertex_normals_are_shaded_per_vertex(name):
     assert np.ptp(values) > 0.3                             # lit and unlit sides both present
 
 
+def test_gouraud_blender_vertex_normals_far_out_in_object_space():
+    # Object coordinates far from the object's origin (a survey or CAD import):
+    # float32 positions as Blender stores them; the working origin must be
+    # subtracted before anything is rounded to float32 again.
+    base, radial = _sphere_with_blender_vertex_normals()
+    offset = np.array([1234567.3, -2345678.9, 345678.1])
+    far = (base.positions * 1.37 + offset).astype(np.float32)
+    mesh = Mesh(far, base.corner_verts, base.face_starts, base.face_sizes, vertex_normals=radial, defer_triangles=True)
+    lights, viewer = scene_lights(offset), scene_viewer(offset)
+    values, _ = shade_corners_indexed(mesh, "GOURAUD", MATERIAL, lights, viewer, "BLENDER")
+    expected = reference(far.astype(np.float64), radial, lights=lights, viewer=viewer)
+    np.testing.assert_allclose(values, expected, atol=TOL_TRANSLATED, rtol=0)
+    assert np.ptp(values) > 0.3
+
+
 def test_gouraud_blender_vertex_normals_zero_nan_and_singular_give_ambient():
     mesh, _ = _sphere_with_blender_vertex_normals()
     mesh.vertex_normals[0] = 0.0                            # a loose vertex: Blender gives (0, 0, 0)

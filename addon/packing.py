@@ -6,9 +6,9 @@ packed (``Image.pack()``: an uncompressed OpenEXR inside the file). An
 unpacked one comes back blank after an undo then a redo, or after saving
 and opening the file again.
 
-Packing costs about 0.1 s at 2048^2 and 0.35 s at 4096^2 (measured, bpy
-5.3), as much as the bake itself at 4096^2, so it is done where it is
-needed rather than in every shade:
+Packing took 0.08-0.12 s at 2048^2 and 0.30-0.37 s at 4096^2 (measured,
+bpy 4.5 and 5.3), a third of the whole shade at 4096^2, so it is done where
+it is needed rather than in every shade:
 
 - the Shade operator packs the image it wrote, before its undo step is
   pushed (:func:`keep_pixels`);

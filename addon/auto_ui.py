@@ -22,14 +22,16 @@ def analyse(context, obj, tolerance: float) -> dict:
     scene = context.scene
     params = scene.shading_lab.to_params()
     depsgraph = context.evaluated_depsgraph_get()
-    if params.target == "TEXTURE":
-        texels = int(params.resolution) ** 2
-    elif params.target == "RENDER":
-        r = scene.render
-        texels = int(r.resolution_x * r.resolution_percentage / 100) * int(r.resolution_y * r.resolution_percentage / 100)
-    else:
-        texels = None
     with blender_io.EvaluatedMesh(obj, depsgraph) as (mesh, _me):
+        # The texel or pixel estimate that Shade in Auto mode uses for this target.
+        if params.target == "TEXTURE":
+            texels = auto.expected_texels(mesh, params.resolution)
+        elif params.target == "RENDER":
+            from .render import camera_from_scene
+
+            texels = auto.expected_pixels(mesh, camera_from_scene(scene, depsgraph))
+        else:
+            texels = None
         lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
         viewer = blender_io.scene_viewer(scene, depsgraph)
         choice = auto.choose(mesh, params.material(), lights, viewer, tolerance, params.normals, params.options(),

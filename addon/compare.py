@@ -359,7 +359,7 @@ def run_compare(context, params, engines, modes, out_dir, samples=None, supersam
         p = p.with_overrides(supersample=int(supersample or DEFAULT_SUPERSAMPLE))
         p.validate()
         t0 = time.perf_counter()
-        ours, camera, objs, lights, _ = render_target.render_arrays(context, p)
+        ours, camera, objs, lights, *_ = render_target.render_arrays(context, p)
         t_ours = time.perf_counter() - t0
         report["renders"].append({"what": f"ours_{mode.lower()}", "seconds": t_ours,
                                   "supersample": p.supersample})

@@ -83,11 +83,6 @@ class ShadeParams:
                 "Phong shading is per pixel and cannot be stored in vertex colours: "
                 "use the texture or render target, or choose Flat or Gouraud"
             )
-        if self.mode == "AUTO" and self.target == "RENDER":
-            raise ShadingError(
-                "Auto mode is for the vertex-colour and texture targets: for a render, "
-                "choose Flat, Gouraud or Phong"
-            )
         return self
 
     def material(self) -> Material:

@@ -16,6 +16,7 @@ import numpy as np
 
 import bpy
 
+from ..lib_shading import auto
 from ..lib_shading import camera as camera_mod
 from ..lib_shading import render as render_mod
 from ..lib_shading.lighting import ShadingError
@@ -109,7 +110,8 @@ def show_in_image_editor(context, img) -> bool:
 
 
 def render_arrays(context, params, progress=None):
-    """Read the scene and render; returns ``(lib RenderResult, camera, objects, seconds_read)``."""
+    """Read the scene and render; returns ``(lib RenderResult, camera, objects, lights, seconds_read,
+    auto report or None)``."""
     scene = context.scene
     depsgraph = context.evaluated_depsgraph_get()
     t0 = time.perf_counter()
@@ -126,9 +128,36 @@ def render_arrays(context, params, progress=None):
             scene_objects.append(render_mod.SceneObject(mesh, o.name, _cull(o)))
     lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
     t1 = time.perf_counter()
-    settings = render_mod.RenderSettings(params.mode, params.normals, params.interpolation, params.supersample)
+    mode, auto_report = params.mode, None
+    if mode == "AUTO":
+        auto_report = choose_face_methods(scene_objects, camera, params, lights)
+        mode = render_mod.MIXED
+    settings = render_mod.RenderSettings(mode, params.normals, params.interpolation, params.supersample)
     res = render_mod.render(scene_objects, camera, params.material(), lights, params.options(), settings, progress)
-    return res, camera, scene_objects, lights, t1 - t0
+    return res, camera, scene_objects, lights, t1 - t0, auto_report
+
+
+def choose_face_methods(scene_objects, camera, params, lights):
+    """Auto for a render: per object, the cheapest method per face within the
+    tolerance (``lib_shading.auto.choose``, with the object's expected pixel
+    count), stored as its ``face_modes``; returns one report for all objects."""
+    reports = []
+    for so in scene_objects:
+        choice = auto.choose(so.mesh, params.material(), lights, camera.viewer(), params.tolerance, params.normals,
+                             params.options(), texels=auto.expected_pixels(so.mesh, camera))
+        so.face_modes = choice.face_method
+        reports.append((so.name, choice.report))
+    if len(reports) == 1:
+        return reports[0][1]
+    first = reports[0][1]
+    counts = {name: sum(r.counts.get(name, 0) for _, r in reports) for name in auto.METHODS}
+    return auto.AutoReport(
+        first.tolerance, sum(r.faces for _, r in reports), counts,
+        highlight_half_width_deg=first.highlight_half_width_deg,
+        object_method=next(iter({r.object_method for _, r in reports})) if len({r.object_method for _, r in reports}) == 1
+        else "MIXED",
+        reason="; ".join(f"{name}: {r.reason}" for name, r in reports),
+        seconds=sum(r.seconds for _, r in reports))
 
 
 def render_scene(context, obj, params, result, progress=None):
@@ -136,7 +165,7 @@ def render_scene(context, obj, params, result, progress=None):
     t0 = time.perf_counter()
     name = image_name(params)
     check_image_writable(name, params.overwrite)
-    res, camera, objs, lights, read_s = render_arrays(context, params, progress)
+    res, camera, objs, lights, read_s, auto_report = render_arrays(context, params, progress)
     t1 = time.perf_counter()
     img = store_image(name, res.rgba, params.overwrite)
     show_in_image_editor(context, img)
@@ -149,6 +178,10 @@ def render_scene(context, obj, params, result, progress=None):
         result.warnings.append("the scene has no lights: only the ambient term is shaded")
     result.warnings += res.warnings
     result.output = img.name
+    if auto_report is not None:
+        from .shade import auto_dict
+
+        result.auto = auto_dict(auto_report, params.target)
     result.seconds = {"read": read_s, "shade": (t1 - t0) - read_s, "write": t2 - t1, "total": t2 - t0}
     result.settings = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(params).items() if k != "extra"}
     result.settings["objects"] = [o.name for o in objs]

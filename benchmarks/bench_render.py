@@ -68,7 +68,7 @@ def main():
     params = bpy.context.scene.shading_lab.to_params().with_overrides(mode="PHONG", target="RENDER").validate()
     addon.render.render_arrays(bpy.context, params)          # warm-up (imports, caches)
     t0 = time.perf_counter()
-    res, cam, objs, lights, read_s = addon.render.render_arrays(bpy.context, params)
+    res, cam, objs, lights, read_s, _auto = addon.render.render_arrays(bpy.context, params)
     ours = time.perf_counter() - t0
     px = w * h
     print(f"blender {bpy.app.version_string}, {tris} triangles, {w}x{h}, {res.pixels} object pixels")

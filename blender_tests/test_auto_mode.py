@@ -14,9 +14,13 @@ method (``bake`` ``face_modes``). What is checked here:
   corner (the corner deviation is part of the flat estimate, so this is what
   the estimate bounds per corner); Gouraud faces hold Gouraud's colours
   exactly;
+- render: each pixel of an Auto render is the pixel of the Flat, Gouraud or
+  Phong render of the same view (each face in its method), the faces that
+  are not Phong stay within the tolerance of the Phong render, and the
+  report says what was chosen;
 - the report's ``auto`` field, the Last Run line, the command line's
-  ``--mode auto --tolerance T``, and the errors for a tolerance <= 0 and for
-  the render target.
+  ``--mode auto --tolerance T`` (also for the render target), and the errors
+  for a tolerance <= 0.
 """
 
 import math
@@ -124,6 +128,33 @@ def test_vertex_colour_auto_never_uses_phong_and_stays_within_tolerance_of_goura
     assert is_flat.any() and (is_gouraud & ~is_flat).any()
 
 
+def render_of(mode, **kwargs):
+    shade(mode=mode, target="RENDER", supersample=1, **kwargs)
+    return image_pixels("ShadingLab Render").copy()
+
+
+def test_render_auto_takes_each_pixel_from_one_method_within_tolerance(coarse_sphere, empty_scene):
+    tol = 0.05
+    empty_scene.render.resolution_x = empty_scene.render.resolution_y = 160
+    empty_scene.render.resolution_percentage = 100
+    got = render_of("AUTO", tolerance=tol)
+    s = empty_scene.shading_lab
+    assert s.last_auto.startswith(f"Auto (tol {tol:g}): faces") and "texels" not in s.last_auto
+    counts = {label: int(s.last_auto.split(f" {label}")[0].split()[-1]) for label in ("flat", "Gouraud", "Phong")}
+    assert sum(counts.values()) == len(coarse_sphere.data.polygons)
+    assert counts["Phong"] > 0 and counts["flat"] + counts["Gouraud"] > 0     # a mix, as for the texture
+    renders = {mode: render_of(mode) for mode in ("FLAT", "GOURAUD", "PHONG")}
+    covered = renders["PHONG"][..., 3] > 0
+    assert np.array_equal(got[..., 3] > 0, covered) and covered.mean() > 0.1
+    # Every pixel is exactly that of one of the three renders (one sample per pixel: one face).
+    same = [np.all(got == r, axis=2) for r in renders.values()]
+    assert np.all(np.logical_or.reduce(same)[covered])
+    not_phong = covered & ~same[2]
+    assert not_phong.any()
+    err = np.abs(got[not_phong, :3] - renders["PHONG"][not_phong, :3]).max()
+    assert err <= tol, err
+
+
 def test_the_tolerance_is_one_setting_shared_with_the_analyse_panel(coarse_sphere, empty_scene):
     s = empty_scene.shading_lab
     s.tolerance = 0.03
@@ -161,6 +192,13 @@ def test_cli_auto_report(scene_file, tmp_path):
     assert proc.returncode == 0, proc.stderr
     auto = read_json(report)["auto"]
     assert auto["counts"]["PHONG"] == 0 and auto["texels"] == {}
+    # The render target: faces only (no texel counts), the target named.
+    proc = run_blender("--command", "shading_lab", "shade", scene_file, "--mode", "auto", "--tolerance", "0.02",
+                       "--target", "render", "--report", report)
+    assert proc.returncode == 0, proc.stderr
+    data = read_json(report)
+    assert data["auto"]["target"] == "RENDER" and data["auto"]["texels"] == {} and data["pixels"] > 0
+    assert sum(data["auto"]["counts"].values()) == data["auto"]["faces"] == 72
     # A fixed mode: no auto field.
     proc = run_blender("--command", "shading_lab", "shade", scene_file, "--mode", "gouraud", "--report", report)
     assert proc.returncode == 0, proc.stderr
@@ -171,7 +209,6 @@ def test_cli_auto_report(scene_file, tmp_path):
     (["--tolerance", "0"], "tolerance must be a number greater than 0"),
     (["--tolerance", "-0.01"], "tolerance must be a number greater than 0"),
     (["--tolerance", "nan"], "tolerance must be a number greater than 0"),
-    (["--target", "render"], "Auto mode is for the vertex-colour and texture targets"),
 ])
 def test_cli_bad_auto_input_is_one_error_line(scene_file, tmp_path, args, pattern):
     proc = run_blender("--command", "shading_lab", "shade", scene_file, "--mode", "auto", *args,

@@ -42,7 +42,7 @@ def _size(scene, w, h):
 def _ours(mods, context, **overrides):
     overrides.setdefault("supersample", SS)
     params = context.scene.shading_lab.to_params().with_overrides(target="RENDER", **overrides).validate()
-    res, camera, objs, lights, _ = mods.render.render_arrays(context, params)
+    res, camera, objs, lights, *_ = mods.render.render_arrays(context, params)
     res.edges = mods.compare.edge_mask(objs, camera, params.mode, params.normals)
     return res, params
 

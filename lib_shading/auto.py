@@ -319,6 +319,27 @@ def expected_texels(mesh: Mesh, resolution: int) -> int:
     return int(round(min(area, 1.0) * int(resolution) ** 2))
 
 
+def expected_pixels(mesh: Mesh, camera) -> int:
+    """About how many pixels a render through ``camera`` (a
+    :class:`lib_shading.camera.Camera`) gives ``mesh``: the screen area of
+    its triangles that lie wholly in front of the camera, those of one
+    facing only (the larger of the two sums: a closed surface shows about
+    half of its triangles, an open one seen from behind shows its back
+    faces), at most the frame. Auto's estimate for a render, made before the
+    render (overlaps and the frame's edge are not subtracted)."""
+    if not mesh.n_triangles:
+        return 0
+    screen = camera.project(mesh.world_positions())                      # (v, 3): px, py, depth
+    tri = screen[mesh.corner_verts[mesh.tri_corners]]                     # (t, 3, 3)
+    with np.errstate(invalid="ignore", over="ignore"):
+        e1, e2 = tri[:, 1, :2] - tri[:, 0, :2], tri[:, 2, :2] - tri[:, 0, :2]
+        signed = 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+        ok = np.isfinite(signed) & np.all(tri[:, :, 2] >= camera.clip_start, axis=1)
+    signed = signed[ok]
+    total = max(float(signed[signed > 0].sum()), float(-signed[signed < 0].sum()))
+    return int(round(min(total, float(camera.width * camera.height))))
+
+
 def shade_auto_texels(mesh: Mesh, cover, material: Material, lights, viewer: Viewer | None,
                       tolerance: float = DEFAULT_TOLERANCE, normals_method: str = "BLENDER",
                       options: ShadeOptions | None = None):

@@ -95,3 +95,40 @@ def test_bad_tolerance_is_rejected():
     for bad in (0, -1, float("nan")):
         with pytest.raises(ValueError):
             auto.choose(sc.mesh, sc.material, sc.lights, sc.viewer, bad)
+
+
+# Auto's pixel estimate for a render (auto.expected_pixels) against the
+# projected areas worked out by hand. The camera sits at the origin and looks
+# down -Z (identity matrix): a point (x, y, -d) lands at x * s / d pixels
+# from the centre for a perspective camera (s = lens * width / sensor width),
+# at x * width / ortho_scale for an orthographic one.
+
+def _square(side, depth, facing_camera=True):
+    from lib_shading.geometry import Mesh
+
+    h = side / 2.0
+    pos = [(-h, -h, -depth), (h, -h, -depth), (h, h, -depth), (-h, h, -depth)]
+    face = [0, 1, 2, 3] if facing_camera else [3, 2, 1, 0]
+    return Mesh.from_faces(pos, [face])
+
+
+def test_expected_pixels_of_a_square_is_its_projected_area():
+    from lib_shading.camera import Camera
+
+    persp = Camera(width=200, height=200, lens=50.0, sensor_width=36.0, sensor_fit="HORIZONTAL")
+    s = 50.0 * 200 / 36.0
+    for facing in (True, False):                          # seen from behind: its back faces count
+        assert auto.expected_pixels(_square(0.5, 4.0, facing), persp) == round((0.5 * s / 4.0) ** 2)
+    ortho = Camera(kind="ORTHO", width=200, height=200, ortho_scale=6.0, sensor_fit="HORIZONTAL")
+    assert auto.expected_pixels(_square(1.5, 4.0), ortho) == round((1.5 * 200 / 6.0) ** 2)
+    assert auto.expected_pixels(_square(100.0, 4.0), persp) == 200 * 200      # at most the frame
+    assert auto.expected_pixels(_square(0.5, -4.0), persp) == 0               # behind the camera
+
+
+def test_expected_pixels_of_a_closed_cube_counts_one_side():
+    from conftest import make_cube
+    from lib_shading.camera import Camera
+
+    ortho = Camera(kind="ORTHO", width=200, height=200, ortho_scale=6.0, sensor_fit="HORIZONTAL")
+    cube = make_cube(half=0.75, center=(0.0, 0.0, -5.0))       # seen face-on: one 1.5 x 1.5 face
+    assert auto.expected_pixels(cube, ortho) == round((1.5 * 200 / 6.0) ** 2)

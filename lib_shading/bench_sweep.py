@@ -187,7 +187,8 @@ def render_truth(scene, camera):
 
 
 def render_point(scene, size, mode, truth, tolerance=None):
-    """One render point; AUTO: ``auto.choose`` (pixels = size^2) then a MIXED
+    """One render point; AUTO: ``auto.choose`` (with the pixels it expects,
+    ``auto.expected_pixels``, as the add-on's render target) then a MIXED
     render, both timed, and compared with the Phong render too."""
     from . import render as render_mod
 
@@ -198,7 +199,7 @@ def render_point(scene, size, mode, truth, tolerance=None):
     if mode == "AUTO":
         t0 = time.perf_counter()
         choice = auto.choose(scene.mesh, scene.material, scene.lights, camera.viewer(), tolerance,
-                             texels=size * size)
+                             texels=auto.expected_pixels(scene.mesh, camera))
         objects = [render_mod.SceneObject(scene.mesh, scene.name, face_modes=choice.face_method)]
         settings = render_mod.RenderSettings(mode=render_mod.MIXED)
         result = render_mod.render(objects, camera, scene.material, scene.lights, None, settings)

@@ -53,6 +53,14 @@ class _State:
 state = _State()
 
 
+def hold(on: bool) -> None:
+    """Hold live update off (``True``) while a Shade runs modally in the UI
+    (its bake in a worker thread), then let it go (``False``)."""
+    state.running = bool(on)
+    if on:
+        cancel()
+
+
 def pending():
     """The name of the scene waiting for a live re-shade, or None."""
     return state.pending_scene

@@ -5,7 +5,7 @@ import bpy
 from bpy.props import StringProperty
 
 from ..lib_shading.lighting import ShadingError
-from . import availability, packing, progress, shade
+from . import availability, live, packing, progress, shade
 from .properties import shade_properties
 
 
@@ -48,15 +48,74 @@ class SHADINGLAB_OT_shade(bpy.types.Operator):
             with progress.Progress(context.window_manager, heavy=progress.looks_heavy(obj, params)) as prog:
                 result = shade.shade_object(context, obj, params, progress=prog)
         except ShadingError as err:
-            context.scene.shading_lab.last_error = str(err)
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+            return self.failed(context, err)
+        return self.finished(context, obj, params, result)
+
+    def invoke(self, context, event):
+        """From the UI: a texture or render runs its bake in a worker thread
+        while this operator stays modal, showing the progress; Esc cancels
+        (nothing is changed then). Vertex colours, and background mode, run
+        at once (``execute``)."""
+        try:
+            params = params_from(context, self)
+            if params.target not in ("TEXTURE", "RENDER") or bpy.app.background or context.window is None:
+                return self.execute(context)
+            obj = shade.pick_object(context.scene, context.view_layer, self.object_name or None)
+            self._job = shade.ShadeJob(context, obj, params)
+        except ShadingError as err:
+            return self.failed(context, err)
+        self._obj_name, self._params = obj.name, params
+        if self._job.done:
+            return self.finished(context, obj, params, self._job.result)
+        live.hold(True)
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.progress_begin(0, 1000)
+        wm.modal_handler_add(self)
+        if context.workspace is not None:
+            context.workspace.status_text_set("Shading Lab: shading... (Esc to cancel)")
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC" and event.value == "PRESS":
+            self._job.cancel()
+        if event.type != "TIMER":
+            return {"RUNNING_MODAL"}      # the data is being shaded: nothing else runs meanwhile
+        context.window_manager.progress_update(int(self._job.fraction * 1000))
+        try:
+            done = self._job.poll()
+        except ShadingError as err:
+            self.end_modal(context)
+            return self.failed(context, err)
+        except Exception as err:  # a bug: still leave the UI as it was, and say what happened
+            self.end_modal(context)
+            return self.failed(context, f"{type(err).__name__}: {err}")
+        if not done:
+            return {"RUNNING_MODAL"}
+        self.end_modal(context)
+        return self.finished(context, bpy.data.objects.get(self._obj_name), self._params, self._job.result)
+
+    def end_modal(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+        live.hold(False)
+
+    def failed(self, context, err):
+        context.scene.shading_lab.last_error = str(err)
+        self.report({"ERROR"}, str(err))
+        return {"CANCELLED"}
+
+    def finished(self, context, obj, params, result):
         if params.target in ("TEXTURE", "RENDER"):
             # Before the undo step is pushed, so that undo and redo keep the pixels.
             packing.keep_pixels(bpy.data.images[result.output])
         for warning in result.warnings:
             self.report({"WARNING"}, warning)
-        self.show_after(context, obj, params)
+        if obj is not None:
+            self.show_after(context, obj, params)
         self.report({"INFO"}, f"Shaded '{result.object}' ({result.mode.title()}, {result.triangles} triangles) "
                               f"in {result.seconds['total']:.3f} s")
         return {"FINISHED"}

@@ -10,9 +10,12 @@ fraction in [0, 1] as its work advances (the command line prints these). The
   shades never flash a progress bar;
 - never in background mode (no window to show it in).
 
-It returns True ("go on"). A shade runs inside one operator call, so
-Blender gives it no chance to see a key press: cancelling is not possible
-until the work is split into steps that a modal operator can run.
+It returns True ("go on"): a shade run by ``execute`` (scripts, the
+command line, vertex colours) runs inside one operator call, where Blender
+sees no key press. The Shade button runs a texture or render modally
+instead (``operators.SHADINGLAB_OT_shade.invoke``, ``shade.ShadeJob``): its
+bake goes to a worker thread, the operator shows the progress and Esc
+cancels.
 """
 
 from __future__ import annotations

@@ -112,6 +112,17 @@ def show_in_image_editor(context, img) -> bool:
 def render_arrays(context, params, progress=None):
     """Read the scene and render; returns ``(lib RenderResult, camera, objects, lights, seconds_read,
     auto report or None)``."""
+    from .shade import run_inline
+
+    return run_inline(render_arrays_steps(context, params, progress))
+
+
+def render_arrays_steps(context, params, progress=None):
+    """:func:`render_arrays` as a generator (see ``shade.shade_steps``): the
+    read here, then the Auto choice and the render, which touch no Blender
+    data, as one yielded :class:`shade.Heavy` step."""
+    from .shade import Heavy
+
     scene = context.scene
     depsgraph = context.evaluated_depsgraph_get()
     t0 = time.perf_counter()
@@ -128,12 +139,18 @@ def render_arrays(context, params, progress=None):
             scene_objects.append(render_mod.SceneObject(mesh, o.name, _cull(o)))
     lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
     t1 = time.perf_counter()
-    mode, auto_report = params.mode, None
-    if mode == "AUTO":
-        auto_report = choose_face_methods(scene_objects, camera, params, lights)
-        mode = render_mod.MIXED
-    settings = render_mod.RenderSettings(mode, params.normals, params.interpolation, params.supersample)
-    res = render_mod.render(scene_objects, camera, params.material(), lights, params.options(), settings, progress)
+
+    def work():
+        mode, auto_report = params.mode, None
+        if mode == "AUTO":
+            auto_report = choose_face_methods(scene_objects, camera, params, lights)
+            mode = render_mod.MIXED
+        settings = render_mod.RenderSettings(mode, params.normals, params.interpolation, params.supersample)
+        res = render_mod.render(scene_objects, camera, params.material(), lights, params.options(), settings,
+                                progress)
+        return res, auto_report
+
+    res, auto_report = yield Heavy(work)
     return res, camera, scene_objects, lights, t1 - t0, auto_report
 
 
@@ -160,15 +177,17 @@ def choose_face_methods(scene_objects, camera, params, lights):
         seconds=sum(r.seconds for _, r in reports))
 
 
-def render_scene(context, obj, params, result, progress=None):
-    """Fill ``result`` (a ``shade.ShadeResult``) with a render of the camera view."""
+def render_scene_steps(context, obj, params, result, progress=None):
+    """Fill ``result`` (a ``shade.ShadeResult``) with a render of the camera
+    view. A generator (see ``shade.shade_steps``)."""
     t0 = time.perf_counter()
     name = image_name(params)
     check_image_writable(name, params.overwrite)
-    res, camera, objs, lights, read_s, auto_report = render_arrays(context, params, progress)
+    res, camera, objs, lights, read_s, auto_report = yield from render_arrays_steps(context, params, progress)
     t1 = time.perf_counter()
     img = store_image(name, res.rgba, params.overwrite)
-    show_in_image_editor(context, img)
+    # bpy.context, not the context the steps began with: they may resume in a later modal call.
+    show_in_image_editor(bpy.context, img)
     t2 = time.perf_counter()
     result.vertices = sum(o.mesh.n_vertices for o in objs)
     result.triangles = sum(o.mesh.n_triangles for o in objs)

@@ -6,6 +6,7 @@ update all call :func:`shade_object`.
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -72,12 +73,46 @@ def check_can_shade(obj, scene, params: ShadeParams) -> None:
         raise ShadingError("Ks > 0 needs a viewer: add a camera to the scene (or set Ks to 0)")
 
 
+@dataclass
+class Heavy:
+    """A step of :func:`shade_steps` that touches no Blender data (NumPy work
+    on arrays already read): ``fn()`` may run in another thread."""
+
+    fn: object
+
+
+def run_inline(steps):
+    """Drive a generator of :class:`Heavy` steps here, in this thread; returns
+    its return value. An exception from a step is raised inside the
+    generator, where the step was yielded."""
+    try:
+        request = next(steps)
+        while True:
+            try:
+                value = request.fn()
+            except BaseException as exc:  # noqa: B036 (handed back to the generator, which decides)
+                request = steps.throw(exc)
+            else:
+                request = steps.send(value)
+    except StopIteration as stop:
+        return stop.value
+
+
 def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResult:
     """Shade ``obj`` with ``params`` into the target; returns a :class:`ShadeResult`.
 
     Raises :class:`ShadingError` (a message for the user) before changing any
     data when the input is bad.
     """
+    return run_inline(shade_steps(context, obj, params, progress))
+
+
+def shade_steps(context, obj, params: ShadeParams, progress=None):
+    """:func:`shade_object` as a generator: the reading and the writing of
+    Blender data happen in it, and the bake or render in between (texture
+    and render targets) is yielded as one :class:`Heavy` step, whose result
+    is sent back. :func:`run_inline` runs it in one go; :class:`ShadeJob`
+    runs the step in a worker thread, so that the UI can cancel it."""
     scene = context.scene
     t0 = time.perf_counter()
     check_can_shade(obj, scene, params)
@@ -88,11 +123,11 @@ def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResul
         if params.target == "RENDER":
             from . import render
 
-            render.render_scene(context, obj, params, result, progress)
+            yield from render.render_scene_steps(context, obj, params, result, progress)
         else:
             from . import texture
 
-            texture.bake_texture(context, obj, params, result, progress)
+            yield from texture.bake_texture_steps(context, obj, params, result, progress)
         result.settings = _settings_dict(params)
         record_last_run(scene, result)
         return result
@@ -121,6 +156,74 @@ def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResul
     result.settings = _settings_dict(params)
     record_last_run(scene, result)
     return result
+
+
+class ShadeJob:
+    """A shade whose heavy step runs in a worker thread (the Shade button's
+    modal run): the main thread reads and writes Blender data, the worker
+    only computes, and :meth:`cancel` stops it at its next progress report.
+
+        job = ShadeJob(context, obj, params)   # reads; starts the worker
+        while not job.poll():                  # from a timer, in the main thread
+            show(job.fraction)                 # 0..1, set by the worker
+        job.result                             # a ShadeResult (data written)
+
+    :meth:`poll` raises :class:`ShadingError` when the shade fails or was
+    cancelled (nothing is changed then).
+    """
+
+    def __init__(self, context, obj, params: ShadeParams):
+        self.fraction = 0.0
+        self.result = None
+        self._cancel = threading.Event()
+        self._steps = shade_steps(context, obj, params, progress=self._progress)
+        self._thread = None
+        self._outcome = None
+        self._advance(lambda: next(self._steps))
+
+    @property
+    def done(self) -> bool:
+        return self.result is not None
+
+    def _progress(self, fraction: float) -> bool:
+        # Called in the worker: no Blender data here.
+        self.fraction = float(fraction)
+        return not self._cancel.is_set()
+
+    def _advance(self, step) -> None:
+        try:
+            request = step()
+        except StopIteration as stop:
+            self.result = stop.value
+            return
+        self._outcome = None
+        self._thread = threading.Thread(target=self._work, args=(request,), name="shading_lab_shade", daemon=True)
+        self._thread.start()
+
+    def _work(self, request: Heavy) -> None:
+        try:
+            self._outcome = (True, request.fn())
+        except BaseException as exc:  # noqa: B036 (handed to the main thread by poll)
+            self._outcome = (False, exc)
+
+    def poll(self) -> bool:
+        """True once the shade has finished (its data written). Main thread only."""
+        if self.done:
+            return True
+        if self._thread.is_alive():
+            return False
+        ok, value = self._outcome
+        self._advance((lambda: self._steps.send(value)) if ok else (lambda: self._steps.throw(value)))
+        return self.done
+
+    def cancel(self) -> None:
+        self._cancel.set()
+
+    def wait(self, interval: float = 0.01) -> ShadeResult:
+        """Poll until done (scripts and tests); returns the result."""
+        while not self.poll():
+            self._thread.join(interval)
+        return self.result
 
 
 def shade_auto_corners(mesh, params: ShadeParams, lights, viewer, result: ShadeResult):

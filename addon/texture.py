@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import time
 
+import bpy
+
 from ..lib_shading import auto, bake
 from ..lib_shading.lighting import ShadingError
 from . import blender_io
@@ -16,8 +18,12 @@ def image_name(obj, params) -> str:
     return params.image_name or f"ShadingLab {obj.name}"
 
 
-def bake_texture(context, obj, params, result, progress=None) -> None:
-    """Bake ``obj`` with ``params`` into its image; fills ``result``."""
+def bake_texture_steps(context, obj, params, result, progress=None):
+    """Bake ``obj`` with ``params`` into its image; fills ``result``. A
+    generator (see ``shade.shade_steps``): it yields the bake, which touches
+    no Blender data, as one :class:`shade.Heavy` step."""
+    from .shade import Heavy
+
     t0 = time.perf_counter()
     scene = context.scene
     name = image_name(obj, params)
@@ -26,21 +32,26 @@ def bake_texture(context, obj, params, result, progress=None) -> None:
     with blender_io.EvaluatedMesh(obj, depsgraph, need_uv=True) as (mesh, _me_eval):
         lights, viewer = scene_inputs(scene, depsgraph, params, mesh, result)
     t1 = time.perf_counter()
-    choice = None
-    if params.mode == "AUTO" and mesh.uv is not None:
-        # Per face the cheapest method within the tolerance, then one bake
-        # with each face in its method (lib_shading.auto, bake face_modes).
-        # Without a UV map the bake below stops with its own message.
-        choice = auto.choose(mesh, params.material(), lights, viewer, params.tolerance, params.normals,
-                             params.options(), texels=auto.expected_texels(mesh, params.resolution))
-    try:
-        image, stats = bake.bake_texture(
+
+    def work():
+        choice = None
+        if params.mode == "AUTO" and mesh.uv is not None:
+            # Per face the cheapest method within the tolerance, then one bake
+            # with each face in its method (lib_shading.auto, bake face_modes).
+            # Without a UV map the bake below stops with its own message.
+            choice = auto.choose(mesh, params.material(), lights, viewer, params.tolerance, params.normals,
+                                 params.options(), texels=auto.expected_texels(mesh, params.resolution))
+        baked = bake.bake_texture(
             mesh, bake.MIXED if choice is not None else "FLAT" if params.mode == "AUTO" else params.mode,
             params.material(), lights, viewer,
             normals_method=params.normals, options=params.options(),
             resolution=params.resolution, margin=params.margin, progress=progress,
             face_modes=None if choice is None else choice.face_method,
         )
+        return choice, baked.image, baked.stats
+
+    try:
+        choice, image, stats = yield Heavy(work)
     except bake.Cancelled:
         raise ShadingError("the bake was cancelled; nothing was changed") from None
     except ShadingError as exc:
@@ -57,7 +68,8 @@ def bake_texture(context, obj, params, result, progress=None) -> None:
     if stats.covered == 0:
         result.warnings.append("no texel centre lies inside a UV triangle: the UVs are degenerate or outside [0, 1]")
     img = store_image(name, image, params.overwrite)
-    show_in_image_editor(context, img)
+    # bpy.context, not the context the steps began with: they may resume in a later modal call.
+    show_in_image_editor(bpy.context, img)
     t3 = time.perf_counter()
     result.pixels = int(stats.covered)
     result.output = img.name

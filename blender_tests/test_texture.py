@@ -246,3 +246,62 @@ def test_cli_saved_scene_holds_the_texture_it_wrote(sphere, tmp_path):
     stored = _reopen(saved)
     assert stored[..., 3].mean() > 0.5
     np.testing.assert_array_equal(stored, top_down[::-1])
+
+
+# --------------------------------------------------------------------------- the Shade button's run
+# From the UI, the Shade operator runs a texture or render modally: the
+# bake goes to a worker thread (shade.ShadeJob), the timer polls it and Esc
+# cancels. Background mode has no event loop, so the tests drive the job as
+# the timer does.
+
+def _job_module(extension):
+    return __import__(f"{extension.__name__}.addon.shade", fromlist=["shade"])
+
+
+@pytest.mark.parametrize("target", ["TEXTURE", "RENDER"])
+def test_a_job_in_a_worker_thread_gives_the_inline_result(sphere, extension, empty_scene, target):
+    shade = _job_module(extension)
+    empty_scene.render.resolution_x, empty_scene.render.resolution_y = 64, 48
+    params = empty_scene.shading_lab.to_params().with_overrides(mode="PHONG", target=target, resolution=RES,
+                                                                margin=2)
+    name = "ShadingLab Sphere" if target == "TEXTURE" else "ShadingLab Render"
+    inline = shade.shade_object(bpy.context, sphere, params)
+    want = image_pixels(name).copy()
+    bpy.data.images.remove(bpy.data.images[name])
+    job = shade.ShadeJob(bpy.context, sphere, params)
+    assert not job.done                                   # the worker has the bake
+    result = job.wait()
+    assert job.done and 0.9 <= job.fraction <= 1.0
+    np.testing.assert_array_equal(image_pixels(name), want)
+    assert result.pixels == inline.pixels and result.output == name
+
+
+@pytest.mark.parametrize("target", ["TEXTURE", "RENDER"])
+def test_cancelling_a_job_changes_nothing(sphere, extension, empty_scene, target):
+    shade = _job_module(extension)
+    empty_scene.render.resolution_x, empty_scene.render.resolution_y = 1920, 1080
+    params = empty_scene.shading_lab.to_params().with_overrides(mode="PHONG", target=target, resolution=4096)
+    images_before = sorted(i.name for i in bpy.data.images)
+    job = shade.ShadeJob(bpy.context, sphere, params)
+    job.cancel()
+    with pytest.raises(shade.ShadingError, match="cancelled"):
+        job.wait()
+    assert sorted(i.name for i in bpy.data.images) == images_before
+    assert empty_scene.shading_lab.last_object == ""      # no run was recorded
+
+
+def test_a_job_reports_bad_input_before_starting(extension, empty_scene):
+    shade = _job_module(extension)
+    me = bpy.data.meshes.new("NoUV")
+    me.from_pydata([(0, 0, 0), (1, 0, 0), (0, 1, 0)], [], [(0, 1, 2)])
+    obj = bpy.data.objects.new("NoUV", me)
+    empty_scene.collection.objects.link(obj)
+    params = empty_scene.shading_lab.to_params().with_overrides(mode="PHONG", target="TEXTURE", ks=0.0)
+    with pytest.raises(shade.ShadingError, match="no UV map"):
+        shade.ShadeJob(bpy.context, obj, params)            # the read finds it: no worker starts
+
+
+def test_invoke_in_background_runs_at_once(sphere, empty_scene):
+    # No window, no event loop: the button's modal run falls back to execute.
+    assert bpy.ops.shading_lab.shade("INVOKE_DEFAULT", mode="PHONG", target="TEXTURE", resolution=32) == {"FINISHED"}
+    assert image_pixels("ShadingLab Sphere")[..., 3].max() == 1.0

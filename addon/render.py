@@ -168,11 +168,11 @@ def choose_face_methods(scene_objects, camera, params, lights):
         return reports[0][1]
     first = reports[0][1]
     counts = {name: sum(r.counts.get(name, 0) for _, r in reports) for name in auto.METHODS}
+    methods = {r.object_method for _, r in reports}
     return auto.AutoReport(
         first.tolerance, sum(r.faces for _, r in reports), counts,
         highlight_half_width_deg=first.highlight_half_width_deg,
-        object_method=next(iter({r.object_method for _, r in reports})) if len({r.object_method for _, r in reports}) == 1
-        else "MIXED",
+        object_method=methods.pop() if len(methods) == 1 else "MIXED",
         reason="; ".join(f"{name}: {r.reason}" for name, r in reports),
         seconds=sum(r.seconds for _, r in reports))
 

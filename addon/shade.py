@@ -2,6 +2,11 @@
 update all call :func:`shade_object`.
 
     read (evaluated mesh, lights, viewer) -> shade (lib_shading) -> write
+
+:func:`shade_steps` is the same job as a generator that yields its bake or
+render (the part that touches no Blender data) as one :class:`Heavy` step:
+:func:`shade_object` runs it in one go, and :class:`ShadeJob` runs that step
+in a worker thread for the Shade button, which can then be cancelled.
 """
 
 from __future__ import annotations

@@ -155,6 +155,16 @@ def test_render_auto_takes_each_pixel_from_one_method_within_tolerance(coarse_sp
     assert err <= tol, err
 
 
+def test_render_auto_over_two_objects_reports_them_together(coarse_sphere, empty_scene):
+    cube = scenes.add_cube()
+    cube.location = (2.5, 0.0, 0.0)
+    empty_scene.render.resolution_x = empty_scene.render.resolution_y = 96
+    render_of("AUTO", tolerance=0.05)
+    s = empty_scene.shading_lab
+    counts = [int(part.split()[0]) for part in s.last_auto.split(": faces ")[1].split(", ")]
+    assert sum(counts) == len(coarse_sphere.data.polygons) + len(cube.data.polygons)
+
+
 def test_the_tolerance_is_one_setting_shared_with_the_analyse_panel(coarse_sphere, empty_scene):
     s = empty_scene.shading_lab
     s.tolerance = 0.03

@@ -93,6 +93,15 @@ def read_attribute(me, name="ShadingLab"):
     return buf.reshape(-1, 4)
 
 
+def image_pixels(name):
+    """The pixels of the Blender image ``name`` as ``(h, w, 4) float32``, row 0 at the bottom."""
+    img = bpy.data.images[name]
+    w, h = img.size
+    buf = np.empty(w * h * 4, np.float32)
+    img.pixels.foreach_get(buf)
+    return buf.reshape(h, w, 4)
+
+
 def read_json(path):
     with open(path, encoding="utf-8") as f:
         return json.load(f)

@@ -29,18 +29,10 @@ import numpy as np
 import pytest
 
 import bpy
-from conftest import error_lines, read_json, run_blender
+from conftest import error_lines, image_pixels, read_json, run_blender
 import scenes
 
 RES = 256
-
-
-def image_pixels(name):
-    img = bpy.data.images[name]
-    w, h = img.size
-    buf = np.empty(w * h * 4, np.float32)
-    img.pixels.foreach_get(buf)
-    return buf.reshape(h, w, 4)
 
 
 def corner_colors(me, name):

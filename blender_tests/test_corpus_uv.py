@@ -29,6 +29,7 @@ import bpy
 from mathutils import Vector
 
 import reference
+from conftest import image_pixels
 from test_corpus_blender import assert_unchanged, lit_scene, shade_fails, shade_ok, snapshot
 
 TOL = 1e-4
@@ -71,12 +72,8 @@ def rect(u0, v0, u1, v1):
 
 
 def image_of(obj):
-    img = bpy.data.images[f"ShadingLab {obj.name}"]
-    w, h = img.size
-    assert w == h
-    px = np.empty(w * h * 4, np.float32)
-    img.pixels.foreach_get(px)
-    px = px.reshape(h, w, 4)
+    px = image_pixels(f"ShadingLab {obj.name}")
+    assert px.shape[0] == px.shape[1]
     assert np.all(np.isfinite(px)), "NaN or Inf in the image"
     return px
 

@@ -10,21 +10,13 @@ import pytest
 
 import bpy
 from mathutils import Vector
-from conftest import error_lines, read_attribute, run_blender
+from conftest import error_lines, image_pixels, read_attribute, run_blender
 import reference
 import scenes
 
 RES = 256
 SAMPLES = 400
 RNG = np.random.default_rng(7)
-
-
-def image_pixels(name):
-    img = bpy.data.images[name]
-    w, h = img.size
-    buf = np.empty(w * h * 4, np.float32)
-    img.pixels.foreach_get(buf)
-    return buf.reshape(h, w, 4)
 
 
 def uv_triangles(me):

@@ -68,7 +68,7 @@ import numpy as np
 
 from . import pipelines
 from .geometry import Mesh
-from .lighting import Material, ShadeOptions, ShadingError, Viewer, dot3, needs_viewer, shade_rows
+from .lighting import Material, ShadeOptions, ShadingError, Viewer, needs_viewer, normalize_rows, shade_rows
 from .raster import Rasterizer, expand, uv_to_pixel
 from .tolerances import MIN_NORMAL_LENGTH
 
@@ -540,7 +540,7 @@ class _BandBaker:
             values[c] += np.take(step[c], rep) * off32
         if mode == "PHONG":
             points, normals = values[:3], values[3:]                    # (3, k) each
-            _renormalize(normals)
+            normalize_rows(normals, np.float32, MIN_NORMAL_LENGTH)     # zero length: 0, ambient only
             values = shade_rows(points, normals, None, self.material, self.lights, self.viewer,
                                 self.options, finite=True)
         for c in range(3):
@@ -548,18 +548,6 @@ class _BandBaker:
 
 
 _TEXEL = np.dtype("V16")   # one RGBA float32 texel
-
-
-def _renormalize(normals):
-    """Normalise the columns of ``normals (3, k) float32`` in place; zero-length
-    ones become 0 (they get the ambient term only)."""
-    length = dot3(normals, normals)
-    np.sqrt(length, out=length)
-    tiny = np.float32(MIN_NORMAL_LENGTH)
-    if not length.min() > tiny:
-        length[length <= tiny] = np.inf                     # 1/inf = 0
-    np.divide(np.float32(1.0), length, out=length)
-    normals *= length
 
 
 # --------------------------------------------------------------------------

@@ -42,7 +42,7 @@ from . import pipelines
 from .camera import Camera
 from .geometry import Mesh
 from .lighting import Material, ShadeOptions, ShadingError, shade_points
-from .tolerances import MIN_NORMAL_LENGTH
+from .normals import normalize
 
 MODES = ("FLAT", "GOURAUD", "PHONG")
 #: Each face in its own method (Auto): ``SceneObject.face_modes``.
@@ -503,10 +503,8 @@ class _Shader:
             w = prep.world
             corners = mesh.tri_corners[t]
             p = np.einsum("ik,ikc->ic", b, w.positions[mesh.corner_verts[corners]])
-            n = np.einsum("ik,ikc->ic", b, w.corner_normals[corners])
-            length = np.linalg.norm(n, axis=1)
-            valid = np.all(w.corner_valid[corners], axis=1) & np.isfinite(length) & (length > MIN_NORMAL_LENGTH)
-            n = n / np.where(valid, length, 1.0)[:, None]
+            n, valid = normalize(np.einsum("ik,ikc->ic", b, w.corner_normals[corners]))
+            valid &= np.all(w.corner_valid[corners], axis=1)
             n[bk] *= -1.0
             out[sel] = shade_points(p, n, valid, self.material, self.lights, self.viewer, self.options)
         return out

@@ -20,6 +20,7 @@ RENDER_ONLY = "Interpolation applies to camera renders"
 FLAT_INTERPOLATION = "Flat shading has nothing to interpolate"
 NO_UV = "The mesh has no UV map: UV > Smart UV Project"
 RENDER_NO_CAMERA = "The render target needs a camera"
+SCENE_NO_CAMERA = "The scene needs a camera"
 NO_MESH = "Select a mesh object to shade"
 EDIT_MODE = "Switch to Object Mode (Tab) to shade"
 
@@ -76,3 +77,15 @@ def shade_problem(context) -> str | None:
     if problem is None and in_sidebar(context):
         problem = settings_problem(context.scene)
     return problem
+
+
+class NeedsSceneCamera:
+    """Mixin for the operators that render through the scene camera (compare,
+    reference render): their ``poll`` says so when there is none."""
+
+    @classmethod
+    def poll(cls, context):
+        if context.scene.camera is None:
+            cls.poll_message_set(SCENE_NO_CAMERA)
+            return False
+        return True

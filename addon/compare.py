@@ -37,6 +37,7 @@ import bpy
 from ..lib_shading.lighting import ShadingError
 from ..lib_shading.render import edge_mask
 from . import images
+from .availability import NeedsSceneCamera
 from .reference_material import ReferenceSetup
 
 THRESHOLD = 0.016
@@ -456,7 +457,7 @@ def run(args) -> int:
 
 # --------------------------------------------------------------------------- the UI button
 
-class SHADINGLAB_OT_compare(bpy.types.Operator):
+class SHADINGLAB_OT_compare(NeedsSceneCamera, bpy.types.Operator):
     """Render the camera view with Shading Lab and with Eevee and Cycles (reference
     material), and open the side-by-side sheet"""
 
@@ -468,13 +469,6 @@ class SHADINGLAB_OT_compare(bpy.types.Operator):
                                         description="Where the sheet, images and compare.json go")
     engines: bpy.props.StringProperty(name="Engines", default="eevee,cycles")
     modes: bpy.props.StringProperty(name="Modes", default="flat,gouraud,phong")
-
-    @classmethod
-    def poll(cls, context):
-        if context.scene.camera is None:
-            cls.poll_message_set("The scene needs a camera")
-            return False
-        return True
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)

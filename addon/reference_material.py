@@ -36,6 +36,7 @@ import bpy
 
 from ..lib_shading.lighting import ShadingError
 from . import blender_io
+from .availability import NeedsSceneCamera
 
 KINDS = ("FORMULA", "PHYSICAL")
 CENTER_ATTR = "shading_lab_center"
@@ -327,7 +328,7 @@ class ReferenceSetup:
         self._built = False
 
 
-class SHADINGLAB_OT_reference_render(bpy.types.Operator):
+class SHADINGLAB_OT_reference_render(NeedsSceneCamera, bpy.types.Operator):
     """Render the camera view with Eevee or Cycles using the reference material of the
     Shading Lab settings, then restore the scene's materials"""
 
@@ -339,13 +340,6 @@ class SHADINGLAB_OT_reference_render(bpy.types.Operator):
         ("FORMULA", "Formula", "Emission node material evaluating the lecture's model per pixel"),
         ("PHYSICAL", "Physical", "Diffuse BSDF of colour Kd*Cd, lights at radius 0, direct light only"),
     ))
-
-    @classmethod
-    def poll(cls, context):
-        if context.scene.camera is None:
-            cls.poll_message_set("The scene needs a camera")
-            return False
-        return True
 
     def execute(self, context):
         from .compare import engine_render

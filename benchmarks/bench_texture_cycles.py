@@ -43,6 +43,7 @@ sys.path.insert(0, os.path.join(ROOT, "tools"))
 
 import bpy  # noqa: E402
 import _scene  # noqa: E402
+import bench_raster  # noqa: E402
 import install_extension  # noqa: E402
 
 EXT = "bl_ext.user_default.shading_lab"
@@ -176,45 +177,6 @@ def bench_cycles(scene, obj, n):
     return seconds
 
 
-def bench_oracle(ext):
-    """The scanline oracle (pure Python) on a small case: a 12 x 6 UV sphere
-    at 64^2, Phong with a plain-Python per-texel Lambert."""
-    import math
-
-    raster = importlib.import_module(f"{ext}.lib_shading.raster")
-    scanline = importlib.import_module(f"{ext}.lib_shading.scanline")
-    bpy.ops.wm.read_homefile(use_empty=True)
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=12, ring_count=6, radius=1.0)
-    me = bpy.context.active_object.data
-    me.shade_smooth()
-    me.calc_loop_triangles()
-    n = 64
-    uvl = me.uv_layers.active.data
-    tri_uv, tri_pos, tri_nrm = [], [], []
-    for lt in me.loop_triangles:
-        tri_uv.append([(uvl[c].uv[0] * n, uvl[c].uv[1] * n) for c in lt.loops])
-        tri_pos.append([tuple(me.vertices[me.loops[c].vertex_index].co) for c in lt.loops])
-        tri_nrm.append([tuple(me.corner_normals[c].vector) for c in lt.loops])
-    import numpy as np
-
-    tris = np.asarray(tri_uv, dtype=np.float64)
-    light = (3.0, -2.0, 4.0)
-
-    def shade(p, nn):
-        if nn is None:
-            return (0.1,)
-        lx, ly, lz = (light[k] - p[k] for k in range(3))
-        ll = math.sqrt(lx * lx + ly * ly + lz * lz)
-        return (0.1 + 0.7 * max(0.0, (nn[0] * lx + nn[1] * ly + nn[2] * lz) / ll),)
-
-    s = raster.subpixel_bits(tris, n, n)
-    t0 = time.perf_counter()
-    out = scanline.scanline_phong(tris.tolist(), tri_nrm, n, n, s, shade, positions=tri_pos)
-    dt = time.perf_counter() - t0
-    print(f"scanline oracle (pure Python, Phong), {len(tris)} triangles at {n}^2: {len(out)} texels in {dt:.3f} s "
-          f"= {len(out) / dt / 1e3:.1f} k texels/s")
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="2048,4096")
@@ -244,7 +206,7 @@ def main():
         print(f"ratio cycles / ours at {n}^2: {ratio:.1f}x (ours {ours:.3f} s full path, cycles {cyc:.3f} s; "
               f"goal >= {GOAL_RATIO:.0f}x: {'met' if ratio >= GOAL_RATIO else 'NOT met'}); "
               f"{cyc / with_pack:.1f}x with the operator's packing")
-    bench_oracle(EXT)
+    bench_raster.bench_oracle()      # the scanline oracle, for the record (bpy-free, same case)
     print(f"load average after: {load_average()}")
 
 

@@ -157,7 +157,7 @@ def choose(mesh: Mesh, material: Material, lights, viewer: Viewer | None, tolera
         raise ValueError(f"the tolerance must be a positive number, got {tolerance!r}")
     material.validate()
     world = pipelines.world_geometry(mesh, normals_method)
-    options = pipelines._with_origin(options, world)
+    options = pipelines._with_origin(options, world.origin)
     n_faces, n_tris = mesh.n_faces, mesh.n_triangles
     half_width = highlight_half_width(material)
     tc = mesh.tri_corners

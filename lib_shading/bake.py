@@ -57,7 +57,6 @@ overlap, 4-8 bytes per texel in the margin fill, plus O(triangles) (about
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import threading
 import time
@@ -249,9 +248,7 @@ def _tables(mesh: Mesh, mode: str, material, lights, viewer, normals_method, opt
         return _Tables(corner=np.asarray(corner_rgb, dtype=np.float64)[tc])
     # PHONG
     world = pipelines.world_geometry(mesh, normals_method, need_faces=False)
-    if not np.any(options.origin):
-        # Work relative to a point near the mesh, as the pipelines do.
-        options = dataclasses.replace(options, origin=world.origin)
+    options = pipelines._with_origin(options, world.origin)   # relative to a point near the mesh
     with np.errstate(invalid="ignore", over="ignore"):
         pos = world.positions[mesh.corner_verts[tc]] - options.origin       # (t, 3, 3)
         nrm = np.where(world.corner_valid[tc][..., None], world.corner_normals[tc], 0.0)

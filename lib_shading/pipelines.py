@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,7 +95,7 @@ def shade_flat(mesh: Mesh, material: Material, lights, viewer: Viewer | None,
     """FLAT: ``(f, 3) float32`` colour of each face. A degenerate face gets the
     ambient term only."""
     world = world or world_geometry(mesh)
-    options = _with_origin(options, world)
+    options = _with_origin(options, world.origin)
     return shade_points(world.face_centers, world.face_normals, world.face_valid,
                         material, lights, viewer, options)
 
@@ -127,14 +128,14 @@ def shade_gouraud_indexed(mesh: Mesh, material: Material, lights, viewer: Viewer
         return shade_vertex_rows(mesh, material, lights, viewer, options), mesh.corner_verts
     if normals_method.upper() == "BLENDER":
         world = world if world is not None and world.corner_normals is not None else world_geometry(mesh, "BLENDER")
-        options = _with_origin(options, world)
+        options = _with_origin(options, world.origin)
         pos = world.positions[mesh.corner_verts]
         return shade_points(pos, world.corner_normals, world.corner_valid, material, lights, viewer, options), None
     faces = geometry.face_geometry(mesh.positions, mesh)
     vn, vvalid = normals_mod.vertex_normals(mesh.positions, mesh, normals_method, faces)
     vn, vvalid = normals_mod.transform_normals(vn, mesh.matrix_world, vvalid)
     world = world or world_geometry(mesh)
-    options = _with_origin(options, world)
+    options = _with_origin(options, world.origin)
     return shade_points(world.positions, vn, vvalid, material, lights, viewer, options), mesh.corner_verts
 
 
@@ -152,12 +153,10 @@ def shade_vertex_rows(mesh: Mesh, material: Material, lights, viewer: Viewer | N
     ambient term only, as in :func:`shade_points`.
     """
     check_inputs(material, viewer)
-    options = options or ShadeOptions()
-    dt = options.dtype
     m = mesh.matrix_world
     n = mesh.n_vertices
-    if not np.any(options.origin):
-        options = ShadeOptions(options.attenuation, options.units, options.chunk, dt, _origin(mesh.positions, m))
+    options = _with_origin(options, _origin(mesh.positions, m))
+    dt = options.dtype
     P = geometry.affine_rows(mesh.positions, m[:3, :3], m[:3, 3] - options.origin, dt)
     nm, ok = normals_mod.normal_matrix(m)
     if ok:
@@ -207,8 +206,10 @@ def shade_corners_indexed(mesh: Mesh, mode: str, material: Material, lights, vie
     raise ValueError(f"unknown mode {mode!r}; use FLAT, GOURAUD or PHONG")
 
 
-def _with_origin(options: ShadeOptions | None, world: WorldGeometry) -> ShadeOptions:
+def _with_origin(options: ShadeOptions | None, origin) -> ShadeOptions:
+    """``options`` (default ones if None) working relative to ``origin (3,)``
+    (a point near the mesh), unless they already name an origin."""
     options = options or ShadeOptions()
-    if not np.any(options.origin) and world.origin is not None:
-        options = ShadeOptions(options.attenuation, options.units, options.chunk, options.dtype, world.origin)
+    if not np.any(options.origin) and origin is not None:
+        options = dataclasses.replace(options, origin=origin)
     return options

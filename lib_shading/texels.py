@@ -170,7 +170,7 @@ def shade_texels(mesh: Mesh, cover: TexelCover, mode: str, material: Material, l
         world = world if world is not None and world.corner_normals is not None \
             else pipelines.world_geometry(mesh, normals_method)
         pts, nrm, valid = phong_points(mesh, cover, world)
-        return shade_points(pts, nrm, valid, material, lights, viewer, pipelines._with_origin(options, world))
+        return shade_points(pts, nrm, valid, material, lights, viewer, pipelines._with_origin(options, world.origin))
     raise ValueError(f"unknown mode {mode!r}")
 
 
@@ -186,7 +186,7 @@ def shade_texels_mixed(mesh: Mesh, cover: TexelCover, face_method: np.ndarray, m
     ``face_colors`` / ``corner_colors`` may be given when already computed."""
     world = world if world is not None and world.corner_normals is not None \
         else pipelines.world_geometry(mesh, normals_method)
-    options = pipelines._with_origin(options, world)
+    options = pipelines._with_origin(options, world.origin)
     method = np.asarray(face_method)[mesh.tri_faces[cover.tri]]
     out = np.empty((cover.n_texels, 3), dtype=np.float32)
     flat_rows = np.nonzero(method == 0)[0]

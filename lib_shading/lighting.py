@@ -16,7 +16,9 @@ arrays, one NumPy call for three coordinates), relative to an ``origin``
 subtracted in float64 first, so large world coordinates keep their
 precision. It never produces NaN or Inf. :func:`shade_points` takes
 ``(n, 3)`` points and normals; :func:`shade_soa` and :func:`shade_rows` take
-the per-coordinate arrays (the texture bake calls :func:`shade_rows`).
+the per-coordinate arrays. The model itself, :func:`shade_cosines`, needs only
+the cosines between the unit vectors N, L and V (and the distance for the
+attenuation); :func:`shade_rows` normalises the vectors to get them.
 """
 
 from __future__ import annotations
@@ -285,14 +287,14 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
     Both of ``options.dtype`` (converted otherwise; never modified). Returns
     ``(3, n)`` RGB of ``options.dtype``, finite. The material must be valid
     (``shade_points`` validates it); with Ks > 0 and no viewer there is no
-    specular here.
+    specular here. The directions are normalised here and the model itself is
+    :func:`shade_cosines`.
     """
     options = options or ShadeOptions()
     dt = options.dtype
     o = options.origin
     P = np.asarray(P, dtype=dt)
     N = np.asarray(N, dtype=dt)
-    n = P.shape[1]
     with np.errstate(all="ignore"):
         ok = None if valid is None else np.asarray(valid, dtype=bool)
         if not finite:
@@ -304,67 +306,123 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
             P = np.where(ok, P, dt(0.0))
             N = np.where(ok, N, dt(0.0))
 
-        cd = np.asarray(material.base_color, dtype=np.float64)
-        cs = np.asarray(material.specular_color, dtype=np.float64)
-        ia = np.asarray(material.ambient_color, dtype=np.float64)
-        rgb = np.empty((3, n), dtype=dt) if out is None else out
-        rgb[...] = (ia * material.ka * cd).astype(dt)[:, None]
-        tmp3 = np.empty((3, n), dtype=dt)
-
-        use_spec = material.ks > 0.0 and viewer is not None
-        blinn = material.specular_model == "BLINN"
+        use_spec = uses_specular(material, viewer)
+        ndv = V = None
         if use_spec:
             if viewer.kind == "PERSPECTIVE":
                 V = (viewer.position - o).astype(dt)[:, None] - P
                 normalize_rows(V, dt)                       # V = 0 where the viewer is at P
             else:
                 V = np.asarray(viewer.direction, dtype=dt)[:, None]
-            # A viewer behind the surface (N.V <= 0) sees no highlight; this
-            # also covers a viewer at P (V = 0).
             ndv = dot3(N, V)
-            front = ndv > 0
-        physical = options.units == "PHYSICAL"
-        inverse_square = options.attenuation == "INVERSE_SQUARE" or physical
 
-        for light in lights:
-            if not (np.all(np.isfinite(light.color)) and np.any(light.color != 0)):
-                continue
-            att = None
-            if light.kind == "SUN":
-                L = (-light.axis).astype(dt)[:, None]
-            else:
-                q = (light.position - o).astype(dt)
-                if not np.all(np.isfinite(q)):
+        def terms():
+            for light in lights:
+                if not light_shines(light, o):
                     continue
-                L = q[:, None] - P
-                inv, d2, bad = normalize_rows(L, dt)          # L = 0 where the light is at P
-                if inverse_square:
-                    att = np.divide(dt(1.0), d2, out=d2)             # 1/d^2
-                    if bad is not None:
-                        att[bad] = 0.0                               # the light sits at P
-                if light.kind == "SPOT":
-                    cos_a = dot3(L, -light.axis.astype(dt)[:, None])
-                    mask = spot_mask(cos_a, light.spot_size, light.spot_blend, dt)
-                    att = mask if att is None else np.multiply(att, mask, out=att)
-            ndl = dot3(N, L)
+                d2 = at_light = cos_spot = None
+                if light.kind == "SUN":
+                    L = (-light.axis).astype(dt)[:, None]
+                else:
+                    L = (light.position - o).astype(dt)[:, None] - P
+                    _, d2, at_light = normalize_rows(L, dt)   # L = 0 where the light is at P
+                    if light.kind == "SPOT":
+                        cos_spot = dot3(L, -light.axis.astype(dt)[:, None])
+                ndl = dot3(N, L)
+                ldv = dot3(L, V) if use_spec else None
+                yield light, ndl, ldv, attenuation(light, d2, at_light, cos_spot, options)
+
+        rgb = shade_cosines(P.shape[1], ndv, terms(), material, options, out=out)
+    return rgb
+
+
+def uses_specular(material: Material, viewer: Viewer | None) -> bool:
+    """Whether the specular term is evaluated: Ks > 0 and a viewer."""
+    return material.ks > 0.0 and viewer is not None
+
+
+def light_shines(light: Light, origin) -> bool:
+    """False for a light that adds nothing (zero or non-finite colour) or
+    whose position, relative to ``origin``, is not finite."""
+    if not (np.all(np.isfinite(light.color)) and np.any(light.color != 0)):
+        return False
+    return light.kind == "SUN" or bool(np.all(np.isfinite(light.position - origin)))
+
+
+def attenuation(light: Light, d2, at_light, cos_spot, options: ShadeOptions):
+    """The factor ``att`` of one light, ``(n,)`` of ``options.dtype``, or None
+    for 1 everywhere.
+
+    - ``d2`` ``(n,)``: squared distance to the light (None for a SUN);
+      ``at_light`` ``(n,) bool`` or None: points at the light itself, which
+      get 0 under the inverse-square law.
+    - ``cos_spot`` ``(n,)``: for a SPOT, cos of the angle between its axis
+      and the direction from the light to the point.
+
+    Inverse-square (``1/d^2``) with ``options.attenuation`` INVERSE_SQUARE or
+    PHYSICAL units, for every light but a SUN; times the spot cone.
+    """
+    dt = options.dtype
+    att = None
+    if d2 is not None and (options.attenuation == "INVERSE_SQUARE" or options.units == "PHYSICAL"):
+        att = np.divide(dt(1.0), d2)
+        if at_light is not None:
+            att[at_light] = 0.0
+    if light.kind == "SPOT":
+        mask = spot_mask(cos_spot, light.spot_size, light.spot_blend, dt)
+        att = mask if att is None else np.multiply(att, mask, out=att)
+    return att
+
+
+def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions | None = None,
+                  out=None) -> np.ndarray:
+    """The model of spec 1-3 from the cosines between unit vectors.
+
+    - ``n``: the number of points.
+    - ``ndv`` ``(n,)``: N.V, or None when there is no specular term
+      (:func:`uses_specular` false).
+    - ``terms``: for each light that shines, ``(light, ndl, ldv, att)``:
+      ``ndl (n,)`` N.L, ``ldv (n,)`` L.V (None without specular) and ``att``
+      from :func:`attenuation` (None for 1).
+
+    A zero vector stands for "no direction" (no normal, the light or the
+    viewer at the point): its cosines are 0, which gives no diffuse and no
+    specular term. Phong: ``R.V = 2 (N.L)(N.V) - L.V``; Blinn:
+    ``N.H = (N.L + N.V) / |L + V|`` with ``|L + V|^2 = 2 + 2 L.V``. All
+    ``(n,)`` of ``options.dtype``; they may be modified. Returns ``(3, n)`` RGB
+    (``out`` if given), finite.
+    """
+    options = options or ShadeOptions()
+    dt = options.dtype
+    with np.errstate(all="ignore"):
+        cd = np.asarray(material.base_color, dtype=np.float64)
+        cs = np.asarray(material.specular_color, dtype=np.float64)
+        ia = np.asarray(material.ambient_color, dtype=np.float64)
+        rgb = np.empty((3, n), dtype=dt) if out is None else out
+        rgb[...] = (ia * material.ka * cd).astype(dt)[:, None]
+        tmp = np.empty(n, dtype=dt)
+        blinn = material.specular_model == "BLINN"
+        for light, ndl, ldv, att in terms:
             diffuse = np.maximum(ndl, dt(0.0))
             if att is not None:
                 diffuse *= att
             spec = None
-            if use_spec:
+            if ndv is not None:
                 if blinn:
-                    H = np.broadcast_to(L + V, (3, n)).copy()
-                    normalize_rows(H, dt)
-                    t = dot3(N, H)
+                    hh = np.multiply(ldv, dt(2.0))
+                    hh += dt(2.0)                                   # |L + V|^2
+                    t = np.add(ndl, ndv)
+                    np.copyto(hh, dt(np.inf), where=~(hh > dt(MIN_DISTANCE * MIN_DISTANCE)))
+                    t /= np.sqrt(hh, out=hh)                        # L + V = 0: no half vector, 0
                 else:
                     # R.V with R = 2(N.L)N - L, without forming R.
-                    ldv = dot3(L, V)
                     t = np.multiply(ndl, ndv)
                     t *= dt(2.0)
                     t -= ldv
-                # spec where N.L > 0, N.V > 0 and R.V (N.H) > 0, else 0
-                # (the clip below zeroes R.V <= 0 and 0 ** n is 0).
-                t = np.where((ndl > 0) & front, t, dt(0.0))
+                # spec where N.L > 0, N.V > 0 (a viewer behind the surface sees
+                # no highlight) and R.V (N.H) > 0, else 0 (the clip below
+                # zeroes R.V <= 0 and 0 ** n is 0).
+                np.copyto(t, dt(0.0), where=~(np.minimum(ndl, ndv, out=tmp) > 0))
                 np.clip(t, dt(0.0), dt(1.0), out=t)
                 spec = _pow01(t, material.shininess, dt)
                 if att is not None:
@@ -373,9 +431,9 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
             kd_c = (il * material.kd * cd).astype(dt)
             ks_c = (il * material.ks * cs).astype(dt)
             for c in range(3):               # row by row: faster than a (3, 1) x (n,) broadcast
-                rgb[c] += np.multiply(diffuse, kd_c[c], out=tmp3[0])
+                rgb[c] += np.multiply(diffuse, kd_c[c], out=tmp)
                 if spec is not None:
-                    rgb[c] += np.multiply(spec, ks_c[c], out=tmp3[0])
+                    rgb[c] += np.multiply(spec, ks_c[c], out=tmp)
         if not np.isfinite(np.add.reduce(rgb, axis=None)):      # cheap test; exact one below
             rgb[~np.isfinite(rgb)] = 0.0
     return rgb

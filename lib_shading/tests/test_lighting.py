@@ -18,6 +18,7 @@ TOL_F32 = 2e-6        # absolute, values of order 1 shaded in float32 (the defau
 TOL_F64 = 1e-12       # absolute, the same shaded with ShadeOptions(dtype=float64)
 TOL_F32_REL = 2e-5    # relative, random scenes in float32 against the float64 reference
 TOL_SHINY_F32 = 2e-7  # per unit of shininess: float32 error of x^n grows like n * eps
+TOL_SHINY_F64 = 1e-15  # the same in float64 (a few ulp of the cosine, times n)
 TOL_PHYSICAL = 1e-5   # relative, the measured Cycles factors of spec 2 (6 digits given)
 
 DTYPES = [(np.float32, TOL_F32), (np.float64, TOL_F64)]
@@ -92,7 +93,7 @@ def test_perfectly_aligned_reflection_gives_ks(shininess, theta, dtype):
     L = direction(theta, 40)
     R = 2 * L.dot(UP) * UP - L  # the mirror direction
     light = Light("POINT", position=4.0 * L)
-    tol = TOL_F64 if dtype is np.float64 else TOL_F32 + TOL_SHINY_F32 * shininess
+    tol = TOL_F64 + TOL_SHINY_F64 * shininess if dtype is np.float64 else TOL_F32 + TOL_SHINY_F32 * shininess
     for viewer in (Viewer("PERSPECTIVE", position=2.5 * R), Viewer("ORTHOGRAPHIC", direction=R)):
         got = shade_one(ORIGIN, UP, m, [light], viewer, dtype=dtype)
         np.testing.assert_allclose(got, 0.6, atol=tol, rtol=0)
@@ -131,7 +132,7 @@ def test_blinn_aligned_half_vector_gives_ks(shininess, dtype):
         L = math.cos(a) * N + math.sin(a) * t
         V = math.cos(a) * N - math.sin(a) * t
         light = Light("POINT", position=7.0 * L)
-        tol = TOL_F64 if dtype is np.float64 else TOL_F32 + TOL_SHINY_F32 * shininess
+        tol = TOL_F64 + TOL_SHINY_F64 * shininess if dtype is np.float64 else TOL_F32 + TOL_SHINY_F32 * shininess
         for viewer in (Viewer("PERSPECTIVE", position=3.0 * V), Viewer("ORTHOGRAPHIC", direction=V)):
             got = shade_one(ORIGIN, N, m, [light], viewer, dtype=dtype)
             np.testing.assert_allclose(got, 0.45, atol=tol, rtol=0)

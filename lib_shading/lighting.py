@@ -412,8 +412,8 @@ def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions 
                     hh = np.multiply(ldv, dt(2.0))
                     hh += dt(2.0)                                   # |L + V|^2
                     t = np.add(ndl, ndv)
-                    np.copyto(hh, dt(np.inf), where=~(hh > dt(MIN_DISTANCE * MIN_DISTANCE)))
-                    t /= np.sqrt(hh, out=hh)                        # L + V = 0: no half vector, 0
+                    inv_h, _ = inverse_length(hh, dt)                # L + V = 0: no half vector, 0
+                    t *= inv_h
                 else:
                     # R.V with R = 2(N.L)N - L, without forming R.
                     t = np.multiply(ndl, ndv)
@@ -421,8 +421,9 @@ def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions 
                     t -= ldv
                 # spec where N.L > 0, N.V > 0 (a viewer behind the surface sees
                 # no highlight) and R.V (N.H) > 0, else 0 (the clip below
-                # zeroes R.V <= 0 and 0 ** n is 0).
-                np.copyto(t, dt(0.0), where=~(np.minimum(ndl, ndv, out=tmp) > 0))
+                # zeroes R.V <= 0 and 0 ** n is 0). A product with the mask:
+                # several times faster than a masked write (np.where).
+                t *= np.minimum(ndl, ndv, out=tmp) > 0
                 np.clip(t, dt(0.0), dt(1.0), out=t)
                 spec = _pow01(t, material.shininess, dt)
                 if att is not None:
@@ -434,7 +435,9 @@ def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions 
                 rgb[c] += np.multiply(diffuse, kd_c[c], out=tmp)
                 if spec is not None:
                     rgb[c] += np.multiply(spec, ks_c[c], out=tmp)
-        if not np.isfinite(np.add.reduce(rgb, axis=None)):      # cheap test; exact one below
+        # Every term is >= 0, so a NaN or Inf anywhere shows in the maximum
+        # (a cheap test; the exact one below).
+        if rgb.size and not np.isfinite(rgb.max()):
             rgb[~np.isfinite(rgb)] = 0.0
     return rgb
 
@@ -457,16 +460,27 @@ def normalize_rows(v: np.ndarray, dt, eps: float = MIN_DISTANCE):
     d2 (n,), bad)``: ``1/|v|`` (0 for the zeroed columns), ``|v|^2`` and the
     ``(n,) bool`` mask of the zeroed columns (None if there are none)."""
     d2 = dot3(v, v)
-    eps = dt(eps)
-    inv = np.sqrt(d2)
-    bad = None
-    if v.shape[1] and not (inv.min() > eps and inv.max() < np.inf):      # also catches NaN
-        bad = ~((inv > eps) & (inv < np.inf))
-        inv[bad] = np.inf                                  # 1/inf = 0
+    inv, bad = inverse_length(d2, dt, eps)
+    if bad is not None:
         v[:, bad] = 0.0
-    np.divide(dt(1.0), inv, out=inv)
     v *= inv
     return inv, d2, bad
+
+
+def inverse_length(d2: np.ndarray, dt, eps: float = MIN_DISTANCE):
+    """``1/sqrt(d2)`` for squared lengths ``d2 (n,)`` of ``dt``; 0 where the
+    length is not above ``eps``, not finite, or ``d2`` negative (rounding).
+    Returns ``(inv (n,), bad)``, ``bad`` the ``(n,) bool`` mask of those
+    zeroes, or None if there are none."""
+    eps = dt(eps)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv = np.sqrt(d2)
+        bad = None
+        if inv.shape[0] and not (inv.min() > eps and inv.max() < np.inf):      # also catches NaN
+            bad = ~((inv > eps) & (inv < np.inf))
+            inv[bad] = np.inf                                  # 1/inf = 0
+        np.divide(dt(1.0), inv, out=inv)
+    return inv, bad
 
 
 def spot_mask(cos_angle: np.ndarray, spot_size: float, spot_blend: float, dt=np.float32) -> np.ndarray:

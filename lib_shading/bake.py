@@ -250,14 +250,22 @@ def _tables(mesh: Mesh, mode: str, material, lights, viewer, normals_method, opt
     world = pipelines.world_geometry(mesh, normals_method, need_faces=False)
     options = pipelines._with_origin(options, world.origin)   # relative to a point near the mesh
     with np.errstate(invalid="ignore", over="ignore"):
-        pos = world.positions[mesh.corner_verts[tc]] - options.origin       # (t, 3, 3)
-        nrm = np.where(world.corner_valid[tc][..., None], world.corner_normals[tc], 0.0)
-        # Non-finite (or float32-overflowing) corners get the ambient term only.
-        bad = ~np.all(np.isfinite(pos) & (np.abs(pos) < 1e37), axis=2)
-    pos[bad] = 0.0
-    nrm[bad] = 0.0
-    nrm[~np.all(np.isfinite(nrm), axis=2)] = 0.0
-    return _Tables(corner=np.concatenate([pos, nrm], axis=2), options=options)
+        # np.take: several times faster than fancy indexing for these gathers.
+        pos = np.take(world.positions, mesh.corner_verts[tc], axis=0)       # (t, 3, 3)
+        pos -= options.origin
+        nrm = np.take(world.corner_normals, tc, axis=0)                     # (t, 3, 3)
+        # Non-finite (or float32-overflowing) corners get the ambient term
+        # only. Checked on the whole table first, per corner only if needed.
+        if not (np.abs(pos).max(initial=0.0) < 1e37 and np.isfinite(nrm).all()):
+            bad = ~np.all(np.isfinite(pos) & (np.abs(pos) < 1e37), axis=2)
+            pos[bad] = 0.0
+            nrm[bad] = 0.0
+            nrm[~np.all(np.isfinite(nrm), axis=2)] = 0.0
+    invalid = ~np.take(world.corner_valid, tc)
+    if invalid.any():
+        nrm[invalid] = 0.0
+    corner = np.concatenate([pos, nrm], axis=2)                              # (t, 3, 6)
+    return _Tables(corner=corner, options=options)
 
 
 def _tri_modes(mesh: Mesh, face_modes) -> np.ndarray:
@@ -315,7 +323,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     report = _Progress(progress)
     report(0.0)
 
-    pixel_tris = uv_to_pixel(mesh.uv[mesh.tri_corners], n, n)          # (t, 3, 2) float64
+    pixel_tris = uv_to_pixel(np.take(mesh.uv, mesh.tri_corners, axis=0), n, n)   # (t, 3, 2) float64
     # The rasterizer's set-up and the corner shading are independent: run the
     # first in a thread while this one does the second.
     with ThreadPoolExecutor(max_workers=1) as pool:

@@ -86,6 +86,8 @@ def uv_to_pixel(uv, width: int, height: int) -> np.ndarray:
     (v = 0), as in Blender's ``Image.pixels``.
     """
     uv = np.asarray(uv, dtype=np.float64)
+    if width == height:          # a scalar product: several times faster than a (2,) broadcast
+        return uv * float(width)
     return uv * np.array([float(width), float(height)])
 
 
@@ -184,8 +186,10 @@ def _prepare(tris: np.ndarray, width: int, height: int):
             & (np.minimum(np.minimum(y[0], y[1]), y[2]) <= height)
     candidates = np.flatnonzero(near).astype(np.int64)
     bound = float(max(width, height, 1))
-    if len(candidates):
-        bound = max(bound, float(np.abs(tris[candidates]).max()))
+    if len(candidates) and len(candidates) == len(tris):
+        bound = max(bound, max(float(np.abs(c).max()) for c in x + y))
+    elif len(candidates):
+        bound = max(bound, float(np.abs(np.take(tris, candidates, axis=0)).max()))
     e = math.frexp(bound)[1]  # bound < 2**e
     s = min(MAX_SUBPIXEL_BITS, _L_MAX - e)
     if s < 1:
@@ -240,8 +244,9 @@ class Rasterizer:
         # Column-wise (one contiguous (m,) array per vertex) throughout: NumPy
         # is much faster on those than on (m, 3) arrays.
         scale = float(step)
-        X = [np.rint(tris[cand, v, 0] * scale).astype(np.int64) for v in range(3)]   # snapped x
-        Y = [np.rint(tris[cand, v, 1] * scale).astype(np.int64) for v in range(3)]   # snapped y
+        cand_tris = tris if len(cand) == len(tris) else np.take(tris, cand, axis=0)
+        X = [np.rint(cand_tris[:, v, 0] * scale).astype(np.int64) for v in range(3)]   # snapped x
+        Y = [np.rint(cand_tris[:, v, 1] * scale).astype(np.int64) for v in range(3)]   # snapped y
         area2 = (X[1] - X[0]) * (Y[2] - Y[0]) - (Y[1] - Y[0]) * (X[2] - X[0])
 
         # Sample rows j with Ys = step*j + half in (Ymin, Ymax], columns whose
@@ -253,18 +258,24 @@ class Rasterizer:
         i0 = np.maximum(-((half - xmin) // step), 0)
         i1 = np.minimum((xmax - half) // step, width - 1)
         keep = (area2 != 0) & (j0 <= j1) & (i0 <= i1)
+        keep = np.flatnonzero(keep)
         if order == "tiles":
-            seq = np.flatnonzero(keep)
-            seq = seq[np.lexsort((i0[seq] >> 5, j0[seq] >> 5))]   # stable: by index within a tile
-            keep = seq
+            tiles_x = ((width - 1) >> 5) + 1
+            tile = (np.take(j0, keep) >> 5) * tiles_x + (np.take(i0, keep) >> 5)
+            if (((height - 1) >> 5) + 1) * tiles_x <= 1 << 16:
+                tile = tile.astype(np.uint16)          # a stable sort of these is a radix sort
+            keep = keep[np.argsort(tile, kind="stable")]   # stable: by index within a tile
 
-        self.tri_index = cand[keep]                    # (m,) int64 triangle ids, in processing order
-        X_min, X_max = xmin[keep], xmax[keep]
-        X = [x[keep] for x in X]
-        Y = [y[keep] for y in Y]
-        area2 = area2[keep]
-        self.j0, self.j1 = j0[keep], j1[keep]          # (m,) int64 row range
-        self.i0, self.i1 = i0[keep], i1[keep]          # (m,) int64 column range
+        def kept(a):
+            return np.take(a, keep)
+
+        self.tri_index = kept(cand)                    # (m,) int64 triangle ids, in processing order
+        X_min, X_max = kept(xmin), kept(xmax)
+        X = [kept(x) for x in X]
+        Y = [kept(y) for y in Y]
+        area2 = kept(area2)
+        self.j0, self.j1 = kept(j0), kept(j1)          # (m,) int64 row range
+        self.i0, self.i1 = kept(i0), kept(i1)          # (m,) int64 column range
         sigma = np.sign(area2)                         # +1 counter-clockwise (y up), -1 clockwise
         self.area2 = np.abs(area2)                     # (m,) int64, twice the snapped area in step^2 units
         area2f = self.area2.astype(np.float64)
@@ -280,7 +291,8 @@ class Rasterizer:
         # the interior normal (alpha, gamma) points to +x (a left edge) or, for a
         # horizontal edge, to -y (a top edge). E is exact in int64.
         D, G, K = [], [], []
-        planes = np.empty((m, 3, 3))                   # (m, 3 [A, B, C], 3 [vertex])
+        planes = np.empty((3, 3, m))                   # (3 [A, B, C], 3 [vertex], m)
+        inv_area2 = 1.0 / area2f
         for k in range(3):
             va, vb = (k + 1) % 3, (k + 2) % 3
             dX = X[vb] - X[va]
@@ -294,10 +306,10 @@ class Rasterizer:
             K.append(const + tie + (alpha + gamma) * half)
             # Barycentric planes: bc_k(i, j) = E_k (no tie-break) / 2A
             #                                = A_k i + B_k j + C_k   (float64).
-            planes[:, 0, k] = D[k] / area2f
-            planes[:, 1, k] = G[k] / area2f
-            planes[:, 2, k] = (K[k] - tie) / area2f
-        self._bc_planes = planes
+            np.multiply(D[k], inv_area2, out=planes[0, k])
+            np.multiply(G[k], inv_area2, out=planes[1, k])
+            np.multiply(K[k] - tie, inv_area2, out=planes[2, k])
+        self._bc_planes = np.ascontiguousarray(planes.transpose(2, 0, 1))    # (m, 3, 3)
         # Runs. Along a row j, E_k > 0 reads i >= lo_k where D_k > 0 and
         # i <= hi_k where D_k < 0:
         #     lo_k = nc // D + 1,   hi_k = -(nc // -D) - 1,   nc = -(G j + K),
@@ -501,21 +513,23 @@ def _run_slots(A, B, K):
     -2**61 (no bound). Every triangle has one or two edges of each kind along
     a line (an edge with A = 0 bounds nothing inside the line range)."""
     m = len(A[0])
+    # (3m + 1,) each: the three edges, then the values of an unused slot.
     no_bound = -(1 << 61)
-    slots = [[np.zeros(m, np.int64), np.full(m, no_bound, np.int64), np.ones(m, np.int64)] for _ in range(4)]
-    n_low = np.zeros(m, np.int64)
-    n_high = np.zeros(m, np.int64)
-    for a, b, k in zip(A, B, K):
-        low, high = a > 0, a < 0
-        for slot, use in ((0, low & (n_low == 0)), (1, low & (n_low == 1)),
-                          (2, high & (n_high == 0)), (3, high & (n_high == 1))):
-            gN, kN, den = slots[slot]
-            gN[use] = -b[use]
-            kN[use] = -k[use]
-            den[use] = np.abs(a[use])
-        n_low += low
-        n_high += high
-    return [tuple(sl) for sl in slots]
+    neg_b = np.concatenate([np.negative(b) for b in B] + [[0]])
+    neg_k = np.concatenate([np.negative(k) for k in K] + [[no_bound]])
+    den = np.concatenate([np.abs(a) for a in A] + [[1]])
+    slots = []
+    for side in ([a > 0 for a in A], [a < 0 for a in A]):
+        # The first and the last edge of this kind, as flat indices; the last
+        # is the unused slot when it is the first (one edge of this kind).
+        first = np.where(side[0], 0, np.where(side[1], 1, 2))
+        last = np.where(side[2], 2, np.where(side[1], 1, 0))
+        base = np.arange(m)
+        second = np.where(last != first, last * m + base, 3 * m)
+        first = first * m + base
+        for at in (first, second):
+            slots.append((np.take(neg_b, at), np.take(neg_k, at), np.take(den, at)))
+    return slots
 
 
 def _merge(frags):

@@ -210,13 +210,23 @@ class _Tables:
     ref_y: np.ndarray = None
 
 
-def _value_planes(bc_planes: np.ndarray, corner: np.ndarray, reference: np.ndarray):
+def _local_planes(bc_planes: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """``bc_planes (t, 3, 3)`` from :meth:`Rasterizer.barycentric_planes`
+    (``bc[v] = P[0, v] i + P[1, v] j + P[2, v]``) rewritten relative to a
+    reference texel ``reference (t, 2) int64`` near each triangle:
+    ``bc[v] = P[0, v] (i - i_ref) + P[1, v] (j - j_ref) + P'[2, v]``."""
+    local = bc_planes.copy()
+    ref = reference.astype(np.float64)
+    local[:, 2] += local[:, 0] * ref[:, :1]
+    local[:, 2] += local[:, 1] * ref[:, 1:]
+    return local
+
+
+def _value_planes(local_planes: np.ndarray, corner: np.ndarray):
     """Barycentric interpolation as planes, as float32 rows.
 
-    ``bc_planes (t, 3, 3)`` from :meth:`Rasterizer.barycentric_planes`
-    (``bc[v] = P[0, v] i + P[1, v] j + P[2, v]``), ``corner (t, 3, ch)`` and
-    a reference texel ``reference (t, 2) int64`` near each triangle give
-    ``Q (t, 3 * ch) float32`` with, for channel ``c``,
+    ``local_planes (t, 3, 3)`` from :func:`_local_planes` and ``corner (t,
+    3, ch)`` give ``Q (t, 3 * ch) float32`` with, for channel ``c``,
 
         value(i, j) = sum_v bc[v] corner[v, c]
                     = Q[c + 2 ch] + Q[c] (i - i_ref) + Q[c + ch] (j - j_ref).
@@ -224,8 +234,7 @@ def _value_planes(bc_planes: np.ndarray, corner: np.ndarray, reference: np.ndarr
     Working relative to a texel near the triangle keeps float32 precise; one
     row per triangle makes the per-span gather a single row copy.
     """
-    q = np.matmul(bc_planes, corner)                                  # (t, 3, ch) float64
-    q[:, 2] += q[:, 0] * reference[:, :1] + q[:, 1] * reference[:, 1:]
+    q = np.matmul(local_planes, corner)                               # (t, 3, ch) float64
     return np.ascontiguousarray(q.reshape(len(q), 3 * corner.shape[2]), dtype=np.float32)
 
 
@@ -342,8 +351,8 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
         if table.corner is not None:
             if reference is None:
                 reference = _reference_texels(rast)
-                bc_planes = rast.barycentric_planes()
-            table.planes = _value_planes(bc_planes, table.corner, reference)
+                local_planes = _local_planes(rast.barycentric_planes(), reference)
+            table.planes = _value_planes(local_planes, table.corner)
             table.ref_x, table.ref_y = reference[:, 0].copy(), reference[:, 1].copy()
     stats = BakeStats(resolution=n, mode=mode, triangles=mesh.n_triangles,
                       subpixel_bits=rast.subpixel_bits, threads=threads)

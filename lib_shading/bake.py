@@ -499,7 +499,7 @@ class _BandBaker:
             if cancelled.is_set():
                 break
             rep, off = expand(sp.length)
-            pixel = sp.first_pixel(n)[rep]
+            pixel = np.take(sp.first_pixel(n), rep)
             pixel += off * sp.stride(n)                             # (k,) int64 flat texel index
             samples += len(pixel)
             if owner_flat is not None:
@@ -536,7 +536,7 @@ class _BandBaker:
         ``rgba[:, :3]`` (``(k, 4) float32``)."""
         if mode == "FLAT":
             face_rgb = tables.flat[sp.tri].astype(np.float32)            # (s, 3)
-            np.take(face_rgb, rep, axis=0, out=rgba[:, :3])
+            _gather(face_rgb, rep, rgba[:, :3], axis=0)
             return
         # Values at each run's first texel, and their step per texel along it.
         ch = tables.planes.shape[1] // 3
@@ -549,9 +549,12 @@ class _BandBaker:
         start += q[2 * ch:]                                              # (ch, s) at each span's x0
         off32 = off.astype(np.float32)
         values = np.empty((ch, len(rep)), dtype=np.float32)           # (ch, k) one row per channel
+        along = np.empty(len(rep), dtype=np.float32)
         for c in range(ch):
-            np.take(start[c], rep, out=values[c])
-            values[c] += np.take(step[c], rep) * off32
+            _gather(start[c], rep, values[c])
+            _gather(step[c], rep, along)
+            along *= off32
+            values[c] += along
         if mode == "PHONG":
             points, normals = values[:3], values[3:]                    # (3, k) each
             normalize_rows(normals, np.float32, MIN_NORMAL_LENGTH)     # zero length: 0, ambient only
@@ -562,6 +565,15 @@ class _BandBaker:
 
 
 _TEXEL = np.dtype("V16")   # one RGBA float32 texel
+
+
+def _gather(values: np.ndarray, index: np.ndarray, out: np.ndarray, axis=None) -> np.ndarray:
+    """``np.take(values, index, axis, out)`` for indices known to be in range.
+
+    ``mode="clip"`` lets NumPy write straight into ``out``; with the default
+    ``"raise"`` it buffers the whole result first (measured: the PHONG
+    interpolation about 30% faster)."""
+    return np.take(values, index, axis=axis, out=out, mode="clip")
 
 
 # --------------------------------------------------------------------------

@@ -438,7 +438,7 @@ class Rasterizer:
         pending = []
         for sp in self.spans(rows, max_samples, barycentrics):
             rep, off = expand(sp.length)
-            pixel = sp.first_pixel(self.width)[rep]
+            pixel = np.take(sp.first_pixel(self.width), rep)
             pixel += off * sp.stride(self.width)
             bc = None
             if barycentrics:
@@ -480,7 +480,7 @@ class Rasterizer:
         # number of samples, no pixel was covered twice.
         for sp in self.spans((r0, r1), max_samples):
             rep, off = expand(sp.length)
-            pixel = sp.first_pixel(self.width)[rep]
+            pixel = np.take(sp.first_pixel(self.width), rep)
             pixel += off * sp.stride(self.width) - shift
             flat[pixel] = sp.tri[rep]
             samples += len(pixel)
@@ -553,7 +553,8 @@ def expand(length: np.ndarray):
     k = int(length.sum())
     rep = np.repeat(np.arange(len(length)), length)
     first = np.cumsum(length) - length
-    off = np.arange(k, dtype=np.int64) - first[rep]
+    off = np.arange(k, dtype=np.int64)
+    off -= np.take(first, rep)
     return rep, off
 
 

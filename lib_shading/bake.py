@@ -580,6 +580,12 @@ def _gather(values: np.ndarray, index: np.ndarray, out: np.ndarray, axis=None) -
 # Margin
 
 
+#: Texels per block of rows of the margin fill (at least MARGIN_BLOCK_REACHES
+#: reaches tall, so the halo of ``margin`` rows above and below adds little).
+MARGIN_BLOCK_TEXELS = 1 << 18
+MARGIN_BLOCK_REACHES = 8
+
+
 def fill_margin(image: np.ndarray, covered: np.ndarray, margin: int, *, threads: int = 1,
                 progress=None) -> int:
     """Fill the uncovered texels near covered ones, in place.
@@ -596,12 +602,17 @@ def fill_margin(image: np.ndarray, covered: np.ndarray, margin: int, *, threads:
     over the ``2 margin + 1`` row offsets. Returns the number of texels
     filled. This is the NumPy implementation; :func:`bake_texture` accepts
     another (``margin_filler``), for example OpenImageIO's push-pull fill.
+
+    The image is filled in blocks of rows, each with its own work arrays over
+    the block and ``margin`` rows of halo above and below: blocks with no
+    uncovered texel cost a count, and no work array is image-sized (fresh
+    image-sized arrays cost more in page faults than the fill itself).
     """
     h, w = covered.shape
     m = int(margin)
     if m <= 0 or not covered.any() or covered.all():
         return 0
-    # Phase 2 minimises, over the row offsets dy, the key
+    # The minimisation over the row offsets dy uses the key
     #     (dy^2 + dx(j + dy)^2) << bits  |  (dy + m)
     # (dx: distance along the row to that row's nearest covered texel), so
     # the smallest key is the nearest covered texel, then the lowest row.
@@ -609,57 +620,56 @@ def fill_margin(image: np.ndarray, covered: np.ndarray, margin: int, *, threads:
     far = (m * m + 1) << bits                                 # "beyond reach", with room below the top
     top = far + (m * m << bits) + 2 * m
     key_dtype = next(dt for dt in (np.uint16, np.int32, np.int64) if top <= np.iinfo(dt).max)
+    col_dtype = np.int16 if 2 * w + m + 2 < np.iinfo(np.int16).max else np.int32
     low_mask = (1 << bits) - 1
-    near_col = np.empty((h, w), dtype=np.int16 if 2 * w + m + 2 < np.iinfo(np.int16).max else np.int32)
-    keys = np.full((h + 2 * m, w), far, dtype=key_dtype)     # dx^2 << bits per texel, padded by m rows
+    within = key_dtype((m * m << bits) + low_mask)
     texels = image.reshape(-1).view(_TEXEL)                    # (H * W,) 16-byte RGBA items
-    block = max(1, min(h, (1 << 18) // max(w, 1)))
+    block = max(1, min(h, max(MARGIN_BLOCK_TEXELS // max(w, 1), MARGIN_BLOCK_REACHES * m)))
     blocks = [(r, min(r + block, h)) for r in range(0, h, block)]
 
-    def along_rows(k):
-        r0, r1 = blocks[k]
-        near_col[r0:r1], dx = _nearest_in_row(covered[r0:r1], m, near_col.dtype.type)
-        keys[r0 + m:r1 + m] = np.where(dx <= m, (dx.astype(key_dtype) ** 2) << key_dtype(bits), far)
-
-    keys_flat = keys.reshape(-1)
-    within = key_dtype((m * m << bits) + low_mask)
-
-    def across_rows(k):
+    def fill_block(k):
         r0, r1 = blocks[k]
         uncovered = ~covered[r0:r1]
         n_unc = int(np.count_nonzero(uncovered))
         if not n_unc:
             return 0
+        # Along the rows of the block and its halo: the nearest covered texel
+        # in the same row; keys over rows r0 - m .. r1 + m (beyond the image: far).
+        h0, h1 = max(r0 - m, 0), min(r1 + m, h)
+        near_col, dx = _nearest_in_row(covered[h0:h1], m, col_dtype)     # (h1 - h0, W)
+        keys = np.full((r1 - r0 + 2 * m, w), far, dtype=key_dtype)
+        keys[h0 - r0 + m:h1 - r0 + m] = np.where(dx <= m, (dx.astype(key_dtype) ** 2) << key_dtype(bits), far)
+        del dx
+        # Across the rows: the best of the 2m + 1 row offsets.
         if n_unc * SPARSE_MARGIN_RATIO < uncovered.size:
             # Few uncovered texels (a well-packed UV map): the same minimum,
             # gathered at those texels only, not over the whole block.
+            keys_flat = keys.reshape(-1)
             tj, ti = np.nonzero(uncovered)
-            at = (tj + r0 + m) * w + ti                        # (U,) flat index in keys
+            at = (tj + m) * w + ti                                  # (U,) flat index in keys
             best = np.full(len(at), top, dtype=key_dtype)
             for dy in range(-m, m + 1):
                 np.minimum(best, keys_flat[at + dy * w] + key_dtype((dy * dy << bits) + dy + m), out=best)
             reach = best <= within
             tj, ti, best = tj[reach], ti[reach], best[reach]
         else:
-            best = np.full((r1 - r0, w), top, dtype=key_dtype)
+            n = r1 - r0
+            best = np.full((n, w), top, dtype=key_dtype)
             cand = np.empty_like(best)
             for dy in range(-m, m + 1):
-                np.add(keys[r0 + m + dy:r1 + m + dy], key_dtype((dy * dy << bits) + dy + m), out=cand)
+                np.add(keys[m + dy:m + dy + n], key_dtype((dy * dy << bits) + dy + m), out=cand)
                 np.minimum(best, cand, out=best)
             tj, ti = np.nonzero(uncovered & (best <= within))
             best = best[tj, ti]
         if len(tj) == 0:
             return 0
-        sj = tj + r0 + (best & key_dtype(low_mask)).astype(np.int64) - m
-        si = near_col[sj, ti].astype(np.int64)
+        sj = tj + r0 + (best & key_dtype(low_mask)).astype(np.int64) - m    # the source texel's row
+        si = near_col[sj - h0, ti].astype(np.int64)                        # ... and column
         texels[(tj + r0) * w + ti] = texels[sj * w + si]     # RGBA of a covered texel: alpha 1
         return len(tj)
 
-    _map(along_rows, len(blocks), threads)
-    if progress is not None:
-        progress(0.5)
-    filled = _map(across_rows, len(blocks), threads,
-                  None if progress is None else (lambda done: progress(0.5 + 0.5 * done / len(blocks))))
+    filled = _map(fill_block, len(blocks), threads,
+                  None if progress is None else (lambda done: progress(done / len(blocks))))
     return int(sum(filled))
 
 

@@ -460,6 +460,27 @@ def test_margin_fill_of_a_few_holes_equals_brute_force():
         assert filled == np.count_nonzero(want[..., 3]) - np.count_nonzero(covered)
 
 
+def test_margin_fill_in_small_blocks_equals_brute_force(monkeypatch):
+    # Blocks of a few rows, so that every block's halo reaches into its
+    # neighbours (and past the image's edges), sparse and dense blocks alike.
+    monkeypatch.setattr(bake, "MARGIN_BLOCK_TEXELS", 1)
+    monkeypatch.setattr(bake, "MARGIN_BLOCK_REACHES", 1)
+    rng = np.random.default_rng(12)
+    for trial in range(16):
+        h, w = rng.integers(8, 70, 2)
+        density = rng.uniform(0.9, 0.999) if trial % 2 else rng.uniform(0.005, 0.3)
+        covered = rng.random((h, w)) < density
+        image = np.zeros((h, w, 4), np.float32)
+        image[covered, :3] = rng.random((covered.sum(), 3))
+        image[covered, 3] = 1.0
+        margin = int(rng.integers(1, 9))
+        want = brute_force_margin(image, covered, margin)
+        got = image.copy()
+        filled = bake.fill_margin(got, covered, margin, threads=int(rng.integers(1, 3)))
+        np.testing.assert_array_equal(got, want)
+        assert filled == np.count_nonzero(want[..., 3]) - np.count_nonzero(covered)
+
+
 def test_margin_filler_hook_replaces_the_numpy_fill():
     calls = []
 

@@ -61,6 +61,7 @@ image size, and no Python loop runs per pixel or per triangle.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from typing import Iterator, NamedTuple
 
@@ -319,13 +320,28 @@ class Rasterizer:
         # edge admits every Y <= Ymax. Along a column, the same with D and G
         # swapped over the column range X in [Xmin, Xmax), where a vertical
         # left edge admits X >= Xmin and a vertical right edge X < Xmax.
-        self._row_slots = _run_slots(D, G, K)
-        self._col_slots = _run_slots(G, D, K)
+        # Built on first use (:meth:`_slots`): a UV map of tall triangles
+        # needs only the column runs' slots, of wide ones only the rows'.
+        self._edges = (D, G, K)
+        self._slots_of = {}
+        self._slots_lock = threading.Lock()
         # Columns with Xs in [Xmin, Xmax); a triangle is scanned by columns
         # when it has fewer of those than rows (longer runs, fewer of them).
         self.c0 = np.maximum(-((half - X_min) // step), 0)
         self.c1 = np.minimum(-((half - X_max) // step) - 1, width - 1)
         self.vertical = (self.c1 - self.c0) < (self.j1 - self.j0)
+
+    def _slots(self, vertical: bool):
+        """The bound slots of :func:`_run_slots` for column runs (``vertical``)
+        or row runs, built once, on first use (the bake's threads share them)."""
+        slots = self._slots_of.get(vertical)
+        if slots is None:
+            with self._slots_lock:
+                slots = self._slots_of.get(vertical)
+                if slots is None:
+                    D, G, K = self._edges
+                    slots = self._slots_of[vertical] = _run_slots(G, D, K) if vertical else _run_slots(D, G, K)
+        return slots
 
     def barycentric_planes(self) -> np.ndarray:
         """``(t, 3, 3) float64``: for every input triangle, the planes of its
@@ -398,7 +414,7 @@ class Rasterizer:
         line = np.repeat(first - (np.cumsum(count) - count), count)
         line += np.arange(len(t_line))                             # (P,) its row (or column)
         q = []
-        for gN, kN, den in (self._col_slots if vertical else self._row_slots):
+        for gN, kN, den in self._slots(vertical):
             nc = gN[t_line] * line
             nc += kN[t_line]
             q.append(np.floor_divide(nc, den[t_line], out=nc))    # exact floor division

@@ -216,8 +216,9 @@ class Rasterizer:
     - ``vertical (m,) bool``: scanned by columns (fewer lines than rows);
     - the edge functions at the samples, ``E_k(i, j) = D_k i + G_k j + K_k``
       (int64, exact; ``k`` opposite vertex ``k``, positive inside, the
-      top-left tie-break folded into ``K_k``), as the bound slots of the runs,
-      and the barycentric planes (float64).
+      top-left tie-break folded into ``K_k``), as the bound slots of the runs
+      (those of row runs and of column runs each built on first use), and
+      the barycentric planes (float64).
     """
 
     def __init__(self, pixel_tris, width: int, height: int, order: str = "index"):

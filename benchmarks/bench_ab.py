@@ -1,0 +1,99 @@
+"""Benchmark: the texture bake of two versions of ``lib_shading``, alternating
+in one process (bpy-free).
+
+On a shared machine the time of one bake moves by tens of per cent from run
+to run, which hides a change of a few per cent. This script takes the
+``lib_shading`` of two git revisions (or the working tree, ``WORK``), imports
+each under its own name, and bakes the same mesh with them in turns, A B B A
+A B ..., so that both see the same slow and fast moments. It prints, for each,
+the median and the minimum of every phase of ``BakeStats.seconds``.
+
+    python benchmarks/bench_ab.py REV_A [REV_B] [--threads 2] [--size 2048]
+                                  [--rounds 10] [--mesh sphere|torus]
+
+``REV_B`` defaults to ``WORK``, the working tree. The meshes are those of
+``bench_raster.py`` (a UV sphere of 100,352 triangles, or a torus unwrapped
+into 128 islands), PHONG, one point light, margin 16. Not a test: it measures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import bench_raster  # noqa: E402
+
+PHASES = ("setup", "shade", "margin", "total")
+
+
+def materialise(rev: str, package: str, into: str) -> str:
+    """Write ``lib_shading`` of ``rev`` (``WORK``: the working tree) as the
+    package ``into/package``; returns the package name."""
+    target = os.path.join(into, package)
+    os.makedirs(target)
+    if rev == "WORK":
+        listing = [f"lib_shading/{name}" for name in sorted(os.listdir(os.path.join(ROOT, "lib_shading")))]
+    else:
+        listing = subprocess.run(["git", "-C", ROOT, "ls-tree", "--name-only", rev, "lib_shading/"],
+                                 capture_output=True, text=True, check=True).stdout.split()
+    for path in listing:
+        if not path.endswith(".py"):
+            continue
+        if rev == "WORK":
+            with open(os.path.join(ROOT, path)) as fh:
+                text = fh.read()
+        else:
+            text = subprocess.run(["git", "-C", ROOT, "show", f"{rev}:{path}"], capture_output=True, text=True,
+                                  check=True).stdout
+        with open(os.path.join(target, os.path.basename(path)), "w") as fh:
+            fh.write(text)
+    return package
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("rev_a")
+    ap.add_argument("rev_b", nargs="?", default="WORK")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--size", type=int, default=2048)
+    ap.add_argument("--rounds", type=int, default=10, help="bakes of each version")
+    ap.add_argument("--mesh", choices=("sphere", "torus"), default="sphere")
+    args = ap.parse_args(argv)
+    into = tempfile.mkdtemp(prefix="shading_lab_ab_")
+    sys.path.insert(0, into)
+    versions = {}
+    for label, rev in (("A", args.rev_a), ("B", args.rev_b)):
+        package = materialise(rev, f"lib_shading_{label.lower()}", into)
+        versions[label] = (rev, importlib.import_module(f"{package}.bake"))
+    mesh = bench_raster.uv_sphere(256, 197) if args.mesh == "sphere" else bench_raster.torus_islands(512, 98, 16, 7)
+    print(f"bench_ab: numpy {np.__version__}, python {sys.version.split()[0]}, {os.cpu_count()} CPUs, "
+          f"load average {bench_raster.load_average()}; {args.mesh} {args.size}^2, {args.threads} threads, "
+          f"{args.rounds} bakes each, in turns")
+    times = {label: [] for label in versions}
+    for r in range(args.rounds):
+        order = ("A", "B") if r % 2 == 0 else ("B", "A")
+        for label in order:
+            bake = versions[label][1]
+            image, stats = bake.bake_texture(mesh, "PHONG", bench_raster.MATERIAL, bench_raster.LIGHTS,
+                                             bench_raster.VIEWER, "BLENDER", resolution=args.size, margin=16,
+                                             threads=args.threads)
+            times[label].append([stats.seconds[p] for p in PHASES])
+            del image
+    for label, (rev, _) in versions.items():
+        t = np.array(times[label])
+        cells = "  ".join(f"{p} {np.median(t[:, k]):.3f} ({t[:, k].min():.3f})" for k, p in enumerate(PHASES))
+        print(f"  {label} {rev:<10} median (min) s: {cells}")
+    print(f"  load average after: {bench_raster.load_average()}")
+
+
+if __name__ == "__main__":
+    main()

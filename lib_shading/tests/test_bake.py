@@ -378,6 +378,36 @@ def test_every_mode_and_normal_method_gives_a_finite_image(mode, normals):
     assert stats.covered > 0.8 * 48 * 48 and stats.seconds["total"] >= stats.seconds["shade"] >= 0
 
 
+def test_bad_corners_change_only_their_own_triangles():
+    # A vertex at NaN and an infinite corner normal (the PHONG corner table's
+    # per-corner checks, which a finite mesh skips, and the kernel's guards for
+    # zero and non-finite lengths): the bake stays finite and covered, every
+    # texel keeps at least the ambient term, and every texel of a triangle
+    # without a bad corner is what the clean mesh gives.
+    clean, bad = uv_sphere(16, 8), uv_sphere(16, 8)
+    vertex = 40                                                   # on a middle ring
+    bad.positions[vertex] = np.nan
+    corner = int(np.flatnonzero(bad.corner_verts != vertex)[7])   # elsewhere
+    bad.corner_normals[corner] = (np.inf, 0.0, 0.0)
+    n = 64
+    want, _ = bake_it(clean, resolution=n)
+    got, stats = bake_it(bad, resolution=n)
+    assert np.isfinite(got).all()
+    owner = raster.coverage(raster.uv_to_pixel(clean.uv[clean.tri_corners], n, n), n, n).owner
+    tc = bad.tri_corners
+    touched = np.any(bad.corner_verts[tc] == vertex, axis=1) | np.any(tc == corner, axis=1)
+    assert touched.sum() >= 2
+    covered = owner >= 0
+    good = covered & ~touched[np.maximum(owner, 0)]
+    assert good.sum() > 0.8 * covered.sum() and (covered & ~good).any()
+    np.testing.assert_allclose(got[good], want[good], atol=TOL_GOURAUD, rtol=0)
+    assert np.all(got[covered][:, 3] == 1.0)
+    # Nothing non-finite reached the model: every texel has at least the
+    # ambient term (a NaN would have left it black).
+    ambient = MATERIAL.ka * np.array(MATERIAL.ambient_color) * np.array(MATERIAL.base_color)
+    assert np.all(got[covered][:, :3] >= ambient - TOL_GOURAUD)
+
+
 def test_empty_degenerate_and_far_uvs():
     empty = Mesh.from_faces(np.zeros((0, 3)), [], uv=np.zeros((0, 2)), corner_normals=np.zeros((0, 3)))
     image, stats = bake_it(empty, resolution=8, margin=2)

@@ -50,9 +50,11 @@ a band, triangles are taken tile by tile (memory locality) in chunks of about
 ``chunk_samples`` candidate texels, large enough that the Python overhead
 stays small. Extra memory beyond the image (16 bytes per texel): 1 byte per
 texel for the coverage mask, an int32 owner map only for bands where UVs
-overlap, 4-8 bytes per texel in the margin fill, plus O(triangles) (about
-0.6 kB each) and O(chunk) (about 30 MB per thread). Measured at 2048^2 and
-4096^2: 25 and 9 bytes per texel, set-up included.
+overlap, plus O(triangles) (about 0.6 kB each), O(chunk) (about 30 MB per
+thread) and, in the margin fill, O(block of rows) per thread. Measured
+(``benchmarks/bench_raster.py``, tracemalloc, set-up included) at 2048^2 and
+4096^2: 28 and 7.5 bytes per texel for the UV sphere, 27 and 7.4 for the
+torus in islands.
 """
 
 from __future__ import annotations

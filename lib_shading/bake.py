@@ -70,7 +70,7 @@ import numpy as np
 from . import pipelines
 from .geometry import Mesh
 from .lighting import Material, ShadeOptions, ShadingError, Viewer, needs_viewer, normalize_rows, shade_rows
-from .raster import Rasterizer, expand, uv_to_pixel
+from .raster import Rasterizer, uv_to_pixel
 from .tolerances import MIN_NORMAL_LENGTH
 
 MODES = ("FLAT", "GOURAUD", "PHONG")
@@ -500,9 +500,7 @@ class _BandBaker:
         for sp in self.rast.spans(rows, self.chunk):
             if cancelled.is_set():
                 break
-            rep, off = expand(sp.length)
-            pixel = np.take(sp.first_pixel(n), rep)
-            pixel += off * sp.stride(n)                             # (k,) int64 flat texel index
+            rep, off, pixel = sp.samples(n)                         # pixel: (k,) int64 flat texel index
             samples += len(pixel)
             if owner_flat is not None:
                 keep = owner_flat[pixel - base] == sp.tri[rep]

@@ -129,6 +129,15 @@ class Spans(NamedTuple):
         """Flat-index step between consecutive samples of a run."""
         return width if self.vertical else 1
 
+    def samples(self, width: int):
+        """The runs' samples: ``(rep (k,), off (k,), pixel (k,))`` int64, the
+        run of each sample (see :func:`expand`), its offset along the run and
+        its flat pixel index ``j * width + i``."""
+        rep, off = expand(self.length)
+        pixel = np.take(self.first_pixel(width), rep)
+        pixel += off * self.stride(width)
+        return rep, off, pixel
+
 
 class Fragments(NamedTuple):
     """One chunk of covered samples.
@@ -454,9 +463,7 @@ class Rasterizer:
         order (with ``order="tiles"``: chunk by chunk in tile order)."""
         pending = []
         for sp in self.spans(rows, max_samples, barycentrics):
-            rep, off = expand(sp.length)
-            pixel = np.take(sp.first_pixel(self.width), rep)
-            pixel += off * sp.stride(self.width)
+            rep, off, pixel = sp.samples(self.width)
             bc = None
             if barycentrics:
                 bc = (sp.bc0[rep] + sp.dbc[rep] * off[:, None].astype(np.float64)).astype(np.float32)
@@ -496,9 +503,8 @@ class Rasterizer:
         # winner unspecified, but if the number of covered pixels equals the
         # number of samples, no pixel was covered twice.
         for sp in self.spans((r0, r1), max_samples):
-            rep, off = expand(sp.length)
-            pixel = np.take(sp.first_pixel(self.width), rep)
-            pixel += off * sp.stride(self.width) - shift
+            rep, _, pixel = sp.samples(self.width)
+            pixel -= shift
             flat[pixel] = sp.tri[rep]
             samples += len(pixel)
         covered = int(np.count_nonzero(band >= 0))

@@ -354,8 +354,9 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
             if reference is None:
                 reference = _reference_texels(rast)
                 local_planes = _local_planes(rast.barycentric_planes(), reference)
+                ref_x, ref_y = reference[:, 0].copy(), reference[:, 1].copy()   # read-only, shared
             table.planes = _value_planes(local_planes, table.corner)
-            table.ref_x, table.ref_y = reference[:, 0].copy(), reference[:, 1].copy()
+            table.ref_x, table.ref_y = ref_x, ref_y
     stats = BakeStats(resolution=n, mode=mode, triangles=mesh.n_triangles,
                       subpixel_bits=rast.subpixel_bits, threads=threads)
     t_setup = time.perf_counter()

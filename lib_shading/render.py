@@ -354,10 +354,9 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
                 raise ShadingError(f"mode MIXED needs face_modes on every object: one 0, 1 or 2 per face "
                                    f"({obj.name or 'an object'} has {None if fm is None else fm.shape})")
     prepared = _prepare(objects, settings)
-    if options.origin is None or not np.any(options.origin):
+    if not np.any(options.origin):
         origins = [p.world.origin for p in prepared if p.world.origin is not None]
-        origin = np.mean(origins, axis=0) if origins else np.zeros(3)
-        options = ShadeOptions(options.attenuation, options.units, options.chunk, options.dtype, origin)
+        options = pipelines._with_origin(options, np.mean(origins, axis=0) if origins else None)
     viewer = camera.viewer()
     tri_xy, tri_z, tri_src, tri_w, tri_back = _screen_triangles(objects, prepared, camera, s)
     t1 = time.perf_counter()

@@ -281,12 +281,7 @@ def _tables(mesh: Mesh, mode: str, material, lights, viewer, normals_method, opt
 
 def _tri_modes(mesh: Mesh, face_modes) -> np.ndarray:
     """``face_modes (f,)`` (0 FLAT, 1 GOURAUD, 2 PHONG) -> ``(t,) int8`` per triangle."""
-    fm = np.asarray(face_modes)
-    if fm.shape != (mesh.n_faces,):
-        raise ShadingError(f"face_modes must have one entry per face ({mesh.n_faces}), got shape {fm.shape}")
-    if fm.size and (not np.issubdtype(fm.dtype, np.integer) or fm.min() < 0 or fm.max() > 2):
-        raise ShadingError("face_modes must hold 0 (FLAT), 1 (GOURAUD) or 2 (PHONG) per face")
-    return fm.astype(np.int8)[mesh.tri_faces]
+    return pipelines.face_methods(face_modes, mesh.n_faces)[mesh.tri_faces]
 
 
 # --------------------------------------------------------------------------

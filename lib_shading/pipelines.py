@@ -206,6 +206,18 @@ def shade_corners_indexed(mesh: Mesh, mode: str, material: Material, lights, vie
     raise ValueError(f"unknown mode {mode!r}; use FLAT, GOURAUD or PHONG")
 
 
+def face_methods(face_modes, n_faces: int) -> np.ndarray:
+    """The method of each face for a MIXED (Auto) bake or render:
+    ``face_modes (f,)`` integers, 0 FLAT, 1 GOURAUD, 2 PHONG, checked and
+    returned as ``(f,) int8``; :class:`ShadingError` otherwise."""
+    fm = np.asarray(face_modes)
+    if fm.shape != (n_faces,):
+        raise ShadingError(f"face_modes must have one entry per face ({n_faces}), got shape {fm.shape}")
+    if fm.size and (not np.issubdtype(fm.dtype, np.integer) or fm.min() < 0 or fm.max() > 2):
+        raise ShadingError("face_modes must hold 0 (FLAT), 1 (GOURAUD) or 2 (PHONG) per face")
+    return fm.astype(np.int8)
+
+
 def _with_origin(options: ShadeOptions | None, origin) -> ShadeOptions:
     """``options`` (default ones if None) working relative to ``origin (3,)``
     (a point near the mesh), unless they already name an origin."""

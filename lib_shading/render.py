@@ -348,11 +348,13 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     objects = list(objects)
     if settings.mode == MIXED:
         for obj in objects:
-            fm = None if obj.face_modes is None else np.asarray(obj.face_modes)
-            if fm is None or fm.shape != (obj.mesh.n_faces,) or (
-                    fm.size and (not np.issubdtype(fm.dtype, np.integer) or fm.min() < 0 or fm.max() > 2)):
+            try:
+                if obj.face_modes is None:
+                    raise ShadingError("it has none")
+                pipelines.face_methods(obj.face_modes, obj.mesh.n_faces)
+            except ShadingError as exc:
                 raise ShadingError(f"mode MIXED needs face_modes on every object: one 0, 1 or 2 per face "
-                                   f"({obj.name or 'an object'} has {None if fm is None else fm.shape})")
+                                   f"({obj.name or 'an object'}: {exc})") from None
     prepared = _prepare(objects, settings)
     if not np.any(options.origin):
         origins = [p.world.origin for p in prepared if p.world.origin is not None]

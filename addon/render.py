@@ -10,7 +10,6 @@ unless the user asks to overwrite it).
 from __future__ import annotations
 
 import time
-from dataclasses import asdict
 
 import numpy as np
 
@@ -202,7 +201,5 @@ def render_scene_steps(context, obj, params, result, progress=None):
 
         result.auto = auto_dict(auto_report, params.target)
     result.seconds = {"read": read_s, "shade": (t1 - t0) - read_s, "write": t2 - t1, "total": t2 - t0}
-    result.settings = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(params).items() if k != "extra"}
-    result.settings["objects"] = [o.name for o in objs]
-    result.settings["size"] = [camera.width, camera.height]
+    # result.settings: shade.shade_steps fills it, for every target.
     return result

@@ -506,7 +506,6 @@ class _BandBaker:
                 self._shade(self.mode, self.tables, sp, rep, off, rgba)
             else:
                 per_mode += self._shade_mixed(sp, rep, off, rgba)
-            rgba[:, 3] = 1.0
             texels[pixel] = rgba.reshape(-1).view(_TEXEL)
         return samples, per_mode
 
@@ -523,16 +522,17 @@ class _BandBaker:
             sel = np.nonzero(sample_mode == code)[0]
             sub = np.empty((len(sel), 4), dtype=np.float32)
             self._shade(MODES[code], table, sp, rep[sel], off[sel], sub)
-            rgba[sel, :3] = sub[:, :3]
+            rgba[sel] = sub
         return counts
 
     def _shade(self, mode, tables: _Tables, sp, rep, off, rgba):
         """Colours in ``mode`` (with its ``tables``) of the samples ``(rep (k,)
         span index, off (k,) offset in span)`` of the spans ``sp``, written to
-        ``rgba[:, :3]`` (``(k, 4) float32``)."""
+        ``rgba`` (``(k, 4) float32``) with alpha 1."""
         if mode == "FLAT":
             face_rgb = tables.flat[sp.tri].astype(np.float32)            # (s, 3)
             _gather(face_rgb, rep, rgba[:, :3], axis=0)
+            rgba[:, 3] = 1.0
             return
         # Values at each run's first texel, and their step per texel along it.
         ch = tables.planes.shape[1] // 3
@@ -554,10 +554,12 @@ class _BandBaker:
         if mode == "PHONG":
             points, normals = values[:3], values[3:]                    # (3, k) each
             normalize_rows(normals, np.float32, MIN_NORMAL_LENGTH)     # zero length: 0, ambient only
-            values = shade_rows(points, normals, None, self.material, self.lights, self.viewer,
-                                self.options, finite=True)
+            shade_rows(points, normals, None, self.material, self.lights, self.viewer,
+                       self.options, finite=True, texels=rgba)         # RGBA, alpha 1
+            return
         for c in range(3):
             rgba[:, c] = values[c]
+        rgba[:, 3] = 1.0
 
 
 _TEXEL = np.dtype("V16")   # one RGBA float32 texel

@@ -273,7 +273,8 @@ def shade_soa(px, py, pz, nx, ny, nz, valid, material: Material, lights, viewer:
 
 
 def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
-               options: ShadeOptions | None = None, *, finite: bool = False, out=None) -> np.ndarray:
+               options: ShadeOptions | None = None, *, finite: bool = False, out=None,
+               texels=None) -> np.ndarray:
     """The kernel of :func:`shade_points`, on stacked rows.
 
     - ``P`` ``(3, n)``: world positions *minus* ``options.origin``, one row per
@@ -282,7 +283,8 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
     - ``N`` ``(3, n)``: unit world normals. A zero normal gets the ambient term only.
     - ``valid`` ``(n,) bool`` or None: False where there is no normal.
     - ``finite``: the caller guarantees that all input is finite.
-    - ``out`` ``(3, n)``: optional output array.
+    - ``out`` ``(3, n)``: optional output array; or ``texels`` ``(n, 4)``:
+      write RGBA texels (alpha 1) instead, and return them.
 
     Both of ``options.dtype`` (converted otherwise; never modified). Returns
     ``(3, n)`` RGB of ``options.dtype``, finite. The material must be valid
@@ -332,7 +334,7 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
                 ldv = dot3(L, V) if use_spec else None
                 yield light, ndl, ldv, attenuation(light, d2, at_light, cos_spot, options)
 
-        rgb = shade_cosines(P.shape[1], ndv, terms(), material, options, out=out)
+        rgb = shade_cosines(P.shape[1], ndv, terms(), material, options, out=out, texels=texels)
     return rgb
 
 
@@ -374,8 +376,16 @@ def attenuation(light: Light, d2, at_light, cos_spot, options: ShadeOptions):
     return att
 
 
+#: The colour products of :func:`shade_cosines` are cut into blocks of at
+#: most this many multiply-adds: OpenBLAS computes a product that small on the
+#: calling thread, and wakes its own threads for a larger one, which then
+#: compete with the texture bake's threads (measured: the 2-thread shade
+#: phase about twice as slow with unblocked products).
+SERIAL_PRODUCT = 1 << 18
+
+
 def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions | None = None,
-                  out=None) -> np.ndarray:
+                  out=None, *, texels=None) -> np.ndarray:
     """The model of spec 1-3 from the cosines between unit vectors.
 
     - ``n``: the number of points.
@@ -384,13 +394,21 @@ def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions 
     - ``terms``: for each light that shines, ``(light, ndl, ldv, att)``:
       ``ndl (n,)`` N.L, ``ldv (n,)`` L.V (None without specular) and ``att``
       from :func:`attenuation` (None for 1).
+    - ``out`` ``(3, n)``: optional output rows; or ``texels`` ``(n, 4)``:
+      write RGBA texels instead (alpha 1), as the texture bake stores them.
 
     A zero vector stands for "no direction" (no normal, the light or the
     viewer at the point): its cosines are 0, which gives no diffuse and no
     specular term. Phong: ``R.V = 2 (N.L)(N.V) - L.V``; Blinn:
     ``N.H = (N.L + N.V) / |L + V|`` with ``|L + V|^2 = 2 + 2 L.V``. All
     ``(n,)`` of ``options.dtype``; they may be modified. Returns ``(3, n)`` RGB
-    (``out`` if given), finite.
+    (``out`` if given), or ``texels``; finite.
+
+    The sum over lights is one matrix product: the factors ``F (m, n)`` (a
+    row of ones for the ambient term, then per light its diffuse factor
+    ``att max(0, N.L)`` and specular factor ``att spec``) times their colour
+    weights ``W (m, 3)`` (``Ia Ka Cd``, ``Il Kd Cd``, ``Il Ks Cs``). NumPy hands
+    it to BLAS, which needs neither a pass per channel and term nor the GIL.
     """
     options = options or ShadeOptions()
     dt = options.dtype
@@ -398,48 +416,80 @@ def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions 
         cd = np.asarray(material.base_color, dtype=np.float64)
         cs = np.asarray(material.specular_color, dtype=np.float64)
         ia = np.asarray(material.ambient_color, dtype=np.float64)
-        rgb = np.empty((3, n), dtype=dt) if out is None else out
-        rgb[...] = (ia * material.ka * cd).astype(dt)[:, None]
+        factors = _Rows(2 if ndv is None else 3, n, dt)
+        np.copyto(factors.next(), dt(1.0))
+        weights = [ia * material.ka * cd]                  # (3,) per row of the factors
         tmp = np.empty(n, dtype=dt)
         blinn = material.specular_model == "BLINN"
         for light, ndl, ldv, att in terms:
-            diffuse = np.maximum(ndl, dt(0.0))
+            il = np.asarray(light.color, dtype=np.float64)
+            diffuse = np.maximum(ndl, dt(0.0), out=factors.next())
             if att is not None:
                 diffuse *= att
-            spec = None
-            if ndv is not None:
-                if blinn:
-                    hh = np.multiply(ldv, dt(2.0))
-                    hh += dt(2.0)                                   # |L + V|^2
-                    t = np.add(ndl, ndv)
-                    inv_h, _ = inverse_length(hh, dt)                # L + V = 0: no half vector, 0
-                    t *= inv_h
-                else:
-                    # R.V with R = 2(N.L)N - L, without forming R.
-                    t = np.multiply(ndl, ndv)
-                    t *= dt(2.0)
-                    t -= ldv
-                # spec where N.L > 0, N.V > 0 (a viewer behind the surface sees
-                # no highlight) and R.V (N.H) > 0, else 0 (the clip below
-                # zeroes R.V <= 0 and 0 ** n is 0). A product with the mask:
-                # several times faster than a masked write (np.where).
-                t *= np.minimum(ndl, ndv, out=tmp) > 0
-                np.clip(t, dt(0.0), dt(1.0), out=t)
-                spec = _pow01(t, material.shininess, dt)
-                if att is not None:
-                    spec *= att
-            il = np.asarray(light.color, dtype=np.float64)
-            kd_c = (il * material.kd * cd).astype(dt)
-            ks_c = (il * material.ks * cs).astype(dt)
-            for c in range(3):               # row by row: faster than a (3, 1) x (n,) broadcast
-                rgb[c] += np.multiply(diffuse, kd_c[c], out=tmp)
-                if spec is not None:
-                    rgb[c] += np.multiply(spec, ks_c[c], out=tmp)
+            weights.append(il * material.kd * cd)
+            if ndv is None:
+                continue
+            t = factors.next()
+            if blinn:
+                hh = np.multiply(ldv, dt(2.0))
+                hh += dt(2.0)                                   # |L + V|^2
+                np.add(ndl, ndv, out=t)
+                inv_h, _ = inverse_length(hh, dt)                # L + V = 0: no half vector, 0
+                t *= inv_h
+            else:
+                # R.V with R = 2(N.L)N - L, without forming R.
+                np.multiply(ndl, ndv, out=t)
+                t *= dt(2.0)
+                t -= ldv
+            # spec where N.L > 0, N.V > 0 (a viewer behind the surface sees
+            # no highlight) and R.V (N.H) > 0, else 0 (the clip below
+            # zeroes R.V <= 0 and 0 ** n is 0). A product with the mask:
+            # several times faster than a masked write (np.where).
+            t *= np.minimum(ndl, ndv, out=tmp) > 0
+            np.clip(t, dt(0.0), dt(1.0), out=t)
+            spec = _pow01(t, material.shininess, dt)
+            if spec is not t:
+                np.copyto(t, spec)
+            if att is not None:
+                t *= att
+            weights.append(il * material.ks * cs)
+        rows = factors.used()                                            # F (m, n)
+        w = np.array(weights, dtype=dt)                                  # W (m, 3)
+        block = max(1, SERIAL_PRODUCT // (4 * len(w)))
+        if texels is not None:
+            # (n, m) @ (m, 4): the fourth column gives alpha = 1 from the row of ones.
+            w4 = np.concatenate([w, np.eye(len(w), 1, dtype=dt)], axis=1)
+            for a in range(0, n, block):
+                np.matmul(rows[:, a:a + block].T, w4, out=texels[a:a + block])
+            rgb, colour = texels, texels[:, :3]
+        else:
+            rgb = colour = np.empty((3, n), dtype=dt) if out is None else out
+            for a in range(0, n, block):
+                np.matmul(w.T, rows[:, a:a + block], out=rgb[:, a:a + block])    # (3, m) @ (m, b)
         # Every term is >= 0, so a NaN or Inf anywhere shows in the maximum
         # (a cheap test; the exact one below).
         if rgb.size and not np.isfinite(rgb.max()):
-            rgb[~np.isfinite(rgb)] = 0.0
+            colour[~np.isfinite(colour)] = 0.0
     return rgb
+
+
+class _Rows:
+    """Rows of ``(n,)`` factors, handed out one by one from one ``(m, n)``
+    block (grown by doubling, for many lights), so that a matrix product can
+    take them all at once without a copy."""
+
+    def __init__(self, capacity: int, n: int, dt):
+        self.block = np.empty((capacity, n), dtype=dt)
+        self.count = 0
+
+    def next(self) -> np.ndarray:
+        if self.count == len(self.block):
+            self.block = np.concatenate([self.block, np.empty_like(self.block)])
+        self.count += 1
+        return self.block[self.count - 1]
+
+    def used(self) -> np.ndarray:
+        return self.block[:self.count]
 
 
 def dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:

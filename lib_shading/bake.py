@@ -59,6 +59,8 @@ torus in islands.
 
 from __future__ import annotations
 
+import math
+import mmap
 import os
 import threading
 import time
@@ -92,6 +94,10 @@ CHUNK_SAMPLES = 1 << 18
 #: instead of sweeping the whole block when fewer than 1 in this many are
 #: uncovered (a gather costs several times a dense element operation).
 SPARSE_MARGIN_RATIO = 8
+
+#: Buffers of at least this many bytes (the image, the coverage mask) are
+#: anonymous memory maps, not NumPy allocations (see :func:`_zeros`).
+MAPPED_BYTES = 1 << 22
 
 #: Texels per band of rows (the unit of parallel work), for bands of at
 #: least MIN_BAND_ROWS rows.
@@ -356,8 +362,8 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
                       subpixel_bits=rast.subpixel_bits, threads=threads)
     t_setup = time.perf_counter()
 
-    image = np.zeros((n, n, 4), dtype=np.float32)
-    covered = np.zeros((n, n), dtype=bool)                               # alpha == 1, set band by band
+    image = _zeros((n, n, 4), np.float32)
+    covered = _zeros((n, n), bool)                                       # alpha == 1, set band by band
     baker = _BandBaker(rast, mode, tables, material, lights, viewer, options, image, covered,
                        max(int(chunk_samples), 1), tri_modes)
     # Bands depend on the resolution only, so that the image does not depend
@@ -389,6 +395,25 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
                      "margin": t_end - t_shade, "total": t_end - t_start}
     report(1.0)
     return BakeResult(image, stats)
+
+
+def _zeros(shape: tuple, dtype) -> np.ndarray:
+    """``np.zeros(shape, dtype)`` for the bake's image-sized buffers.
+
+    From MAPPED_BYTES up, the array lives in an anonymous memory map, which
+    the OS zeroes page by page on the first write, and frees with the array.
+    NumPy 2 (Blender 5) advises transparent huge pages for its large arrays;
+    where the kernel then compacts memory on the first touch of each huge
+    page (its ``defrag`` setting ``madvise``, a common default), a fresh
+    4096^2 image cost up to a second of kernel time per bake on the 2-core
+    benchmark machine (median bake 1.04 s with NumPy's allocation, 0.84 s
+    with the map). Its memory is not seen by ``tracemalloc``.
+    """
+    dtype = np.dtype(dtype)
+    nbytes = math.prod(shape) * dtype.itemsize
+    if nbytes < MAPPED_BYTES:
+        return np.zeros(shape, dtype)
+    return np.frombuffer(mmap.mmap(-1, nbytes), dtype=dtype).reshape(shape)
 
 
 class _Progress:

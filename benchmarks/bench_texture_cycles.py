@@ -14,7 +14,8 @@ camera, at 2048^2 and 4096^2 it prints
   unpacked too);
 - peak memory, two ways: tracemalloc's peak over one extra full-path run
   (the NumPy and Python allocations, which excludes Blender's own image
-  buffer and its packed copy), and the process peak RSS
+  buffer and its packed copy, and the bake's image, which from 4 MB up
+  lives in a memory map: ``bake._zeros``), and the process peak RSS
   (``resource.getrusage`` maxrss) before and after this resolution's runs
   (a high-water mark: it only grows when a run needs more than any before);
 - Cycles' DIFFUSE bake (1 sample, direct light only, CPU, margin 16) into an
@@ -129,8 +130,11 @@ def bench_ours(shade, packing, recorder, scene, obj, n, repeat):
     with_pack = s["total"] + pack_seconds
     print(f"  + packing the image, as the Shade operator does before its undo step (and saving does): "
           f"{pack_seconds:.3f} s -> {with_pack:.3f} s, {covered / with_pack / 1e6:.1f} M texels/s")
+    image_mb = 16 * n * n / 1e6
+    where = ("not in it: a memory map" if 16 * n * n >= recorder.module.MAPPED_BYTES else "in it")
     print(f"  peak memory: tracemalloc {peak / 1e6:.0f} MB over one full-path run ({peak / n / n:.1f} B/texel; "
-          f"the image alone is {16 * n * n / 1e6:.0f} MB); process maxrss {rss_start:.0f} -> {rss_after:.0f} MB over these runs")
+          f"the bake's image, {image_mb:.0f} MB, is {where}); process maxrss {rss_start:.0f} -> {rss_after:.0f} MB "
+          f"over these runs")
     return s["total"], with_pack, covered
 
 

@@ -48,8 +48,9 @@ does not depend on the number of threads) that are baked independently, in
 parallel by ``threads`` threads (NumPy releases the GIL in its loops). Within
 a band, triangles are taken tile by tile (memory locality) in chunks of about
 ``chunk_samples`` candidate texels, large enough that the Python overhead
-stays small. Extra memory beyond the image (16 bytes per texel): 1 byte per
-texel for the coverage mask, an int32 owner map only for bands where UVs
+stays small. The image and the coverage mask are anonymous memory maps
+from 4 MB up (:func:`_zeros`). Extra memory beyond the image (16 bytes per
+texel): 1 byte per texel for the coverage mask, an int32 owner map only for bands where UVs
 overlap, plus O(triangles) (about 0.6 kB each), O(chunk) (about 30 MB per
 thread) and, in the margin fill, O(block of rows) per thread. Measured
 (``benchmarks/bench_raster.py``, tracemalloc, set-up included) at 2048^2 and

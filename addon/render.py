@@ -201,5 +201,6 @@ def render_scene_steps(context, obj, params, result, progress=None):
 
         result.auto = auto_dict(auto_report, params.target)
     result.seconds = {"read": read_s, "shade": (t1 - t0) - read_s, "write": t2 - t1, "total": t2 - t0}
-    # result.settings: shade.shade_steps fills it, for every target.
+    # shade.shade_steps adds the settings shared by every target.
+    result.settings = {"objects": [o.name for o in objs], "size": [int(camera.width), int(camera.height)]}
     return result

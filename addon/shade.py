@@ -133,7 +133,8 @@ def shade_steps(context, obj, params: ShadeParams, progress=None):
             from . import texture
 
             yield from texture.bake_texture_steps(context, obj, params, result, progress)
-        result.settings = _settings_dict(params)
+        # The shared settings, then what the target added (the render: the objects drawn, the image size).
+        result.settings = {**_settings_dict(params), **result.settings}
         record_last_run(scene, result)
         return result
     target_me = obj.data  # the vertex-colour target (params.validate() admits no other)

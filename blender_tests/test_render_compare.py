@@ -189,6 +189,10 @@ def test_render_target_cli_writes_exr_and_png_top_row_first(mods, empty_scene, t
         assert proc.returncode == 0, proc.stderr
     data = json.loads(report.read_text())
     assert data["target"] == "RENDER" and data["pixels"] == 40 * 30
+    # The report says what was drawn, at what size, besides the shared settings.
+    meshes = sorted(o.name for o in bpy.context.scene.objects if o.type == "MESH")
+    assert sorted(data["settings"]["objects"]) == meshes and data["settings"]["size"] == [40, 30]
+    assert data["settings"]["mode"] == "PHONG"
     a = mods.images.read_rgba(str(exr))
     assert a.shape == (30, 40, 4)
     # Our own render, bottom-up, equals the file read back bottom-up.

@@ -52,8 +52,9 @@ stays small. The image and the coverage mask are anonymous memory maps
 from 4 MB up (:func:`_zeros`). Extra memory beyond the image (16 bytes per
 texel): 1 byte per texel for the coverage mask, an int32 owner map only for
 bands where UVs overlap, plus O(triangles) (about 0.6 kB each), O(chunk)
-(about 30 MB per thread) and, in the margin fill, O(block of rows) per thread. Measured
-(``benchmarks/bench_raster.py``, tracemalloc, set-up included; the mapped
+(about 30 MB per thread) and, in the margin fill, O(block of rows) per
+thread. Measured (``benchmarks/bench_raster.py``, tracemalloc, set-up
+included; the mapped
 coverage mask's 1 byte per texel is not seen and comes on top) at 2048^2
 and 4096^2: 26.3 and 6.3 bytes per texel for the UV sphere, 25.7 and 6.3
 for the torus in islands.

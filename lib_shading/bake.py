@@ -405,6 +405,11 @@ def _zeros(shape: tuple, dtype) -> np.ndarray:
 
     From MAPPED_BYTES up, the array lives in an anonymous memory map, which
     the OS zeroes page by page on the first write, and frees with the array.
+    Python's default map, a shared one, measured faster here than a private
+    one (``MAP_PRIVATE``): 4096^2 bake and image write 0.850 s against
+    0.914 s (medians of 10). A private map reads pages never written faster
+    (0.042 s against 0.12 s for Blender's ``pixels.foreach_set`` of a
+    4096^2 image written every 7th row), but the bake writes nearly all.
     NumPy 2 (Blender 5) advises transparent huge pages for its large arrays;
     where the kernel then compacts memory on the first touch of each huge
     page (its ``defrag`` setting ``madvise``, a common default), a fresh

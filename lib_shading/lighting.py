@@ -318,10 +318,10 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
                 V = np.asarray(viewer.direction, dtype=dt)[:, None]
             ndv = dot3(N, V)
 
+        shining = [light for light in lights if light_shines(light, o)]
+
         def terms():
-            for light in lights:
-                if not light_shines(light, o):
-                    continue
+            for light in shining:
                 d2 = at_light = cos_spot = None
                 if light.kind == "SUN":
                     L = (-light.axis).astype(dt)[:, None]
@@ -334,7 +334,8 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
                 ldv = dot3(L, V) if use_spec else None
                 yield light, ndl, ldv, attenuation(light, d2, at_light, cos_spot, options)
 
-        rgb = shade_cosines(P.shape[1], ndv, terms(), material, options, out=out, texels=texels)
+        rgb = shade_cosines(P.shape[1], ndv, terms(), material, options, out=out, texels=texels,
+                            n_terms=len(shining))
     return rgb
 
 
@@ -385,7 +386,7 @@ SERIAL_PRODUCT = 1 << 18
 
 
 def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions | None = None,
-                  out=None, *, texels=None) -> np.ndarray:
+                  out=None, *, texels=None, n_terms: int | None = None) -> np.ndarray:
     """The model of spec 1-3 from the cosines between unit vectors.
 
     - ``n``: the number of points.
@@ -396,6 +397,8 @@ def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions 
       from :func:`attenuation` (None for 1).
     - ``out`` ``(3, n)``: optional output rows; or ``texels`` ``(n, 4)``:
       write RGBA texels instead (alpha 1), as the texture bake stores them.
+    - ``n_terms``: the number of ``terms``, if known, so that the factor rows
+      are allocated once (else they grow, with a copy, after the first light).
 
     A zero vector stands for "no direction" (no normal, the light or the
     viewer at the point): its cosines are 0, which gives no diffuse and no
@@ -416,7 +419,8 @@ def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions 
         cd = np.asarray(material.base_color, dtype=np.float64)
         cs = np.asarray(material.specular_color, dtype=np.float64)
         ia = np.asarray(material.ambient_color, dtype=np.float64)
-        factors = _Rows(2 if ndv is None else 3, n, dt)
+        per_light = 1 if ndv is None else 2
+        factors = _Rows(1 + per_light * (1 if n_terms is None else max(int(n_terms), 0)), n, dt)
         np.copyto(factors.next(), dt(1.0))
         weights = [ia * material.ka * cd]                  # (3,) per row of the factors
         tmp = np.empty(n, dtype=dt)
@@ -475,7 +479,8 @@ def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions 
 
 class _Rows:
     """Rows of ``(n,)`` factors, handed out one by one from one ``(m, n)``
-    block (grown by doubling, for many lights), so that a matrix product can
+    block (sized for the lights when their number is known, else grown by
+    doubling), so that a matrix product can
     take them all at once without a copy."""
 
     def __init__(self, capacity: int, n: int, dt):
@@ -484,7 +489,7 @@ class _Rows:
 
     def next(self) -> np.ndarray:
         if self.count == len(self.block):
-            self.block = np.concatenate([self.block, np.empty_like(self.block)])
+            self.block = np.concatenate([self.block, np.empty_like(self.block)])   # doubled
         self.count += 1
         return self.block[self.count - 1]
 

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from lib_shading import lighting
 from lib_shading.lighting import (Light, Material, ShadeOptions, ShadingError, Viewer,
                                   physical_light_color, shade_points, spot_mask)
 from conftest import rotation
@@ -513,3 +514,37 @@ def test_bad_options_and_lights_raise():
         Light("MESH")
     with pytest.raises(ShadingError):
         Viewer("FISHEYE")
+
+
+@pytest.mark.parametrize("n_terms", [None, 3])
+def test_shade_cosines_sums_the_lights_as_the_lecture_formula(n_terms):
+    # The model from given cosines (three lights, so that the factor rows
+    # grow when their number is not given), against the formula written out
+    # in float64: I = Ia Ka Cd + sum_l att_l Il (Kd Cd max(0, N.L) + Ks Cs (R.V)^n),
+    # the highlight only where N.L > 0, N.V > 0 and R.V = 2 (N.L)(N.V) - L.V > 0.
+    rng = np.random.default_rng(7)
+    n = 5000
+    mat = Material(ka=0.2, kd=0.6, ks=0.4, shininess=7.0, base_color=(0.9, 0.5, 0.2),
+                   specular_color=(0.3, 0.8, 1.0), ambient_color=(0.5, 0.6, 0.7)).validate()
+    lights = [Light("POINT", color=c) for c in ((1.0, 0.9, 0.8), (0.2, 0.4, 0.6), (0.7, 0.0, 0.3))]
+    ndv = rng.uniform(-1, 1, n)
+    cos = [(rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(0.2, 2.0, n)) for _ in lights]
+    expect = np.outer(np.multiply(mat.ambient_color, mat.base_color) * mat.ka, np.ones(n))
+    for light, (ndl, ldv, att) in zip(lights, cos):
+        rv = 2 * ndl * ndv - ldv
+        spec = np.where((ndl > 0) & (ndv > 0) & (rv > 0), np.clip(rv, 0, 1), 0.0) ** mat.shininess
+        expect += np.outer(light.color * mat.kd * np.asarray(mat.base_color), att * np.maximum(ndl, 0))
+        expect += np.outer(light.color * mat.ks * np.asarray(mat.specular_color), att * spec)
+
+    def terms():
+        for light, (ndl, ldv, att) in zip(lights, cos):
+            yield light, ndl.astype(np.float32), ldv.astype(np.float32), att.astype(np.float32)
+
+    rows = lighting.shade_cosines(n, ndv.astype(np.float32), terms(), mat, n_terms=n_terms)
+    assert rows.shape == (3, n) and rows.dtype == np.float32
+    np.testing.assert_allclose(rows, expect, atol=TOL_F32_REL * 10, rtol=TOL_F32_REL)
+    texels = np.full((n, 4), np.nan, dtype=np.float32)
+    got = lighting.shade_cosines(n, ndv.astype(np.float32), terms(), mat, texels=texels, n_terms=n_terms)
+    assert got is texels
+    np.testing.assert_allclose(texels[:, :3], expect.T, atol=TOL_F32_REL * 10, rtol=TOL_F32_REL)
+    assert np.all(texels[:, 3] == 1.0)

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import mmap
 import os
 import sys
 import time
@@ -135,12 +134,8 @@ def bench_bake(name, mesh, n, threads, repeat):
                                  resolution=n, margin=16, threads=threads)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    base = image
-    while isinstance(base, np.ndarray):
-        base = base.base
     # The image may live in a memory map (bake._zeros), which tracemalloc does not see.
-    mapped = isinstance(base, memoryview) and isinstance(base.obj, mmap.mmap)
-    extra = peak - (0 if mapped else image.nbytes)
+    extra = peak - (0 if bake.is_mapped(image) else image.nbytes)
     del image
     s = best.seconds
     print(f"  {name:<14} {n:>5}^2  {best.triangles:>7} tris  covered {best.covered / n / n:5.1%}  "

@@ -54,10 +54,9 @@ texel): 1 byte per texel for the coverage mask, an int32 owner map only for
 bands where UVs overlap, plus O(triangles) (about 0.6 kB each), O(chunk)
 (about 30 MB per thread) and, in the margin fill, O(block of rows) per
 thread. Measured (``benchmarks/bench_raster.py``, tracemalloc, set-up
-included; the mapped
-coverage mask's 1 byte per texel is not seen and comes on top) at 2048^2
-and 4096^2: 26.3 and 6.3 bytes per texel for the UV sphere, 25.7 and 6.3
-for the torus in islands.
+included; the mapped coverage mask's 1 byte per texel is not seen and
+comes on top) at 2048^2 and 4096^2: 26.3 and 6.3 bytes per texel for the UV
+sphere, 25.7 and 6.3 for the torus in islands.
 """
 
 from __future__ import annotations
@@ -404,24 +403,35 @@ def _zeros(shape: tuple, dtype) -> np.ndarray:
     """``np.zeros(shape, dtype)`` for the bake's image-sized buffers.
 
     From MAPPED_BYTES up, the array lives in an anonymous memory map, which
-    the OS zeroes page by page on the first write, and frees with the array.
-    Python's default map, a shared one, measured faster here than a private
-    one (``MAP_PRIVATE``): 4096^2 bake and image write 0.850 s against
-    0.914 s (medians of 10). A private map reads pages never written faster
-    (0.042 s against 0.12 s for Blender's ``pixels.foreach_set`` of a
-    4096^2 image written every 7th row), but the bake writes nearly all.
-    NumPy 2 (Blender 5) advises transparent huge pages for its large arrays;
-    where the kernel then compacts memory on the first touch of each huge
-    page (its ``defrag`` setting ``madvise``, a common default), a fresh
-    4096^2 image cost up to a second of kernel time per bake on the 2-core
+    the OS zeroes page by page on the first write, and frees with the array
+    (:func:`is_mapped` tells; ``tracemalloc`` does not see it). NumPy 2
+    (Blender 5) advises transparent huge pages for its large arrays; where
+    the kernel then compacts memory on the first touch of each huge page
+    (its ``defrag`` setting ``madvise``, a common default), a fresh 4096^2
+    image cost up to a second of kernel time per bake on the 2-core
     benchmark machine (median bake 1.04 s with NumPy's allocation, 0.84 s
-    with the map). Its memory is not seen by ``tracemalloc``.
+    with the map).
+
+    The map is Python's default, a shared one, which measured faster here
+    than a private one (``MAP_PRIVATE``): 4096^2 bake and image write 0.850 s
+    against 0.914 s (medians of 10). A private map reads pages never written
+    faster (0.042 s against 0.12 s for Blender's ``pixels.foreach_set`` of a
+    4096^2 image written every 7th row), but the bake writes nearly all.
     """
     dtype = np.dtype(dtype)
     nbytes = math.prod(shape) * dtype.itemsize
     if nbytes < MAPPED_BYTES:
         return np.zeros(shape, dtype)
     return np.frombuffer(mmap.mmap(-1, nbytes), dtype=dtype).reshape(shape)
+
+
+def is_mapped(array: np.ndarray) -> bool:
+    """Whether the data of ``array`` (a bake's image, or a view of it) lives
+    in a memory map of :func:`_zeros`, which ``tracemalloc`` does not see."""
+    base = array
+    while isinstance(base, np.ndarray):
+        base = base.base
+    return isinstance(base, memoryview) and isinstance(base.obj, mmap.mmap)
 
 
 class _Progress:

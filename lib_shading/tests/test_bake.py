@@ -8,7 +8,6 @@ from their nearest covered texel.
 """
 
 import math
-import mmap
 import tracemalloc
 
 import numpy as np
@@ -564,24 +563,17 @@ def test_peak_memory_stays_within_64_bytes_per_texel():
     finally:
         tracemalloc.stop()
     # tracemalloc sees NumPy's allocations, not the memory map the image may live in.
-    extra = peak - (0 if is_mapped(image) else image.nbytes)
+    extra = peak - (0 if bake.is_mapped(image) else image.nbytes)
     assert extra < 64 * n * n, extra / (n * n)
 
 
-def is_mapped(a: np.ndarray) -> bool:
-    """Whether the data of ``a`` lives in a memory map (bake._zeros)."""
-    base = a
-    while isinstance(base, np.ndarray):
-        base = base.base
-    return isinstance(base, memoryview) and isinstance(base.obj, mmap.mmap)
-
-
 def test_image_sized_buffers_are_zeroed_writable_maps_and_bake_the_same(monkeypatch):
-    # bake._zeros: below MAPPED_BYTES NumPy's zeros, from it a memory map;
-    # both zeroed, writable, of the shape and dtype asked for.
+    # bake._zeros: below MAPPED_BYTES NumPy's zeros, from it a memory map
+    # (bake.is_mapped tells them apart); both zeroed, writable, of the shape
+    # and dtype asked for.
     small = bake._zeros((3, 5), bool)
     mapped = bake._zeros((1024, 1024, 4), np.float32)
-    assert not is_mapped(small) and is_mapped(mapped)
+    assert not bake.is_mapped(small) and bake.is_mapped(mapped)
     for a, shape, dtype in ((small, (3, 5), bool), (mapped, (1024, 1024, 4), np.float32)):
         assert a.shape == shape and a.dtype == dtype and a.flags.writeable and a.flags.c_contiguous
         assert not a.any()
@@ -591,8 +583,8 @@ def test_image_sized_buffers_are_zeroed_writable_maps_and_bake_the_same(monkeypa
     mesh = uv_sphere(16, 8)
     monkeypatch.setattr(bake, "MAPPED_BYTES", 1 << 62)
     plain, _ = bake_it(mesh, resolution=64, margin=3)
-    assert not is_mapped(plain)
+    assert not bake.is_mapped(plain)
     monkeypatch.setattr(bake, "MAPPED_BYTES", 1)
     maps, _ = bake_it(mesh, resolution=64, margin=3)
-    assert is_mapped(maps)
+    assert bake.is_mapped(maps)
     np.testing.assert_array_equal(maps, plain)

@@ -2,7 +2,7 @@
 
     mesh + UV map --raster.uv_to_pixel--> UV triangles in pixel space
     --raster.Rasterizer--> covered texels, as runs along rows or columns
-    --barycentric interpolation along each run--> per-texel values
+    --barycentric interpolation along each run (raster.SampleRows)--> per-texel values
     --lighting.shade_rows (PHONG)--> RGBA image --fill_margin--> RGBA image
 
 Conventions (spec 6)
@@ -39,7 +39,10 @@ The barycentrics are those of :mod:`lib_shading.raster` (of the UV triangle
 snapped to 2**-16 texel). They are folded into one plane per triangle and
 channel (``value = sum_v bc_v corner_v`` is affine in the texel indices), and
 interpolation runs along each run the way the lecture's scanline does: the
-value at the run's first texel plus a constant step per texel.
+value at the run's first texel, then a constant step added per texel. Runs
+are cut into pieces of at most 16 texels and filled offset by offset, all
+pieces of a chunk at once (:class:`raster.SampleRows`), so the steps cost one
+NumPy call per offset and no gather per texel.
 
 Performance and memory
 ----------------------
@@ -539,82 +542,63 @@ class _BandBaker:
         for sp in self.rast.spans(rows, self.chunk):
             if cancelled.is_set():
                 break
-            rep, off, pixel = sp.samples(n)                         # pixel: (k,) int64 flat texel index
-            samples += len(pixel)
-            if owner_flat is not None:
-                keep = owner_flat[pixel - base] == sp.tri[rep]
-                rep, off, pixel = rep[keep], off[keep], pixel[keep]
-            rgba = np.empty((len(pixel), 4), dtype=np.float32)
-            if self.tri_modes is None:
-                self._shade(self.mode, self.tables, sp, rep, off, rgba)
-            else:
-                per_mode += self._shade_mixed(sp, rep, off, rgba)
-            texels[pixel] = rgba.reshape(-1).view(_TEXEL)
+            for code, part in self._parts(sp):
+                sr = part.rows(n)
+                samples += sr.k
+                rgba = np.empty((sr.k, 4), dtype=np.float32)
+                self._shade(MODES[code] if code is not None else self.mode,
+                            self.tables if code is None else self.tables[code], sr, rgba)
+                if owner_flat is None:
+                    texels[sr.pixel] = rgba.reshape(-1).view(_TEXEL)
+                    written = sr.k
+                else:
+                    keep = owner_flat[sr.pixel - base] == sr.spread(sr.tri)
+                    texels[sr.pixel[keep]] = rgba[keep].reshape(-1).view(_TEXEL)
+                    written = int(np.count_nonzero(keep))
+                if code is not None:
+                    per_mode[code] += written
         return samples, per_mode
 
-    def _shade_mixed(self, sp, rep, off, rgba):
-        """Each sample shaded by its triangle's method; returns ``(3,)`` counts."""
-        sample_mode = self.tri_modes[sp.tri][rep]
-        counts = np.bincount(sample_mode, minlength=3)
-        for code, table in self.tables.items():
-            if not counts[code]:
-                continue
-            if counts[code] == len(rep):
-                self._shade(MODES[code], table, sp, rep, off, rgba)
-                break
-            sel = np.nonzero(sample_mode == code)[0]
-            sub = np.empty((len(sel), 4), dtype=np.float32)
-            self._shade(MODES[code], table, sp, rep[sel], off[sel], sub)
-            rgba[sel] = sub
-        return counts
+    def _parts(self, sp):
+        """``(method code or None, Spans)``: the chunk as one part, or with
+        ``tri_modes`` one part per method (a run's triangle has one)."""
+        if self.tri_modes is None:
+            return ((None, sp),)
+        run_mode = self.tri_modes[sp.tri]
+        codes = np.unique(run_mode).tolist()
+        if len(codes) == 1:
+            return ((codes[0], sp),)
+        return [(code, sp.subset(run_mode == code)) for code in codes]
 
-    def _shade(self, mode, tables: _Tables, sp, rep, off, rgba):
-        """Colours in ``mode`` (with its ``tables``) of the samples ``(rep (k,)
-        span index, off (k,) offset in span)`` of the spans ``sp``, written to
-        ``rgba`` (``(k, 4) float32``) with alpha 1."""
+    def _shade(self, mode, tables: _Tables, sr, rgba):
+        """Colours in ``mode`` (with its ``tables``) of the samples of ``sr``
+        (:class:`raster.SampleRows`), written to ``rgba`` (``(k, 4) float32``,
+        in the samples' order) with alpha 1."""
         if mode == "FLAT":
-            face_rgb = tables.flat[sp.tri].astype(np.float32)            # (s, 3)
-            _gather(face_rgb, rep, rgba[:, :3], axis=0)
+            rgba[:, :3] = sr.spread(tables.flat[sr.tri].astype(np.float32))   # (k, 3)
             rgba[:, 3] = 1.0
             return
-        # Values at each run's first texel, and their step per texel along it.
+        # Values at each piece's first texel, and their step per texel along it.
         ch = tables.planes.shape[1] // 3
-        q = np.take(tables.planes, sp.tri, axis=0).T.copy()             # (3 ch, s) float32
-        dx = (sp.i0 - tables.ref_x[sp.tri]).astype(np.float32)           # (s,) texels from the reference
-        dy = (sp.j0 - tables.ref_y[sp.tri]).astype(np.float32)
-        step = q[ch:2 * ch] if sp.vertical else q[:ch]                   # (ch, s) per texel in +y or +x
+        q = np.take(tables.planes, sr.tri, axis=0).T.copy()             # (3 ch, p) float32
+        dx = (sr.i0 - tables.ref_x[sr.tri]).astype(np.float32)           # (p,) texels from the reference
+        dy = (sr.j0 - tables.ref_y[sr.tri]).astype(np.float32)
+        step = q[ch:2 * ch] if sr.vertical else q[:ch]                   # (ch, p) per texel in +y or +x
         start = q[:ch] * dx
         start += q[ch:2 * ch] * dy
-        start += q[2 * ch:]                                              # (ch, s) at each span's x0
-        off32 = off.astype(np.float32)
-        values = np.empty((ch, len(rep)), dtype=np.float32)           # (ch, k) one row per channel
-        along = np.empty(len(rep), dtype=np.float32)
-        for c in range(ch):
-            _gather(start[c], rep, values[c])
-            _gather(step[c], rep, along)
-            along *= off32
-            values[c] += along
+        start += q[2 * ch:]                                              # (ch, p) at each piece's first texel
+        values = sr.expand(start, step, np.empty((ch, sr.k), dtype=np.float32))   # (ch, k)
         if mode == "PHONG":
             points, normals = values[:3], values[3:]                    # (3, k) each
             normalize_rows(normals, np.float32, MIN_NORMAL_LENGTH)     # zero length: 0, ambient only
             shade_rows(points, normals, None, self.material, self.lights, self.viewer,
                        self.options, finite=True, texels=rgba)         # RGBA, alpha 1
             return
-        for c in range(3):
-            rgba[:, c] = values[c]
+        rgba[:, :3] = values.T
         rgba[:, 3] = 1.0
 
 
 _TEXEL = np.dtype("V16")   # one RGBA float32 texel
-
-
-def _gather(values: np.ndarray, index: np.ndarray, out: np.ndarray, axis=None) -> np.ndarray:
-    """``np.take(values, index, axis, out)`` for indices known to be in range.
-
-    ``mode="clip"`` lets NumPy write straight into ``out``; with the default
-    ``"raise"`` it buffers the whole result first (measured: the PHONG
-    interpolation about 30% faster)."""
-    return np.take(values, index, axis=axis, out=out, mode="clip")
 
 
 # --------------------------------------------------------------------------

@@ -73,6 +73,9 @@ DEFAULT_MAX_SAMPLES = 1 << 16
 #: Largest number of subpixel bits used by the fixed-point snap.
 MAX_SUBPIXEL_BITS = 16
 
+#: Longest piece of a run in :class:`SampleRows` (its number of rows).
+PIECE = 16
+
 #: Snapped coordinates are kept below 2**_L_MAX so that every product in the
 #: edge functions fits in int64 (see :func:`subpixel_bits`).
 _L_MAX = 29
@@ -137,6 +140,103 @@ class Spans(NamedTuple):
         pixel = np.take(self.first_pixel(width), rep)
         pixel += off * self.stride(width)
         return rep, off, pixel
+
+    def rows(self, width: int, piece: int = PIECE) -> "SampleRows":
+        """The runs' samples in rows of equal offset (:class:`SampleRows`)."""
+        return SampleRows(self, width, piece)
+
+    def subset(self, sel: np.ndarray) -> "Spans":
+        """The runs ``sel`` (an index or mask array) of this chunk."""
+        pick = (lambda a: None if a is None else a[sel])
+        return Spans(self.tri[sel], self.i0[sel], self.j0[sel], self.length[sel], self.vertical,
+                     pick(self.bc0), pick(self.dbc))
+
+
+class SampleRows:
+    """The samples of a :class:`Spans` chunk, laid out the way the lecture's
+    scanline walks a span: its first value, then one step per sample.
+
+    Each run is cut into *pieces* of at most ``piece`` samples; the pieces are
+    sorted by length, longest first (``p`` of them). Sample ``t`` of every
+    piece longer than ``t`` forms row ``t`` (``t < piece``): ``counts[t]``
+    samples, the first ``counts[t]`` pieces in that order, stored at
+    ``offsets[t] ...``. So a value that is affine along the runs is filled row
+    by row, each row the one before it plus the step (:meth:`expand`), in one
+    NumPy call per row and without a gather per sample.
+
+    - ``span`` ``(p,) int64``: the run of each piece, ``along (p,) int64``
+      the offset of its first sample in that run;
+    - ``tri``, ``i0``, ``j0`` ``(p,) int64``: its triangle and first pixel;
+    - ``length`` ``(p,) int64``: its number of samples, in ``1 .. piece``;
+    - ``counts``, ``offsets``: ``list[int]``, one per row;
+    - ``k``: the number of samples; ``pixel`` ``(k,) int64`` their flat pixel
+      indices ``j * width + i``;
+    - ``vertical``: the runs go up (+y), else right (+x).
+    """
+
+    def __init__(self, spans: Spans, width: int, piece: int = PIECE):
+        piece = max(int(piece), 1)
+        length = spans.length
+        if len(length) and int(length.max()) > piece:
+            n_pieces = -(-length // piece)
+            span = np.repeat(np.arange(len(length)), n_pieces)
+            first = np.cumsum(n_pieces) - n_pieces
+            base = (np.arange(len(span)) - np.take(first, span)) * piece   # offset of each piece in its run
+            plen = np.minimum(np.take(length, span) - base, piece)
+        else:
+            span, base, plen = None, None, length
+        order = np.argsort((piece - plen).astype(np.uint8 if piece < 256 else np.int64), kind="stable")
+        self.span = order if span is None else np.take(span, order)
+        self.length = np.take(plen, order)
+        self.tri = np.take(spans.tri, self.span)
+        self.i0 = np.take(spans.i0, self.span)
+        self.j0 = np.take(spans.j0, self.span)
+        self.along = np.zeros(len(order), dtype=np.int64) if base is None else np.take(base, order)
+        if base is not None:                                            # the pieces' first pixels
+            if spans.vertical:
+                self.j0 += self.along
+            else:
+                self.i0 += self.along
+        self.vertical = spans.vertical
+        # counts[t]: pieces longer than t (a prefix, as they are sorted).
+        tally = np.bincount(self.length, minlength=piece + 1)[1:]          # pieces of length 1 .. piece
+        counts = np.cumsum(tally[::-1])[::-1]
+        self.counts = [int(c) for c in counts if c > 0]
+        self.offsets = [0] + np.cumsum(self.counts)[:-1].tolist() if self.counts else []
+        self.k = int(sum(self.counts))
+        self.pixel = np.empty(self.k, dtype=np.int64)
+        if self.k:
+            stride = spans.stride(width)
+            np.multiply(self.j0, width, out=self.pixel[:self.counts[0]])
+            self.pixel[:self.counts[0]] += self.i0
+            self._fill(self.pixel[None, :], stride)
+
+    def _fill(self, out: np.ndarray, step) -> None:
+        """Rows 1.. of ``out (ch, k)`` from row 0 (its first ``counts[0]``
+        columns): each row the previous one plus ``step`` (a scalar, or
+        ``(ch, p)`` per piece)."""
+        scalar = np.ndim(step) == 0
+        for t in range(1, len(self.counts)):
+            c, o = self.counts[t], self.offsets[t]
+            po = self.offsets[t - 1]
+            np.add(out[:, po:po + c], step if scalar else step[:, :c], out=out[:, o:o + c])
+
+    def expand(self, start: np.ndarray, step: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """``out (ch, k)``: the values ``start + d * step`` at the samples,
+        ``d`` the offset along the piece, for ``start``, ``step`` ``(ch, p)``
+        given per piece (at its first sample). Returns ``out``."""
+        if self.k:
+            out[:, :self.counts[0]] = start
+            self._fill(out, step)
+        return out
+
+    def spread(self, per_piece: np.ndarray) -> np.ndarray:
+        """``(k, ...)``: the value of each sample's piece, for ``per_piece (p, ...)``."""
+        return np.concatenate([per_piece[:c] for c in self.counts]) if self.k else per_piece[:0]
+
+    def offsets_along(self) -> np.ndarray:
+        """``(k,) int64``: each sample's offset along its piece."""
+        return np.repeat(np.arange(len(self.counts)), self.counts)
 
 
 class Fragments(NamedTuple):

@@ -316,6 +316,42 @@ def test_spans_describe_the_fragments():
     np.testing.assert_allclose(from_planes, bc, atol=1e-6)
 
 
+@pytest.mark.parametrize("piece", [1, 3, raster.PIECE])
+def test_sample_rows_lay_out_every_sample_of_the_runs_once(piece):
+    # Huge triangles give runs longer than a piece (cut into several pieces).
+    rng = np.random.default_rng(21)
+    tris = np.concatenate([random_triangles(rng, "general", 12), random_triangles(rng, "huge", 2),
+                           random_triangles(rng, "one_pixel_spans", 4)])
+    r = raster.Rasterizer(tris, W, H)
+    kinds = set()
+    for sp in r.spans():
+        kinds.add(sp.vertical)
+        sr = sp.rows(W, piece)
+        # Written out per run: (run, offset) -> pixel.
+        want = {(k, d): int(sp.first_pixel(W)[k] + d * sp.stride(W))
+                for k in range(len(sp.tri)) for d in range(int(sp.length[k]))}
+        run = sr.spread(sr.span)
+        off = sr.spread(sr.along) + sr.offsets_along()
+        got = {(int(k), int(d)): int(p) for k, d, p in zip(run, off, sr.pixel)}
+        assert sr.k == len(sr.pixel) == len(got) == len(want) == sp.n_samples
+        assert got == want
+        assert np.all((sr.length >= 1) & (sr.length <= piece))
+        assert np.all(np.diff(sr.length) <= 0)                      # longest first
+        assert sr.counts == [int(np.count_nonzero(sr.length > t)) for t in range(len(sr.counts))]
+        np.testing.assert_array_equal(sr.spread(sr.tri), sp.tri[run])
+        # A piece starts at its run's first pixel plus its offset.
+        np.testing.assert_array_equal(sr.j0 * W + sr.i0, sp.first_pixel(W)[sr.span] + sr.along * sp.stride(W))
+        # expand: start + d * step, per piece, for two channels.
+        start = rng.normal(size=(2, len(sr.span))).astype(np.float32)
+        step = rng.normal(size=(2, len(sr.span))).astype(np.float32)
+        values = sr.expand(start, step, np.empty((2, sr.k), np.float32))
+        d = sr.offsets_along()
+        piece_of = sr.spread(np.arange(len(sr.span)))
+        exact = start.astype(np.float64)[:, piece_of] + d * step.astype(np.float64)[:, piece_of]
+        np.testing.assert_allclose(values, exact, rtol=0, atol=1e-5 * max(piece, 1))
+    assert kinds == {False, True}
+
+
 def test_barycentrics_interpolate_vertex_positions():
     # bc @ vertices gives back the sample position (of the snapped triangle).
     rng = np.random.default_rng(2)

@@ -543,11 +543,11 @@ class _BandBaker:
             if cancelled.is_set():
                 break
             for code, part in self._parts(sp):
+                mode, tables = (self.mode, self.tables) if code is None else (MODES[code], self.tables[code])
                 sr = part.rows(n)
                 samples += sr.k
                 rgba = np.empty((sr.k, 4), dtype=np.float32)
-                self._shade(MODES[code] if code is not None else self.mode,
-                            self.tables if code is None else self.tables[code], sr, rgba)
+                self._shade(mode, tables, sr, rgba)
                 if owner_flat is None:
                     texels[sr.pixel] = rgba.reshape(-1).view(_TEXEL)
                     written = sr.k

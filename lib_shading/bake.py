@@ -58,8 +58,9 @@ bands where UVs overlap, plus O(triangles) (about 0.6 kB each), O(chunk)
 (about 30 MB per thread) and, in the margin fill, O(block of rows) per
 thread. Measured (``benchmarks/bench_raster.py``, tracemalloc, set-up
 included; the mapped coverage mask's 1 byte per texel is not seen and
-comes on top) at 2048^2 and 4096^2: 26.3 and 6.3 bytes per texel for the UV
-sphere, 25.7 and 6.3 for the torus in islands.
+comes on top) at 2048^2 and 4096^2: 25.3 and 6.1 bytes per texel for the UV
+sphere, 24.5 and 6.0 for the torus in islands (26.3 and 6.3, 25.7 and 6.3
+before the interpolation went offset by offset).
 """
 
 from __future__ import annotations

@@ -5,16 +5,21 @@
 
 For each mode it renders our image (the render target), and for each engine
 the same camera view with the reference material (reference_material.py):
-same resolution, Standard view transform, transparent film, box pixel filter
-of 1 px. It writes into DIR:
+same size, Standard view transform, transparent film, box pixel filter of
+1 px. The size is ``--size WxH``, ``--size full`` (the scene's own), or by
+default the scene's size scaled down to DEFAULT_LONG_SIDE px on its longer
+side. It writes into DIR:
 
 - ``ours_<mode>.exr``, ``<engine>_<mode>.exr``: the linear float images;
 - ``diff_<engine>_<mode>.png``: a heat map of the largest channel difference
   (black 0, through red and yellow, white at 4x the threshold);
-- ``sheet.png``: the labelled side-by-side sheet, composed with OpenImageIO;
+- ``sheet.png``: the labelled side-by-side sheet (sheet.py: text by Blender's
+  ``blf``, composed with OpenImageIO), with the figures of every pair and one
+  colour bar;
 - ``compare.json``: for each pair, RMSE, PSNR, max error and the fraction of
   compared object pixels over 0.016, from ``ImageBufAlgo.compare``, and the
-  seconds of every render.
+  seconds of every render; ``size`` and ``scene_size`` (w, h) and
+  ``sheet_layout`` (the sheet's boxes, see sheet.compose).
 
 Pixel filtering (see docs/compare.md): Cycles jitters its samples over the
 pixel, so silhouettes and creases are noisy at any sample count. The metrics
@@ -36,7 +41,7 @@ import bpy
 
 from ..lib_shading.lighting import ShadingError
 from ..lib_shading.render import edge_mask
-from . import images
+from . import images, sheet
 from .availability import NeedsSceneCamera
 from .reference_material import ReferenceSetup
 
@@ -45,6 +50,12 @@ ENGINES = ("cycles", "eevee")
 DEFAULT_SAMPLES = {"cycles": 64, "eevee": 16}
 #: Ours is supersampled s x s to the same box integral as the engines' 1 px box (docs/compare.md).
 DEFAULT_SUPERSAMPLE = 4
+#: The heat map's white: 4 x the threshold.
+HEAT_TOP = 4 * THRESHOLD
+ENGINE_LABELS = {"cycles": "Cycles", "eevee": "Eevee"}
+#: Without --size, compare renders the scene's size scaled down to this longer side (docs/compare.md).
+DEFAULT_LONG_SIDE = 640
+MAX_SIZE = 16384
 
 
 def engine_id(name: str) -> str:
@@ -248,8 +259,7 @@ def compared_mask(ours_result, ref: np.ndarray, mode: str, edges: np.ndarray | N
 def heat_map(ours: np.ndarray, ref: np.ndarray, threshold: float = THRESHOLD) -> np.ndarray:
     """``(h, w, 4)`` display-ready (sRGB-encoded) heat map of the largest channel error."""
     err = np.abs(np.asarray(ours[..., :3], np.float64) - np.asarray(ref[..., :3], np.float64)).max(axis=2)
-    t = np.clip(err / (4 * threshold), 0.0, 1.0)
-    rgb = np.stack([np.clip(3 * t, 0, 1), np.clip(3 * t - 1, 0, 1), np.clip(3 * t - 2, 0, 1)], axis=2)
+    rgb = sheet.heat_colours(err / (4 * threshold))
     cover = np.maximum(ours[..., 3], ref[..., 3]) > 0
     out = np.zeros(err.shape + (4,), np.float32)
     out[..., :3] = np.where(cover[..., None], rgb, 0.12)
@@ -258,38 +268,6 @@ def heat_map(ours: np.ndarray, ref: np.ndarray, threshold: float = THRESHOLD) ->
 
 
 # --------------------------------------------------------------------------- the sheet
-
-_FONT = {  # 3x5 bitmap glyphs, rows top to bottom
-    "A": "010101111101101", "B": "110101110101110", "C": "011100100100011", "D": "110101101101110",
-    "E": "111100110100111", "F": "111100110100100", "G": "011100101101011", "H": "101101111101101",
-    "I": "111010010010111", "J": "001001001101010", "K": "101101110101101", "L": "100100100100111",
-    "M": "101111111101101", "N": "110101101101101", "O": "010101101101010", "P": "110101110100100",
-    "Q": "010101101110011", "R": "110101110101101", "S": "011100010001110", "T": "111010010010010",
-    "U": "101101101101111", "V": "101101101101010", "W": "101101111111101", "X": "101101010101101",
-    "Y": "101101010010010", "Z": "111001010100111", "0": "111101101101111", "1": "010110010010111",
-    "2": "110001010100111", "3": "110001010001110", "4": "101101111001001", "5": "111100110001110",
-    "6": "011100111101111", "7": "111001010010010", "8": "111101111101111", "9": "111101111001110",
-    ".": "000000000000010", "%": "101001010100101", "-": "000000111000000", "=": "000111000111000",
-    ":": "000010000010000", "/": "001001010100100", "(": "010100100100010", ")": "010001001001010",
-    " ": "000000000000000", "_": "000000000000111", ",": "000000000010100", "+": "000010111010000",
-    "<": "001010100010001", ">": "100010001010100",
-}
-
-
-def text_image(text: str, scale: int = 2, color=(1.0, 1.0, 1.0)) -> np.ndarray:
-    """A line of text as ``(h, w, 4)`` float, row 0 at the top (3x5 bitmap font:
-    this OpenImageIO build has no FreeType for ``render_text``)."""
-    text = text.upper()
-    h, w = 5 * scale, max(len(text), 1) * 4 * scale
-    out = np.zeros((h, w, 4), np.float32)
-    for k, ch in enumerate(text):
-        bits = _FONT.get(ch, _FONT[" "])
-        g = np.array([int(b) for b in bits], bool).reshape(5, 3)
-        g = np.kron(g, np.ones((scale, scale), bool))
-        x = k * 4 * scale
-        out[:, x:x + 3 * scale][g] = (*color, 1.0)
-    return out
-
 
 def _display(rgba: np.ndarray, background=0.18) -> np.ndarray:
     """Linear premultiplied (row 0 at the bottom) -> sRGB over grey, row 0 at the top."""
@@ -300,61 +278,99 @@ def _display(rgba: np.ndarray, background=0.18) -> np.ndarray:
     return out[::-1]
 
 
-def compose_sheet(rows, path: str, write_atomic=None) -> None:
-    """``rows``: a list of (row label, [(tile label, top-first display (h, w, 4))...]).
-    Composed with OpenImageIO (``ImageBufAlgo.paste``) and written as PNG."""
-    import OpenImageIO as oiio
-    from OpenImageIO import ImageBufAlgo
+def _figures(m: dict, engine_label: str) -> list:
+    """The lines of figures under one difference tile."""
+    a = m["all_pixels"]
+    return [
+        f"over {m['threshold']:g}: {100 * m['fraction_over']:.2f} % ({m['over']} of {m['pixels']} px)",
+        f"RMSE {m['rmse']:.3g}   max {m['max_error']:.3g}",
+        f"pixels compared: {m['pixels']} interior of {a['pixels']} all",
+        f"all pixels: {100 * a['fraction_over']:.2f} % over, RMSE {a['rmse']:.3g}",
+        f"seconds: Shading Lab {m['seconds_ours']:.1f}, {engine_label} {m['seconds_engine']:.1f}",
+    ]
 
-    pad, label_h = 8, 16
-    tile_h = max(t.shape[0] for _, tiles in rows for _, t in tiles)
-    tile_w = max(t.shape[1] for _, tiles in rows for _, t in tiles)
-    ncols = max(len(tiles) for _, tiles in rows)
-    row_label_w = 4 * 2 * max(len(r) for r, _ in rows) + 2 * pad
-    W = row_label_w + ncols * (tile_w + pad) + pad
-    H = len(rows) * (tile_h + label_h + pad) + pad
-    sheet = oiio.ImageBuf(oiio.ImageSpec(W, H, 4, oiio.FLOAT))
-    ImageBufAlgo.fill(sheet, (0.08, 0.08, 0.08, 1.0))
 
-    def paste(arr, x, y):
-        buf = oiio.ImageBuf(oiio.ImageSpec(arr.shape[1], arr.shape[0], 4, oiio.FLOAT))
-        buf.set_pixels(oiio.ROI(0, arr.shape[1], 0, arr.shape[0], 0, 1, 0, 4), np.ascontiguousarray(arr, np.float32))
-        ImageBufAlgo.paste(sheet, x, y, 0, 0, buf)
+def _title(scene, params, objects, engines, samples, size, blend_path) -> list:
+    """The title block: what was compared, with which settings, on which Blender."""
+    p = params
+    names = [o.name for o in objects]
+    shown = ", ".join(names[:6]) + (f" and {len(names) - 6} more" if len(names) > 6 else "")
+    scene_name = os.path.basename(blend_path) if blend_path else f"scene {scene.name}"
+    engine_text = " and ".join(f"{ENGINE_LABELS[e]} ({samples[e]} samples)" for e in engines)
+    rgb = lambda c: "(" + ", ".join(f"{v:.2g}" for v in c) + ")"   # noqa: E731
+    settings = [
+        f"Ka {p.ka:g}, Kd {p.kd:g}, Ks {p.ks:g}, n {p.shininess:g}",
+        f"Cd {rgb(p.base_color)}, Cs {rgb(p.specular_color)}, Ia {rgb(p.ambient_color)}",
+        f"{p.specular_model.title()} specular", f"{p.normals.lower()} normals",
+        f"attenuation {p.attenuation.lower().replace('_', '-')}", f"{p.units.lower()} units",
+        f"{p.interpolation.lower()} interpolation", f"ours {p.supersample}x{p.supersample} supersampled",
+        f"{size[0]}x{size[1]} px", f"Blender {bpy.app.version_string}",
+    ]
+    return [
+        f"Shading Lab against {engine_text} · {scene_name} · object{'s' if len(names) != 1 else ''} {shown}",
+        settings,
+        [f"Figures over the interior object pixels (no silhouette or crease; FLAT: one face), "
+         f"\"all\" over every object pixel; threshold {THRESHOLD:g} on the largest channel difference"],
+    ]
 
-    for r, (row_label, tiles) in enumerate(rows):
-        y = pad + r * (tile_h + label_h + pad)
-        paste(text_image(row_label), pad, y + label_h + tile_h // 2)
-        for c, (label, tile) in enumerate(tiles):
-            x = row_label_w + c * (tile_w + pad)
-            paste(text_image(label[: max(tile_w // 8, 1)], 2, (0.9, 0.9, 0.6)), x, y)
-            paste(tile, x, y + label_h)
-    data = sheet.get_pixels(oiio.FLOAT)
-    rgba = np.ascontiguousarray(np.asarray(data)[::-1])          # to row 0 at the bottom, as write_rgba expects
-    # The sheet is already display-encoded: write it as 8-bit without re-encoding.
-    def writer(tmp):
-        out = oiio.ImageOutput.create(tmp)
-        spec = oiio.ImageSpec(W, H, 4, oiio.UINT8)
-        out.open(tmp, spec)
-        out.write_image(np.round(np.clip(rgba[::-1], 0, 1) * 255).astype(np.uint8))
-        out.close()
-    (write_atomic or (lambda p, f: f(p)))(path, writer)
+
+def colour_bar() -> "sheet.ColourBar":
+    return sheet.ColourBar(
+        top=HEAT_TOP, ticks=[k * THRESHOLD for k in range(int(round(HEAT_TOP / THRESHOLD)) + 1)],
+        caption=[f"Difference tiles: the largest channel difference |ours - reference| (linear), one scale "
+                 f"for the whole sheet, black 0 to white {HEAT_TOP:g} (4 x the threshold {THRESHOLD:g}) "
+                 f"and above; grey: no object"])
 
 
 # --------------------------------------------------------------------------- the job
 
+def scene_size(scene) -> tuple[int, int]:
+    """The scene's render size in pixels (resolution times percentage, as the render target uses it)."""
+    from ..lib_shading import camera as camera_mod
+
+    r = scene.render
+    return tuple(camera_mod.render_size(r.resolution_x, r.resolution_y, r.resolution_percentage))
+
+
+def default_size(full: tuple[int, int], long_side: int = DEFAULT_LONG_SIDE) -> tuple[int, int]:
+    """``full`` scaled down (aspect kept, never up) so that its longer side is at most ``long_side``."""
+    w, h = full
+    k = min(1.0, long_side / max(w, h))
+    return max(1, round(w * k)), max(1, round(h * k))
+
+
 def run_compare(context, params, engines, modes, out_dir, samples=None, supersample=None,
-                progress=None, write_atomic=None, log=None) -> dict:
-    """Render ours and each engine's reference for each mode; write the files; return compare.json's data."""
+                progress=None, write_atomic=None, log=None, size=None) -> dict:
+    """Render ours and each engine's reference for each mode at ``size`` ((w, h) px; None: the scene's);
+    write the files; return compare.json's data (with ``sheet_layout``: compose_sheet's boxes)."""
+    scene = context.scene
+    saved = _Saved()
+    full = scene_size(scene)
+    if size is not None and tuple(size) != full:
+        saved.set(scene.render, "resolution_x", int(size[0]))
+        saved.set(scene.render, "resolution_y", int(size[1]))
+        saved.set(scene.render, "resolution_percentage", 100)
+    try:
+        return _run_compare(context, params, engines, modes, out_dir, samples or {}, supersample,
+                            progress, write_atomic, log, full)
+    finally:
+        saved.restore()
+
+
+def _run_compare(context, params, engines, modes, out_dir, samples, supersample, progress, write_atomic, log,
+                 full) -> dict:
     from . import render as render_target
 
     write = write_atomic or (lambda p, f: f(p))
-    samples = samples or {}
+    samples = {e: int(samples.get(e, DEFAULT_SAMPLES[e])) for e in engines}
+    size = scene_size(context.scene)
     report = {"blender_version": bpy.app.version_string, "threshold": THRESHOLD, "modes": {}, "renders": [],
               "mask": "interior object pixels (1 px eroded); FLAT: interior face pixels",
-              "scene": bpy.data.filepath}
+              "scene": bpy.data.filepath, "size": list(size), "scene_size": list(full)}
     sheet_rows = []
     steps = len(modes) * (1 + len(engines))
     done = 0
+    p = objs = None
     for mode in modes:
         p = params.with_overrides(mode=mode, target="RENDER")
         p = p.with_overrides(supersample=int(supersample or DEFAULT_SUPERSAMPLE))
@@ -370,10 +386,10 @@ def run_compare(context, params, engines, modes, out_dir, samples=None, supersam
         if progress:
             progress(done / steps)
         edges = edge_mask(objs, camera, p.mode, p.normals)
-        tiles = [(f"ours {mode.lower()}", _display(ours.rgba))]
+        cells = [sheet.Cell(_display(ours.rgba))]
         entry = {}
         for engine in engines:
-            n = int(samples.get(engine, DEFAULT_SAMPLES[engine]))
+            n = samples[engine]
             ref, secs = engine_render(context, p, engine, "FORMULA", n)
             report["renders"].append({"what": f"{engine}_{mode.lower()}", "seconds": secs, "samples": n})
             write(os.path.join(out_dir, f"{engine}_{mode.lower()}.exr"), lambda tmp, a=ref: images.write_rgba(tmp, a))
@@ -387,8 +403,8 @@ def run_compare(context, params, engines, modes, out_dir, samples=None, supersam
             heat = heat_map(ours.rgba, ref)
             write(os.path.join(out_dir, f"diff_{engine}_{mode.lower()}.png"),
                   lambda tmp, a=heat: images.write_rgba(tmp, a, 8))
-            tiles.append((engine, _display(ref)))
-            tiles.append((f"diff {100 * metrics['fraction_over']:.1f}%", heat[::-1]))
+            cells.append(sheet.Cell(_display(ref)))
+            cells.append(sheet.Cell(heat[::-1], _figures(metrics, ENGINE_LABELS[engine])))
             done += 1
             if progress:
                 progress(done / steps)
@@ -396,9 +412,14 @@ def run_compare(context, params, engines, modes, out_dir, samples=None, supersam
                 log(f"{mode.lower()} vs {engine}: {100 * metrics['fraction_over']:.2f}% over {THRESHOLD}, "
                     f"RMSE {metrics['rmse']:.4g}, {secs:.2f} s")
         report["modes"][mode] = entry
-        sheet_rows.append((mode.lower(), tiles))
-    compose_sheet(sheet_rows, os.path.join(out_dir, "sheet.png"), write_atomic)
-    report["sheet"] = os.path.join(out_dir, "sheet.png")
+        sheet_rows.append((mode.title(), cells))
+    heads = ["Shading Lab"]
+    for engine in engines:
+        heads += [ENGINE_LABELS[engine], f"difference ({ENGINE_LABELS[engine]})"]
+    title = _title(context.scene, p, objs, engines, samples, size, bpy.data.filepath)
+    sheet_path = os.path.join(out_dir, "sheet.png")
+    report["sheet_layout"] = sheet.compose(sheet_path, title, heads, sheet_rows, colour_bar(), write_atomic)
+    report["sheet"] = sheet_path
     data = json.dumps(report, indent=2)
     write(os.path.join(out_dir, "compare.json"), lambda tmp: open(tmp, "w").write(data + "\n"))
     return report
@@ -415,7 +436,27 @@ def add_arguments(p):
     p.add_argument("--modes", default="flat,gouraud,phong", help="comma-separated: flat, gouraud, phong")
     p.add_argument("--samples", type=int, help="Cycles samples (default 64)")
     p.add_argument("--eevee-samples", type=int, help="Eevee samples (default 16)")
+    p.add_argument("--size", type=parse_size, metavar="WxH|full",
+                   help=f"render size for every renderer: WxH pixels, or 'full' for the scene's own size "
+                        f"(resolution x percentage); default: the scene's size scaled down to "
+                        f"{DEFAULT_LONG_SIDE} px on its longer side (docs/compare.md)")
     p.add_argument("--output", required=True, help="folder for the sheet, the images and compare.json")
+
+
+def parse_size(text: str):
+    """``--size``: 'full' -> "full"; 'WxH' -> (w, h) in pixels."""
+    import argparse
+
+    value = text.strip().lower()
+    if value == "full":
+        return "full"
+    try:
+        w, h = (int(v) for v in value.replace("×", "x").split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WxH (for example 640x360) or full, got {text!r}") from None
+    if not (1 <= w <= MAX_SIZE and 1 <= h <= MAX_SIZE):
+        raise argparse.ArgumentTypeError(f"width and height must be 1 to {MAX_SIZE} pixels, got {text!r}")
+    return w, h
 
 
 def run(args) -> int:
@@ -442,6 +483,16 @@ def run(args) -> int:
     params = cli.params_from_args(scene, args)
     if scene.camera is None:
         raise cli.CliError("the scene has no camera: compare renders the camera view")
+    full = scene_size(scene)
+    if args.size == "full":
+        size, why = full, "the scene's size"
+    elif args.size is not None:
+        size, why = args.size, "--size"
+    else:
+        size = default_size(full)
+        why = (f"the scene's {full[0]}x{full[1]} scaled to {DEFAULT_LONG_SIDE} px; --size full for the scene's size"
+               if size != full else "the scene's size")
+    print(f"shading_lab: comparing at {size[0]}x{size[1]} px ({why})", file=sys.stderr)
     os.makedirs(out_dir, exist_ok=True)
     samples = {}
     if args.samples:
@@ -450,8 +501,9 @@ def run(args) -> int:
         samples["eevee"] = args.eevee_samples
     report = run_compare(bpy.context, params, engines, modes, out_dir, samples, args.supersample,
                          progress=cli.progress_printer(), write_atomic=cli.write_atomic,
-                         log=lambda msg: print(f"shading_lab: {msg}", file=sys.stderr))
-    print(f"shading_lab: compared {', '.join(m.lower() for m in modes)} with {', '.join(engines)} -> {report['sheet']}")
+                         log=lambda msg: print(f"shading_lab: {msg}", file=sys.stderr), size=size)
+    print(f"shading_lab: compared {', '.join(m.lower() for m in modes)} with {', '.join(engines)} "
+          f"at {size[0]}x{size[1]} px -> {report['sheet']}")
     return 0
 
 
@@ -469,6 +521,9 @@ class SHADINGLAB_OT_compare(NeedsSceneCamera, bpy.types.Operator):
                                         description="Where the sheet, images and compare.json go")
     engines: bpy.props.StringProperty(name="Engines", default="eevee,cycles")
     modes: bpy.props.StringProperty(name="Modes", default="flat,gouraud,phong")
+    full_size: bpy.props.BoolProperty(
+        name="Full Size", default=False,
+        description=f"Render at the scene's own size; off: scaled down to {DEFAULT_LONG_SIDE} px on the longer side")
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
@@ -485,8 +540,10 @@ class SHADINGLAB_OT_compare(NeedsSceneCamera, bpy.types.Operator):
             engines = [e.strip() for e in self.engines.split(",") if e.strip()]
             modes = [m.strip().upper() for m in self.modes.split(",") if m.strip()]
             os.makedirs(bpy.path.abspath(self.directory), exist_ok=True)
+            full = scene_size(context.scene)
             report = run_compare(context, params, engines, modes, bpy.path.abspath(self.directory),
-                                 progress=lambda f: wm.progress_update(int(100 * f)))
+                                 progress=lambda f: wm.progress_update(int(100 * f)),
+                                 size=full if self.full_size else default_size(full))
         except ShadingError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}

@@ -5,21 +5,34 @@ Run by `make demo` (through the `blender` stand-in, or a real Blender):
     blender -b --python examples/demo.py -- OUT_DIR
 
 It builds a scene (a UV sphere and Suzanne, a point light, a camera), shades
-both objects Flat and Gouraud into vertex colours, and writes under OUT_DIR:
-demo.blend (the scene with the results) and demo-report.json (what was done).
+both objects Flat and Gouraud into vertex colours, then compares the camera
+view in Flat, Gouraud and Phong with Cycles, and writes under OUT_DIR:
+
+- demo-sheet.png: the comparison sheet (open this first);
+- demo.blend: the scene with the results;
+- demo-report.json: what was done;
+- demo-compare/: the comparison's images and compare.json.
+
+    blender -b --python examples/demo.py -- OUT_DIR [--size WxH|full]
+
+``--size`` is the comparison's render size, as for ``compare``: by default the
+scene's 1920x1080 scaled down to compare's default (640x360).
 """
 
 import importlib
 import json
 import math
 import os
+import shutil
 import sys
+import time
 
 import bpy
 from mathutils import Vector
 
 ext = importlib.import_module("bl_ext.user_default.shading_lab")
 shade = importlib.import_module(ext.__name__ + ".addon.shade")
+compare = importlib.import_module(ext.__name__ + ".addon.compare")
 
 
 def build_scene():
@@ -44,7 +57,25 @@ def build_scene():
     return scene, [sphere, monkey]
 
 
-def main(out_dir):
+def compare_sheet(scene, out_dir, size_arg):
+    """Flat, Gouraud and Phong against Cycles; returns (sheet path, compare.json data)."""
+    full = compare.scene_size(scene)
+    size = full if size_arg == "full" else (size_arg or compare.default_size(full))
+    folder = os.path.abspath(os.path.join(out_dir, "demo-compare"))
+    os.makedirs(folder, exist_ok=True)
+    print(f"demo: comparing flat, gouraud, phong with Cycles at {size[0]}x{size[1]} px "
+          f"(the scene is {full[0]}x{full[1]}; --size full for that)")
+    t0 = time.perf_counter()
+    report = compare.run_compare(bpy.context, scene.shading_lab.to_params(), ["cycles"],
+                                 ["FLAT", "GOURAUD", "PHONG"], folder, size=size,
+                                 log=lambda msg: print(f"demo: {msg}"))
+    sheet = os.path.abspath(os.path.join(out_dir, "demo-sheet.png"))
+    shutil.copyfile(report["sheet"], sheet)
+    print(f"demo: comparison took {time.perf_counter() - t0:.1f} s")
+    return sheet, report
+
+
+def main(out_dir, size_arg=None):
     os.makedirs(out_dir, exist_ok=True)
     scene, objects = build_scene()
     runs = []
@@ -57,14 +88,24 @@ def main(out_dir):
             print(f"demo: {obj.name:8s} {mode:8s} {result.triangles:6d} triangles "
                   f"{result.seconds['total'] * 1000:7.1f} ms -> {result.output}")
     blend = os.path.abspath(os.path.join(out_dir, "demo.blend"))
-    bpy.ops.wm.save_as_mainfile(filepath=blend, copy=True)
+    bpy.ops.wm.save_as_mainfile(filepath=blend)   # not a copy: the sheet's title names demo.blend
+    sheet, cmp = compare_sheet(scene, out_dir, size_arg)
     report = os.path.abspath(os.path.join(out_dir, "demo-report.json"))
     with open(report, "w", encoding="utf-8") as f:
-        json.dump({"blender_version": bpy.app.version_string, "runs": runs}, f, indent=2)
+        json.dump({"blender_version": bpy.app.version_string, "runs": runs,
+                   "compare": {"size": cmp["size"], "sheet": sheet,
+                               "report": os.path.join(os.path.dirname(cmp["sheet"]), "compare.json")}},
+                  f, indent=2)
     print(f"demo: wrote {blend}")
     print(f"demo: wrote {report}")
+    print(f"demo: wrote {sheet}   <- open this first")
 
 
 if __name__ == "__main__":
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
-    main(argv[0] if argv else "out")
+    size = None
+    if "--size" in argv:
+        k = argv.index("--size")
+        size = compare.parse_size(argv[k + 1])
+        del argv[k:k + 2]
+    main(argv[0] if argv else "out", size)

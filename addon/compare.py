@@ -421,7 +421,11 @@ def _run_compare(context, params, engines, modes, out_dir, samples, supersample,
     report["sheet_layout"] = sheet.compose(sheet_path, title, heads, sheet_rows, colour_bar(), write_atomic)
     report["sheet"] = sheet_path
     data = json.dumps(report, indent=2)
-    write(os.path.join(out_dir, "compare.json"), lambda tmp: open(tmp, "w").write(data + "\n"))
+
+    def write_json(tmp):
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(data + "\n")
+    write(os.path.join(out_dir, "compare.json"), write_json)
     return report
 
 

@@ -108,15 +108,24 @@ class Text:
 
 
 def wrap(parts: list, size: int, width: int, sep: str = " · ") -> list:
-    """Join ``parts`` with ``sep`` into as few lines as fit ``width`` px."""
+    """Join ``parts`` with ``sep`` into as few lines as fit ``width`` px; a part wider than a line is
+    broken between words."""
     lines, line = [], ""
     for part in parts:
         trial = part if not line else line + sep + part
-        if line and text_width(trial, size) > width:
-            lines.append(line)
-            line = part
-        else:
+        if text_width(trial, size) <= width:
             line = trial
+            continue
+        if line:
+            lines.append(line)
+        line = ""
+        for word in part.split(" "):
+            trial = word if not line else line + " " + word
+            if line and text_width(trial, size) > width:
+                lines.append(line)
+                line = word
+            else:
+                line = trial
     if line:
         lines.append(line)
     return lines
@@ -200,7 +209,7 @@ def compose(path: str, title: list, heads: list, rows: list, bar: ColourBar | No
     y = PAD
     for k, line in enumerate(title):
         size, role = (TITLE_SIZE, "title") if k == 0 else (SUBTITLE_SIZE, "subtitle")
-        for part in (wrap(line, size, W - 2 * PAD) if isinstance(line, list) else [line]):
+        for part in wrap(line if isinstance(line, list) else [line], size, W - 2 * PAD):
             texts.append(Text(part, PAD, y, size, role))
             y += _metrics(size)[1]
     y += GAP
@@ -224,7 +233,7 @@ def compose(path: str, title: list, heads: list, rows: list, bar: ColourBar | No
     if bar is not None:
         y += GAP
         for line in bar.caption:
-            for part in (wrap(line, FIGURE_SIZE, W - 2 * PAD) if isinstance(line, list) else [line]):
+            for part in wrap(line if isinstance(line, list) else [line], FIGURE_SIZE, W - 2 * PAD):
                 texts.append(Text(part, PAD, y, FIGURE_SIZE, "scale"))
                 y += line_f
         y += 6

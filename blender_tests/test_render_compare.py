@@ -30,7 +30,7 @@ SS, SPP = 4, 64
 def mods(extension):
     import importlib
 
-    for name in ("render", "compare", "images", "reference_material"):
+    for name in ("render", "compare", "images", "reference_material", "sheet"):
         importlib.import_module(f"{extension.__name__}.addon.{name}")
     return extension.addon
 
@@ -209,6 +209,92 @@ def test_render_target_cli_writes_exr_and_png_top_row_first(mods, empty_scene, t
     assert not (tmp_path / "x.jpg").exists()
 
 
+def _sheet_pixels(mods, path):
+    """The sheet PNG as (H, W, 4) float, row 0 at the top, as the layout boxes count rows."""
+    return mods.images.read_rgba(str(path))[::-1]
+
+
+def _check_sheet(mods, px, layout):
+    """Every text box holds drawn text; everything outside the boxes is the background."""
+    H, W = px.shape[:2]
+    assert layout["size"] == [W, H]
+    bg = np.round(np.array(mods.sheet.BACKGROUND[:3]) * 255) / 255
+    is_bg = np.all(np.abs(px[..., :3] - bg) < 0.5 / 255, axis=2)
+    covered = np.zeros((H, W), bool)
+    boxes = [t["box"] for t in layout["texts"]] + list(layout["tiles"].values()) + [layout["colour_bar"]]
+    for x, y, w, h in boxes:
+        assert 0 <= x and 0 <= y and x + w <= W and y + h <= H, (x, y, w, h, W, H)
+        covered[y:y + h, x:x + w] = True
+    for t in layout["texts"]:
+        x, y, w, h = t["box"]
+        ink = ~is_bg[y:y + h, x:x + w]
+        assert ink.any(), t
+        # The text spans its box: ink near both ends (not a stub or a white bar).
+        cols = np.flatnonzero(ink.any(axis=0))
+        assert cols[0] <= 6 and cols[-1] >= w - 8, (t, cols[0], cols[-1])
+        assert ink.mean() < 0.6, t                      # glyphs, not a filled bar
+    assert is_bg[~covered].all(), np.argwhere(~is_bg & ~covered)[:5]
+    # No two text boxes overlap, and no text box overlaps a tile.
+    tboxes = [t["box"] for t in layout["texts"]]
+    for i, a in enumerate(tboxes):
+        for b in tboxes[i + 1:] + list(layout["tiles"].values()):
+            assert a[0] + a[2] <= b[0] or b[0] + b[2] <= a[0] or a[1] + a[3] <= b[1] or b[1] + b[3] <= a[1], (a, b)
+
+
+@pytest.mark.parametrize("tile", [(60, 100), (900, 1600)])
+def test_sheet_layout_tiles_where_they_should_be_and_text_in_every_box(mods, empty_scene, tmp_path, tile):
+    """Synthetic tiles of known colours: each lands in its box (scaled, aspect kept), the labels and
+    figures are drawn in their boxes at the same size whatever the tile size, and the sheet stays within
+    about MAX_WIDTH for five large columns."""
+    h0, w0 = tile
+    rng = np.random.default_rng(1)
+    colours = rng.uniform(0.3, 1.0, (3, 5, 3))
+    rows = []
+    for r in range(3):
+        cells = []
+        for c in range(5):
+            img = np.ones((h0, w0, 4), np.float32)
+            img[..., :3] = colours[r, c]
+            figures = [f"over 0.016: {r}.{c}0 %", "RMSE 0.0012   max 0.034", "seconds: Shading Lab 1.0"] \
+                if c in (2, 4) else []
+            cells.append(mods.sheet.Cell(img, figures))
+        rows.append((["Flat", "Gouraud", "Phong"][r], cells))
+    heads = ["Shading Lab", "Cycles", "difference (Cycles)", "Eevee", "difference (Eevee)"]
+    title = ["Shading Lab against Cycles and Eevee", ["Ka 0.1, Kd 0.7", "Blender " + bpy.app.version_string]]
+    path = tmp_path / "sheet.png"
+    layout = mods.sheet.compose(str(path), title, heads, rows, mods.compare.colour_bar())
+    px = _sheet_pixels(mods, path)
+    _check_sheet(mods, px, layout)
+    W, H = layout["size"]
+    assert W <= mods.sheet.MAX_WIDTH
+    boxes = layout["tiles"]
+    tw, th = boxes["0,0"][2:]
+    assert abs(tw / th - w0 / h0) < 0.02
+    if w0 < mods.sheet.MIN_TILE_WIDTH:
+        assert tw % w0 == 0 and tw >= mods.sheet.MIN_TILE_WIDTH - w0    # enlarged by whole pixels
+    else:
+        assert W >= 0.9 * mods.sheet.MAX_WIDTH and tw < w0              # shrunk to fit
+    for r in range(3):
+        for c in range(5):
+            x, y, w, h = boxes[f"{r},{c}"]
+            assert (w, h) == (tw, th)
+            inside = px[y:y + h, x:x + w, :3]
+            np.testing.assert_allclose(inside, np.broadcast_to(colours[r, c], inside.shape), atol=1.5 / 255)
+            if c:   # columns left to right, rows top to bottom
+                assert x > boxes[f"{r},{c - 1}"][0] + tw
+            if r:
+                assert y > boxes[f"{r - 1},{c}"][1] + th
+    # Labels: every head, row head and figure is there, at a fixed font size (same box height for any tile).
+    texts = {t["text"]: t for t in layout["texts"]}
+    for label in heads + ["Flat", "Gouraud", "Phong", "over 0.016: 2.40 %", "≥ 0.064", "0.032"]:
+        assert label in texts, label
+    assert texts["RMSE 0.0012   max 0.034"]["box"][3] == texts["over 0.016: 1.20 %"]["box"][3] >= 18
+    # Figures sit under their difference tile, heads over their column.
+    fx, fy = texts["over 0.016: 1.40 %"]["box"][:2]
+    assert fx == boxes["1,4"][0] - 2 and fy >= boxes["1,4"][1] + th
+    assert texts["Eevee"]["box"][0] == boxes["0,3"][0] - 2 and texts["Eevee"]["box"][1] < boxes["0,3"][1]
+
+
 def test_compare_command_writes_sheet_heat_maps_and_json(mods, empty_scene, tmp_path):
     scenes.sphere_scene()
     _size(empty_scene, 48, 48)
@@ -216,17 +302,56 @@ def test_compare_command_writes_sheet_heat_maps_and_json(mods, empty_scene, tmp_
     bpy.ops.wm.save_as_mainfile(filepath=str(scene_file), copy=True)
     out = tmp_path / "cmp"
     proc = run_blender("--command", "shading_lab", "compare", scene_file, "--engines", "cycles",
-                       "--modes", "flat,phong", "--output", out)
+                       "--modes", "flat,phong", "--size", "40x30", "--output", out)
     assert proc.returncode == 0, proc.stderr
+    assert "comparing at 40x30 px (--size)" in proc.stderr
     data = json.loads((out / "compare.json").read_text())
+    assert data["size"] == [40, 30] and data["scene_size"] == [48, 48]
+    objects = None
     for mode in ("FLAT", "PHONG"):
         m = data["modes"][mode]["cycles"]
         assert {"rmse", "psnr", "max_error", "fraction_over", "pixels", "all_pixels"} <= set(m)
         assert m["fraction_over"] <= 0.01, m
         assert (out / f"diff_cycles_{mode.lower()}.png").is_file()
-        assert (out / f"ours_{mode.lower()}.exr").is_file() and (out / f"cycles_{mode.lower()}.exr").is_file()
+        ours = mods.images.read_rgba(str(out / f"ours_{mode.lower()}.exr"))
+        ref = mods.images.read_rgba(str(out / f"cycles_{mode.lower()}.exr"))
+        assert ours.shape == ref.shape == (30, 40, 4)
+        # compare.json's "all_pixels" means: over every pixel either image covers, the largest channel error.
+        objects = (ours[..., 3] > 0) | (ref[..., 3] > 0)
+        err = np.abs(ours[..., :3] - ref[..., :3])[objects]
+        a = m["all_pixels"]
+        assert a["pixels"] == int(objects.sum()) and m["pixels"] <= a["pixels"]
+        assert a["fraction_over"] == pytest.approx(np.mean(err.max(axis=1) > THRESH), abs=1e-9)
+        assert a["rmse"] == pytest.approx(np.sqrt(np.mean(err ** 2)), rel=1e-4)
+        assert a["max_error"] == pytest.approx(err.max(), rel=1e-4)
     assert all(r["seconds"] > 0 for r in data["renders"]) and len(data["renders"]) == 4
-    sheet = mods.images.read_rgba(str(out / "sheet.png"))
-    assert sheet.shape[1] > 3 * 48 and sheet.shape[0] > 2 * 48
-    proc = run_blender("--command", "shading_lab", "compare", scene_file, "--engines", "prman", "--output", out)
-    assert proc.returncode == 1 and "unknown engine" in error_lines(proc.stderr)[0]
+    # The sheet: its layout holds, and it says what compare.json says.
+    layout = data["sheet_layout"]
+    _check_sheet(mods, _sheet_pixels(mods, out / "sheet.png"), layout)
+    texts = [t["text"] for t in layout["texts"]]
+    phong = data["modes"]["PHONG"]["cycles"]
+    assert f"RMSE {phong['rmse']:.3g}   max {phong['max_error']:.3g}" in texts
+    assert f"pixels compared: {phong['pixels']} interior of {phong['all_pixels']['pixels']} all" in texts
+    assert {"Shading Lab", "Cycles", "difference (Cycles)", "Flat", "Phong"} <= set(texts)
+    assert any(bpy.app.version_string in t for t in texts) and any("40x30 px" in t for t in texts)
+    assert len(layout["tiles"]) == 6
+    for args, message in ((("--engines", "prman"), "unknown engine"), (("--size", "0x30"), "--size"),
+                          (("--size", "big"), "--size")):
+        proc = run_blender("--command", "shading_lab", "compare", scene_file, *args, "--output", out)
+        assert proc.returncode == 1 and message in error_lines(proc.stderr)[0], proc.stderr
+
+
+def test_compare_size_is_put_back_and_default_size_keeps_the_aspect(mods, empty_scene, tmp_path):
+    scenes.sphere_scene()
+    r = empty_scene.render
+    r.resolution_x, r.resolution_y, r.resolution_percentage = 1920, 1080, 50
+    assert mods.compare.scene_size(empty_scene) == (960, 540)
+    assert mods.compare.default_size((1920, 1080)) == (640, 360)
+    assert mods.compare.default_size((1080, 1920)) == (360, 640)
+    assert mods.compare.default_size((300, 200)) == (300, 200)              # never enlarged
+    params = empty_scene.shading_lab.to_params()
+    report = mods.compare.run_compare(bpy.context, params, ["cycles"], ["PHONG"], str(tmp_path),
+                                      samples={"cycles": 16}, size=(32, 18))
+    assert report["size"] == [32, 18] and report["scene_size"] == [960, 540]
+    assert mods.images.read_rgba(str(tmp_path / "ours_phong.exr")).shape == (18, 32, 4)
+    assert (r.resolution_x, r.resolution_y, r.resolution_percentage) == (1920, 1080, 50)

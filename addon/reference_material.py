@@ -11,7 +11,10 @@ of strength 1 whose colour is spec 1 built from:
 - ``P``: the Geometry node's Position; for FLAT, the face centre (mean of
   its vertices, as ``MeshPolygon.center``) from a face attribute;
 - ``V``: the Geometry node's Incoming (towards the camera for camera rays;
-  the camera's +Z for an orthographic camera), as spec 3;
+  the camera's +Z for an orthographic camera), as spec 3; for FLAT with a
+  perspective camera, towards the camera from the face centre (spec 5: the
+  whole model is evaluated at the centre), from a Combine XYZ driven by the
+  camera;
 - light positions and directions: Combine XYZ nodes driven by the light
   objects (world location, world +Z axis), so moving a light updates the
   reference; colours (Il, with the chosen units) are set when it is built.
@@ -116,8 +119,8 @@ class _Nodes:
         return n.outputs[0]
 
 
-def _formula_tree(mat, params, lights, light_objs, flat: bool):
-    """Build spec 1 into ``mat``'s node tree (Emission)."""
+def _formula_tree(mat, params, lights, light_objs, flat: bool, camera=None):
+    """Build spec 1 into ``mat``'s node tree (Emission). ``camera``: the scene camera object (FLAT's V)."""
     tree = mat.node_tree
     tree.nodes.clear()
     b = _Nodes(tree)
@@ -133,6 +136,8 @@ def _formula_tree(mat, params, lights, light_objs, flat: bool):
         b.links.new(an.outputs["Vector"], tn.inputs["Vector"])
         sign = b.math("SUBTRACT", 1.0, b.math("MULTIPLY", geo.outputs["Backfacing"], 2.0))
         N = b.vmath("SCALE", b.vmath("NORMALIZE", tn.outputs["Vector"]), scale=sign)
+        if camera is not None and camera.data.type != "ORTHO":
+            V = b.vmath("NORMALIZE", b.vmath("SUBTRACT", b.driven_vec(camera, "LOC"), P))
     else:
         P = geo.outputs["Position"]
         N = geo.outputs["Normal"]
@@ -265,7 +270,7 @@ class ReferenceSetup:
         self.material = mat
         self._undo.append(lambda: bpy.data.materials.remove(mat))
         if self.kind == "FORMULA":
-            _formula_tree(mat, params, lights, lobjs, flat)
+            _formula_tree(mat, params, lights, lobjs, flat, scene.camera)
         else:
             _physical_tree(mat, params)
             for obj in lobjs:

@@ -117,6 +117,21 @@ def test_flat_matches_cycles_flat_shaded_node_reference(mods, empty_scene):
     print("flat suzanne vs cycles", m)
 
 
+def test_flat_highlight_is_evaluated_at_the_face_centre_in_both(mods, empty_scene):
+    """FLAT on a coarse sphere with a sharp highlight: the reference's V runs from the face centre to the
+    camera, as ours (spec 5), so a face under the highlight has one colour in both: the interior pixels
+    agree to float rounding (measured 3e-7; a per-pixel V in the reference left 5e-3 here)."""
+    scenes.sphere_scene(segments=12, rings=6)
+    _size(empty_scene, 160, 160)
+    s = empty_scene.shading_lab
+    s.ka, s.kd, s.ks, s.shininess = 0.1, 0.6, 0.6, 40.0
+    res, params = _ours(mods, bpy.context, mode="FLAT")
+    ref, _ = mods.compare.engine_render(bpy.context, params, "cycles", "FORMULA", samples=16)
+    m = _check(mods, res, ref, "FLAT", limit=0.0)
+    assert m["max_error"] < 1e-4, m
+    print("flat highlight vs cycles", m)
+
+
 def test_physical_diffuse_matches_cycles_diffuse_bsdf(mods, empty_scene):
     """Sun (strength 3) and point light (1000 W) at radius 0, no bounces, convex
     sphere: RMSE over object pixels <= 1% of the object's mean value. Factors

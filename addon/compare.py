@@ -342,7 +342,7 @@ def default_size(full: tuple[int, int], long_side: int = DEFAULT_LONG_SIDE) -> t
 def run_compare(context, params, engines, modes, out_dir, samples=None, supersample=None,
                 progress=None, write_atomic=None, log=None, size=None) -> dict:
     """Render ours and each engine's reference for each mode at ``size`` ((w, h) px; None: the scene's);
-    write the files; return compare.json's data (with ``sheet_layout``: compose_sheet's boxes)."""
+    write the files; return compare.json's data (with ``sheet_layout``: sheet.compose's boxes)."""
     scene = context.scene
     saved = _Saved()
     full = scene_size(scene)

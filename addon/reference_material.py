@@ -266,7 +266,8 @@ class ReferenceSetup:
         flat = params.mode == "FLAT" and self.kind == "FORMULA"
         mat = bpy.data.materials.new(MATERIAL_NAME)
         mat[blender_io.OWNED_KEY] = "material"
-        mat.use_nodes = True
+        if mat.node_tree is None:          # Blender 4.5; from 5.0 a material always has its node tree
+            mat.use_nodes = True
         self.material = mat
         self._undo.append(lambda: bpy.data.materials.remove(mat))
         if self.kind == "FORMULA":

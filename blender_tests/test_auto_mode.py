@@ -125,7 +125,7 @@ def render_of(mode, **kwargs):
     return image_pixels("ShadingLab Render").copy()
 
 
-def test_render_auto_takes_each_pixel_from_one_method_within_tolerance(coarse_sphere, empty_scene):
+def test_render_auto_takes_each_pixel_from_one_method_within_tolerance(coarse_sphere, empty_scene, extension):
     tol = 0.05
     empty_scene.render.resolution_x = empty_scene.render.resolution_y = 160
     empty_scene.render.resolution_percentage = 100
@@ -138,8 +138,10 @@ def test_render_auto_takes_each_pixel_from_one_method_within_tolerance(coarse_sp
     renders = {mode: render_of(mode) for mode in ("FLAT", "GOURAUD", "PHONG")}
     covered = renders["PHONG"][..., 3] > 0
     assert np.array_equal(got[..., 3] > 0, covered) and covered.mean() > 0.1
-    # Every pixel is exactly that of one of the three renders (one sample per pixel: one face).
-    same = [np.all(got == r, axis=2) for r in renders.values()]
+    # Every pixel is that of one of the three renders (one sample per pixel: one face),
+    # to the rounding of sums that BLAS adds in another order over other blocks of pixels.
+    rtol = extension.lib_shading.tolerances.REORDERED_SUM_RTOL
+    same = [np.all(np.isclose(got, r, rtol=rtol, atol=0), axis=2) for r in renders.values()]
     assert np.all(np.logical_or.reduce(same)[covered])
     not_phong = covered & ~same[2]
     assert not_phong.any()

@@ -19,10 +19,23 @@ MIN_NORMAL_LENGTH = 1e-20
 #: roughly ``CHUNK_POINTS * 40 * 4`` bytes of float32 temporaries.
 CHUNK_POINTS = 1 << 18
 
+#: Relative tolerance between two computations of one colour that add the same
+#: float32 terms in another order: a different chunk size, thread count or
+#: CPU. The lighting kernel forms each colour as a matrix product (one
+#: non-negative term per light and lobe, plus ambient), and BLAS picks its
+#: kernel, and so its order of summation, by CPU (AVX-512, AVX2 ...) and by
+#: the shape of the block. A sum of m non-negative float32 terms in two
+#: orders differs by at most 2 (m - 1) u of its value (u = 2**-24); 2e-6
+#: covers m = 17 (ambient, then diffuse and specular for 8 lights). The
+#: result is therefore equal under chunking and threads to this tolerance,
+#: not bit for bit.
+REORDERED_SUM_RTOL = 2e-6
+
 __all__ = [
     "DEGENERATE_AREA_REL",
     "MIN_DISTANCE",
     "ZERO_NORMAL_REL",
     "MIN_NORMAL_LENGTH",
     "CHUNK_POINTS",
+    "REORDERED_SUM_RTOL",
 ]

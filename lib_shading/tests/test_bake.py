@@ -16,6 +16,7 @@ import pytest
 from lib_shading import bake, pipelines, raster, scanline
 from lib_shading.geometry import Mesh
 from lib_shading.lighting import Light, Material, ShadeOptions, ShadingError, Viewer, shade_points
+from lib_shading.tolerances import REORDERED_SUM_RTOL
 
 TOL_PHONG = 1e-4     # float32 kernel against the float64 formula below
 TOL_GOURAUD = 1e-5   # float32 interpolation of float32 corner colours
@@ -544,11 +545,15 @@ def test_progress_runs_from_zero_to_one_and_can_cancel():
 
 
 def test_threads_and_chunk_sizes_do_not_change_the_image():
+    # The coverage (alpha) is exact integer work: the same bits. The colours
+    # are sums that BLAS adds in an order of its choosing, which depends on
+    # the CPU and on the block's shape: equal to REORDERED_SUM_RTOL.
     mesh = uv_sphere(16, 8)
     ref, _ = bake_it(mesh, resolution=96, margin=3, threads=1)
     for threads, chunk in ((2, bake.CHUNK_SAMPLES), (3, 50), (1, 1)):
         got, _ = bake_it(mesh, resolution=96, margin=3, threads=threads, chunk_samples=chunk)
-        np.testing.assert_array_equal(got, ref)
+        np.testing.assert_array_equal(got[..., 3], ref[..., 3])
+        np.testing.assert_allclose(got[..., :3], ref[..., :3], rtol=REORDERED_SUM_RTOL, atol=0)
 
 
 def test_peak_memory_stays_within_64_bytes_per_texel():

@@ -7,6 +7,7 @@ import pytest
 
 from lib_shading import bake, raster
 from lib_shading.lighting import ShadingError
+from lib_shading.tolerances import REORDERED_SUM_RTOL
 
 from test_bake import LIGHTS, MATERIAL, VIEWER, two_faces, uv_sphere
 
@@ -23,11 +24,13 @@ def owner_face(mesh, n):
 
 
 @pytest.mark.parametrize("code", [0, 1, 2])
-def test_one_method_everywhere_is_that_mode_exactly(code):
+def test_one_method_everywhere_is_that_mode(code):
     mesh = uv_sphere(16, 8)
     fixed, _ = bake_it(mesh, bake.MODES[code], margin=4)
     mixed, stats = bake_it(mesh, bake.MIXED, margin=4, face_modes=np.full(mesh.n_faces, code))
-    np.testing.assert_array_equal(mixed, fixed)
+    # Coverage is exact; colours are BLAS sums over other blocks of texels.
+    np.testing.assert_array_equal(mixed[..., 3], fixed[..., 3])
+    np.testing.assert_allclose(mixed, fixed, rtol=REORDERED_SUM_RTOL, atol=0)
     assert stats.mode == bake.MIXED
     assert stats.mode_texels[bake.MODES[code]] == stats.covered
     assert sum(stats.mode_texels.values()) == stats.covered
@@ -45,7 +48,7 @@ def test_random_mix_takes_each_texel_from_its_faces_method(threads):
     assert np.array_equal(covered, mixed[..., 3] == 1.0)
     method = modes[np.maximum(face, 0)]
     want = np.choose(method[..., None], images)
-    np.testing.assert_array_equal(mixed[covered], want[covered])
+    np.testing.assert_allclose(mixed[covered], want[covered], rtol=REORDERED_SUM_RTOL, atol=0)
     assert not mixed[~covered].any()
     counts = np.bincount(method[covered], minlength=3)
     assert stats.mode_texels == {"FLAT": counts[0], "GOURAUD": counts[1], "PHONG": counts[2]}

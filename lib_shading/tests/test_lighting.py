@@ -11,6 +11,7 @@ import pytest
 from lib_shading import lighting
 from lib_shading.lighting import (Light, Material, ShadeOptions, ShadingError, Viewer,
                                   physical_light_color, shade_points, spot_mask)
+from lib_shading.tolerances import REORDERED_SUM_RTOL
 from conftest import rotation
 from reference_model import material_kwargs, reference_point
 
@@ -388,7 +389,8 @@ def test_chunking_does_not_change_the_result():
     viewer = Viewer("PERSPECTIVE", position=(0, -3, 1))
     a = shade_points(points, normals, None, m, lights, viewer, ShadeOptions(chunk=1000))
     b = shade_points(points, normals, None, m, lights, viewer, ShadeOptions(chunk=7))
-    np.testing.assert_array_equal(a, b)
+    # Other chunks are other BLAS shapes: the same sums in another order.
+    np.testing.assert_allclose(a, b, rtol=REORDERED_SUM_RTOL, atol=0)
 
 
 # --- robustness: never NaN or Inf ----------------------------------------------------

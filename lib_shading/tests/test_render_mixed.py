@@ -7,6 +7,7 @@ import pytest
 from lib_shading import analytic, bench_sweep
 from lib_shading.lighting import ShadingError
 from lib_shading.render import MIXED, MODES, RenderSettings, SceneObject, render
+from lib_shading.tolerances import REORDERED_SUM_RTOL
 
 
 def _render(sc, mode, face_modes=None, size=64, supersample=1):
@@ -16,11 +17,13 @@ def _render(sc, mode, face_modes=None, size=64, supersample=1):
 
 
 @pytest.mark.parametrize("code", [0, 1, 2])
-def test_one_method_everywhere_is_that_mode_exactly(code):
+def test_one_method_everywhere_is_that_mode(code):
     sc = analytic.make_scene("sphere", 12)
     fixed = _render(sc, MODES[code], supersample=2)
     mixed = _render(sc, MIXED, np.full(sc.mesh.n_faces, code), supersample=2)
-    np.testing.assert_array_equal(mixed.rgba, fixed.rgba)
+    # Coverage is exact; colours are BLAS sums over other blocks of samples.
+    np.testing.assert_array_equal(mixed.rgba[..., 3], fixed.rgba[..., 3])
+    np.testing.assert_allclose(mixed.rgba, fixed.rgba, rtol=REORDERED_SUM_RTOL, atol=0)
 
 
 def test_a_random_mix_takes_every_pixel_from_one_of_the_three_methods():
@@ -29,7 +32,7 @@ def test_a_random_mix_takes_every_pixel_from_one_of_the_three_methods():
     images = np.stack([_render(sc, m).rgba for m in MODES])
     mixed = _render(sc, MIXED, modes).rgba
     hit = mixed[..., 3] > 0
-    same = np.all(images == mixed[None], axis=-1)            # (3, h, w)
+    same = np.all(np.isclose(images, mixed[None], rtol=REORDERED_SUM_RTOL, atol=0), axis=-1)   # (3, h, w)
     assert same[:, hit].any(axis=0).all()
     # Every method shows up, and not one image alone gives the mix.
     only = same[:, hit] & (same[:, hit].sum(axis=0) == 1)

@@ -15,15 +15,19 @@ import os
 import sys
 
 from ..lib_shading import bench_sweep
-from . import cli
+from . import cli_common as cli
 
 
 def add_arguments(p) -> None:
     p.description = "sweep flat, Gouraud, Phong and Auto over analytic scenes: time against error"
-    p.add_argument("--quick", action="store_true", help="a short sweep (well under 2 minutes)")
-    p.add_argument("--output", required=True, help="DIR: where bench.json, bench.csv and the charts go")
-    p.add_argument("--no-charts", action="store_true", help="write bench.json and bench.csv only")
-    p.add_argument("--markdown", help="FILE.md: also write the report (tables, fits, machine) there")
+    p.add_argument("--quick", action="store_true",
+                   help="a short sweep (well under 2 minutes); default: the full sweep")
+    p.add_argument("--output", required=True, metavar="DIR",
+                   help="where bench.json, bench.csv and the charts go (required)")
+    p.add_argument("--no-charts", action="store_true",
+                   help="write bench.json and bench.csv only; default: the charts too (with matplotlib)")
+    p.add_argument("--markdown", metavar="FILE.md",
+                   help="also write the report (tables, fits, machine) there; default: none")
 
 
 def run(args) -> int:
@@ -71,9 +75,6 @@ def run(args) -> int:
     print(f"shading_lab: bench: {len(result['rows'])} points in {result['seconds']:.1f} s -> {out} "
           f"({len(charts)} charts)")
     return 0
-
-
-cli.SUBCOMMANDS["bench"] = (add_arguments, run)
 
 
 def register():

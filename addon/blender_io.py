@@ -189,6 +189,18 @@ def scene_viewer(scene, depsgraph):
     return Viewer("PERSPECTIVE", position=m[:3, 3])
 
 
+def scene_inputs(scene, depsgraph, params, mesh: Mesh, result):
+    """The lights (``params.units``, ``params.lights``) and viewer for one
+    shade of ``mesh``; records the mesh and light counts, and a warning when
+    there is no light, in ``result`` (a ``shade.ShadeResult``)."""
+    lights = scene_lights(scene, depsgraph, params.units, params.lights)
+    viewer = scene_viewer(scene, depsgraph)
+    result.vertices, result.triangles, result.lights = mesh.n_vertices, mesh.n_triangles, len(lights)
+    if not lights:
+        result.warnings.append("the scene has no lights: only the ambient term is shaded")
+    return lights, viewer
+
+
 # --------------------------------------------------------------------------- ownership
 
 def owned_names(id_block) -> set[str]:

@@ -8,175 +8,46 @@ leaves a half-written output file.
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import sys
-import tempfile
 import time
 
 import bpy
 
 from ..lib_shading.lighting import ShadingError
-from . import shade
-from .params import ShadeParams
+from . import bench, compare, shade
+from .cli_common import (CliError, _Parser, add_shade_arguments, check_output_path, open_scene, params_from_args,
+                         progress_printer, save_blend, write_atomic, write_json)
 
 COMMAND = "shading_lab"
 _handle = None
 
-#: Subcommands added by later features: name -> (add_arguments(parser), run(args)).
-SUBCOMMANDS: dict = {}
+#: The subcommands besides ``shade``: name -> (help, add_arguments(parser), run(args)).
+SUBCOMMANDS: dict = {
+    "compare": ("render the camera view with Shading Lab and with Eevee and Cycles; write the images, "
+                "the side-by-side sheet and the metrics", compare.add_arguments, compare.run),
+    "bench": ("sweep flat, Gouraud, Phong and Auto over analytic scenes: time against error",
+              bench.add_arguments, bench.run),
+}
 
 
-def _compare_arguments(parser):
-    from . import compare
-
-    compare.add_arguments(parser)
-
-
-def _compare_run(args):
-    from . import compare
-
-    return compare.run(args)
-
-
-SUBCOMMANDS["compare"] = (_compare_arguments, _compare_run)
-
-
-class CliError(Exception):
-    """A user error on the command line (reported as one line, exit 1)."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # argparse would exit 2 with a usage block
-        raise CliError(message)
-
-
-def _rgb(text: str):
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected R,G,B numbers, got {text!r}") from None
-    if len(values) != 3:
-        raise argparse.ArgumentTypeError(f"expected three numbers R,G,B, got {text!r}")
-    return values
-
-
-def _enum(*choices):
-    def parse(text):
-        value = text.strip().lower()
-        if value not in choices:
-            raise argparse.ArgumentTypeError(f"choose from {', '.join(choices)} (got {text!r})")
-        return value.upper().replace("-", "_")
-    return parse
-
-
-def add_shade_arguments(p: argparse.ArgumentParser) -> None:
-    """The options of spec 8 shared by ``shade`` and ``compare``."""
-    p.add_argument("--object", help="object to shade (default: the active object, else the only mesh)")
-    p.add_argument("--mode", type=_enum("flat", "gouraud", "phong", "auto"))
-    p.add_argument("--tolerance", type=float,
-                   help="Auto mode: the largest error (per channel, linear) it may leave against Phong; > 0")
-    p.add_argument("--target", type=_enum("vertex-colors", "texture", "render"))
-    for name in ("ka", "kd", "ks"):
-        p.add_argument(f"--{name}", type=float)
-    p.add_argument("--shininess", type=float)
-    p.add_argument("--base-color", type=_rgb)
-    p.add_argument("--specular-color", type=_rgb)
-    p.add_argument("--ambient", type=_rgb, dest="ambient_color")
-    p.add_argument("--specular", type=_enum("phong", "blinn"), dest="specular_model")
-    p.add_argument("--normals", type=_enum("blender", "mean", "area", "angle"))
-    p.add_argument("--attenuation", type=_enum("none", "inverse-square"))
-    p.add_argument("--units", type=_enum("lecture", "physical"))
-    p.add_argument("--interpolation", type=_enum("perspective", "affine"))
-    p.add_argument("--resolution", type=int)
-    p.add_argument("--supersample", type=int)
-    p.add_argument("--margin", type=int)
-    p.add_argument("--attribute", dest="attribute_name")
-    p.add_argument("--image", dest="image_name")
-    p.add_argument("--overwrite", action="store_true", default=None)
-    p.add_argument("--preset", help="a bundled or user preset name (for example 'Glossy Plastic')")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="blender --command shading_lab", description="Shading Lab from the command line")
-    sub = parser.add_subparsers(dest="subcommand", parser_class=_Parser)
-    p = sub.add_parser("shade", help="shade one object into vertex colours, a texture or a render")
-    p.add_argument("scene", help="the .blend file to open")
+def build_parser() -> _Parser:
+    parser = _Parser(prog="blender --command shading_lab", description=(
+        "Shading Lab from the command line. Settings not given on the command line come from the "
+        "scene's Shading Lab settings (scene.shading_lab), after --preset if one is given."))
+    sub = parser.add_subparsers(dest="subcommand", parser_class=_Parser, metavar="{shade," + ",".join(SUBCOMMANDS) + "}")
+    p = sub.add_parser("shade", help="shade one object into vertex colours, a texture or a render",
+                       description="Shade one object into vertex colours, a texture or a render.")
+    p.add_argument("scene", metavar="SCENE.blend", help="the .blend file to open (it is not changed)")
     add_shade_arguments(p)
-    p.add_argument("--output", help="FILE.exr or FILE.png: write the texture or render")
-    p.add_argument("--save", help="OUT.blend: save the scene with the result in it")
-    p.add_argument("--report", help="REPORT.json: write what was done")
-    for name, (add_arguments, _run) in SUBCOMMANDS.items():
-        add_arguments(sub.add_parser(name))
+    p.add_argument("--output", metavar="FILE.exr|FILE.png",
+                   help="write the texture or render as a file (.exr linear float, .png sRGB 16 bit); default: none")
+    p.add_argument("--save", metavar="OUT.blend", help="save the scene with the result in it; default: not saved")
+    p.add_argument("--report", metavar="REPORT.json", help="write what was done (counts, seconds, warnings); "
+                                                           "default: none")
+    for name, (help_text, add_arguments, _run) in SUBCOMMANDS.items():
+        add_arguments(sub.add_parser(name, help=help_text, description=help_text[0].upper() + help_text[1:] + "."))
     return parser
-
-
-PARAM_OPTIONS = (
-    "mode", "target", "ka", "kd", "ks", "shininess", "base_color", "specular_color", "ambient_color",
-    "specular_model", "normals", "attenuation", "units", "interpolation", "resolution", "supersample",
-    "margin", "attribute_name", "image_name", "overwrite", "tolerance",
-)
-
-
-def params_from_args(scene, args) -> ShadeParams:
-    """Scene settings, then the preset, then explicit options."""
-    if getattr(args, "preset", None):
-        from . import presets
-
-        presets.apply_preset_by_name(scene, args.preset)
-    params = scene.shading_lab.to_params()
-    overrides = {k: getattr(args, k) for k in PARAM_OPTIONS if getattr(args, k, None) is not None}
-    return params.with_overrides(**overrides).validate()
-
-
-def open_scene(path: str):
-    if not path.lower().endswith(".blend"):
-        raise CliError(f"{path}: not a .blend file")
-    if not os.path.isfile(path):
-        raise CliError(f"{path}: no such file")
-    try:
-        bpy.ops.wm.open_mainfile(filepath=os.path.abspath(path), load_ui=False)
-    except RuntimeError as err:
-        raise CliError(f"{path}: cannot open: {str(err).strip().splitlines()[-1]}") from None
-    return bpy.context.scene
-
-
-def check_output_path(path: str | None, allowed=(".exr", ".png"), what="output") -> None:
-    if path is None:
-        return
-    ext = os.path.splitext(path)[1].lower()
-    if ext not in allowed:
-        raise CliError(f"--{what} {path}: the file must end in {' or '.join(allowed)}")
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise CliError(f"--{what} {path}: the folder {folder} does not exist")
-
-
-def write_atomic(path: str, writer) -> None:
-    """Call ``writer(tmp_path)`` then rename onto ``path``; nothing is left on failure."""
-    folder = os.path.dirname(os.path.abspath(path))
-    ext = os.path.splitext(path)[1]
-    fd, tmp = tempfile.mkstemp(prefix=".shading_lab-", suffix=ext, dir=folder)
-    os.close(fd)
-    try:
-        writer(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-
-
-def write_json(path: str, data: dict) -> None:
-    def writer(tmp):
-        with open(tmp, "w", encoding="utf-8") as f:
-            json.dump(data, f, indent=2)
-            f.write("\n")
-    write_atomic(path, writer)
-
-
-def save_blend(path: str) -> None:
-    write_atomic(path, lambda tmp: bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, check_existing=False))
 
 
 def run_shade(args) -> int:
@@ -209,20 +80,6 @@ def run_shade(args) -> int:
     return 0
 
 
-def progress_printer(stream=None):
-    """A progress callback that prints whole-ten percentages to stderr."""
-    stream = stream or sys.stderr
-    state = {"last": -1}
-
-    def progress(fraction: float) -> bool:
-        step = int(fraction * 10)
-        if step > state["last"]:
-            state["last"] = step
-            print(f"shading_lab: {step * 10}%", file=stream, flush=True)
-        return True
-    return progress
-
-
 def main(argv) -> int:
     """Entry point of the registered command. Returns the exit status."""
     try:
@@ -231,7 +88,7 @@ def main(argv) -> int:
             raise CliError("name a subcommand: shade" + "".join(f", {n}" for n in SUBCOMMANDS))
         if args.subcommand == "shade":
             return run_shade(args)
-        return SUBCOMMANDS[args.subcommand][1](args)
+        return SUBCOMMANDS[args.subcommand][2](args)
     except (CliError, ShadingError) as err:
         print(f"shading_lab: error: {err}", file=sys.stderr)
         return 1

@@ -407,21 +407,30 @@ def run_compare(context, params, engines, modes, out_dir, samples=None, supersam
 # --------------------------------------------------------------------------- the command line
 
 def add_arguments(p):
-    from .cli import add_shade_arguments
+    from .cli_common import add_shade_arguments
 
-    p.add_argument("scene", help="the .blend file to open")
-    add_shade_arguments(p)
-    p.add_argument("--engines", default="eevee,cycles", help="comma-separated: eevee, cycles")
-    p.add_argument("--modes", default="flat,gouraud,phong", help="comma-separated: flat, gouraud, phong")
-    p.add_argument("--samples", type=int, help="Cycles samples (default 64)")
-    p.add_argument("--eevee-samples", type=int, help="Eevee samples (default 16)")
-    p.add_argument("--output", required=True, help="folder for the sheet, the images and compare.json")
+    p.add_argument("scene", metavar="SCENE.blend", help="the .blend file to open (it is not changed)")
+    # Every mode in --modes is rendered (the render target), supersampled as --supersample says.
+    add_shade_arguments(p, leave_out=("mode", "target", "supersample"))
+    p.add_argument("--engines", default="eevee,cycles", metavar="{eevee,cycles}[,...]",
+                   help="the engines to compare with, comma-separated; default: eevee,cycles")
+    p.add_argument("--modes", default="flat,gouraud,phong", metavar="{flat,gouraud,phong}[,...]",
+                   help="the modes to render, comma-separated; default: flat,gouraud,phong")
+    p.add_argument("--supersample", type=int, metavar="S",
+                   help=f"our render's S x S samples per pixel, 1-16; default: {DEFAULT_SUPERSAMPLE} "
+                        "(the same box integral as the engines' 1 px box filter)")
+    p.add_argument("--samples", type=int, metavar="N",
+                   help=f"Cycles samples per pixel; default: {DEFAULT_SAMPLES['cycles']}")
+    p.add_argument("--eevee-samples", type=int, metavar="N",
+                   help=f"Eevee samples per pixel; default: {DEFAULT_SAMPLES['eevee']}")
+    p.add_argument("--output", required=True, metavar="DIR",
+                   help="the folder for the sheet, the images and compare.json (required)")
 
 
 def run(args) -> int:
     import sys
 
-    from . import cli
+    from . import cli_common as cli
 
     engines = [e.strip().lower() for e in args.engines.split(",") if e.strip()]
     modes = [m.strip().upper() for m in args.modes.split(",") if m.strip()]
@@ -494,7 +503,7 @@ class SHADINGLAB_OT_compare(NeedsSceneCamera, bpy.types.Operator):
             wm.progress_end()
         img = bpy.data.images.load(report["sheet"], check_existing=True)
         img.reload()
-        from .render import show_in_image_editor
+        from .image_store import show_in_image_editor
 
         show_in_image_editor(context, img)
         self.report({"INFO"}, f"Comparison written to {report['sheet']}")

@@ -1,11 +1,12 @@
 """Operators. Thin: ``execute`` collects the parameters and hands off to
-:func:`.shade.shade_object`."""
+:func:`.shade.shade_object` (the Shade button), or to
+:func:`.compare.engine_render` (a reference render with Eevee or Cycles)."""
 
 import bpy
 from bpy.props import StringProperty
 
 from ..lib_shading.lighting import ShadingError
-from . import availability, live, packing, progress, shade
+from . import availability, compare, image_store, live, packing, progress, shade
 from .properties import shade_properties
 
 
@@ -137,5 +138,32 @@ class SHADINGLAB_OT_shade(bpy.types.Operator):
 
 SHADINGLAB_OT_shade.__annotations__.update(shade_properties())
 
-classes = (SHADINGLAB_OT_shade,)
+class SHADINGLAB_OT_reference_render(availability.NeedsSceneCamera, bpy.types.Operator):
+    """Render the camera view with Eevee or Cycles using the reference material of the
+    Shading Lab settings, then restore the scene's materials"""
+
+    bl_idname = "shading_lab.reference_render"
+    bl_label = "Reference Render"
+    bl_options = {"REGISTER"}
+
+    kind: bpy.props.EnumProperty(name="Reference", items=(
+        ("FORMULA", "Formula", "Emission node material evaluating the lecture's model per pixel"),
+        ("PHYSICAL", "Physical", "Diffuse BSDF of colour Kd*Cd, lights at radius 0, direct light only"),
+    ))
+
+    def execute(self, context):
+        params = context.scene.shading_lab.to_params()
+        try:
+            name = "ShadingLab Reference"
+            rgba, seconds = compare.engine_render(context, params, context.scene.render.engine, self.kind)
+            img = image_store.store_image(name, rgba, params.overwrite)
+            image_store.show_in_image_editor(context, img)
+        except ShadingError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Reference rendered in {seconds:.2f} s into '{name}'")
+        return {"FINISHED"}
+
+
+classes = (SHADINGLAB_OT_shade, SHADINGLAB_OT_reference_render)
 register, unregister = bpy.utils.register_classes_factory(classes)

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field, fields, replace
 
 from ..lib_shading.auto import DEFAULT_TOLERANCE
+from ..lib_shading.jobs import Job
 from ..lib_shading.lighting import Material, ShadeOptions, ShadingError
 
 #: AUTO (issue 6): per face the cheapest of FLAT, GOURAUD, PHONG within ``tolerance``.
@@ -94,6 +95,11 @@ class ShadeParams:
 
     def options(self) -> ShadeOptions:
         return ShadeOptions(attenuation=self.attenuation, units=self.units)
+
+    def job(self) -> Job:
+        """The settings that go down into ``lib_shading.jobs`` (one shade)."""
+        return Job(self.mode, self.material(), self.options(), self.normals, self.tolerance, self.resolution,
+                   self.margin, self.interpolation, self.supersample)
 
     def with_overrides(self, **overrides) -> "ShadeParams":
         known = {f.name for f in fields(self)}

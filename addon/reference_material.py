@@ -36,7 +36,6 @@ import bpy
 
 from ..lib_shading.lighting import ShadingError
 from . import blender_io
-from .availability import NeedsSceneCamera
 
 KINDS = ("FORMULA", "PHYSICAL")
 CENTER_ATTR = "shading_lab_center"
@@ -328,36 +327,9 @@ class ReferenceSetup:
         self._built = False
 
 
-class SHADINGLAB_OT_reference_render(NeedsSceneCamera, bpy.types.Operator):
-    """Render the camera view with Eevee or Cycles using the reference material of the
-    Shading Lab settings, then restore the scene's materials"""
-
-    bl_idname = "shading_lab.reference_render"
-    bl_label = "Reference Render"
-    bl_options = {"REGISTER"}
-
-    kind: bpy.props.EnumProperty(name="Reference", items=(
-        ("FORMULA", "Formula", "Emission node material evaluating the lecture's model per pixel"),
-        ("PHYSICAL", "Physical", "Diffuse BSDF of colour Kd*Cd, lights at radius 0, direct light only"),
-    ))
-
-    def execute(self, context):
-        from .compare import engine_render
-
-        params = context.scene.shading_lab.to_params()
-        try:
-            name = "ShadingLab Reference"
-            rgba, seconds = engine_render(context, params, context.scene.render.engine, self.kind)
-            from .render import show_in_image_editor, store_image
-
-            img = store_image(name, rgba, params.overwrite)
-            show_in_image_editor(context, img)
-        except ShadingError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
-        self.report({"INFO"}, f"Reference rendered in {seconds:.2f} s into '{name}'")
-        return {"FINISHED"}
+def register():
+    pass
 
 
-classes = (SHADINGLAB_OT_reference_render,)
-register, unregister = bpy.utils.register_classes_factory(classes)
+def unregister():
+    pass

@@ -11,15 +11,15 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
-
 import bpy
 
-from ..lib_shading import auto
 from ..lib_shading import camera as camera_mod
+from ..lib_shading import jobs
 from ..lib_shading import render as render_mod
 from ..lib_shading.lighting import ShadingError
 from . import blender_io
+from .image_store import check_image_writable, show_in_image_editor, store_image
+from .steps import Heavy, run_inline
 
 IMAGE_NAME = "ShadingLab Render"
 
@@ -61,67 +61,17 @@ def _cull(obj) -> bool:
     return bool(mat is not None and getattr(mat, "use_backface_culling", False))
 
 
-def check_image_writable(name: str, overwrite: bool):
-    img = bpy.data.images.get(name)
-    if img is not None and not blender_io.is_owned(img) and not overwrite:
-        raise ShadingError(
-            f"an image '{name}' already exists and was not made by Shading Lab: "
-            "choose another image name, or tick Overwrite")
-    return img
-
-
-def store_image(name: str, rgba: np.ndarray, overwrite: bool = False):
-    """Write ``rgba (h, w, 4)`` (row 0 at the bottom, linear, premultiplied)
-    into the float image ``name``, creating or resizing it; returns the image."""
-    h, w = rgba.shape[:2]
-    img = check_image_writable(name, overwrite)
-    if img is not None and (tuple(img.size) != (w, h) or not img.is_float or img.source != "GENERATED"):
-        if blender_io.is_owned(img):
-            bpy.data.images.remove(img)
-        else:  # overwrite asked: keep the user's datablock, replace its content
-            img.source = "GENERATED"
-            img.generated_float = True
-            img.scale(w, h)
-        img = bpy.data.images.get(name)
-    if img is None:
-        img = bpy.data.images.new(name, w, h, alpha=True, float_buffer=True, is_data=False)
-    img[blender_io.OWNED_KEY] = "image"
-    img.alpha_mode = "PREMUL"
-    # Kept in the file although no material uses it (the result the user asked for).
-    img.use_fake_user = True
-    img.pixels.foreach_set(np.ascontiguousarray(rgba, dtype=np.float32).ravel())
-    img.update()
-    # Not packed here: see addon/packing.py (the operator and saving pack it).
-    return img
-
-
-def show_in_image_editor(context, img) -> bool:
-    """Show ``img`` in every open Image Editor; True if there was one."""
-    shown = False
-    wm = getattr(context, "window_manager", None)
-    for window in (wm.windows if wm is not None else []):
-        for area in window.screen.areas:
-            if area.type == "IMAGE_EDITOR":
-                area.spaces.active.image = img
-                area.tag_redraw()
-                shown = True
-    return shown
-
-
 def render_arrays(context, params, progress=None):
     """Read the scene and render; returns ``(lib RenderResult, camera, objects, lights, seconds_read,
-    auto report or None)``."""
-    from .shade import run_inline
-
+    auto dict or None)``."""
     return run_inline(render_arrays_steps(context, params, progress))
 
 
 def render_arrays_steps(context, params, progress=None):
     """:func:`render_arrays` as a generator (see ``shade.shade_steps``): the
-    read here, then the Auto choice and the render, which touch no Blender
-    data, as one yielded :class:`shade.Heavy` step."""
-    from .shade import Heavy
-
+    read here, then the render (``lib_shading.jobs.render``, with the Auto
+    choice), which touches no Blender data, as one yielded
+    :class:`steps.Heavy` step."""
     scene = context.scene
     depsgraph = context.evaluated_depsgraph_get()
     t0 = time.perf_counter()
@@ -138,42 +88,9 @@ def render_arrays_steps(context, params, progress=None):
             scene_objects.append(render_mod.SceneObject(mesh, o.name, _cull(o)))
     lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
     t1 = time.perf_counter()
-
-    def work():
-        mode, auto_report = params.mode, None
-        if mode == "AUTO":
-            auto_report = choose_face_methods(scene_objects, camera, params, lights)
-            mode = render_mod.MIXED
-        settings = render_mod.RenderSettings(mode, params.normals, params.interpolation, params.supersample)
-        res = render_mod.render(scene_objects, camera, params.material(), lights, params.options(), settings,
-                                progress)
-        return res, auto_report
-
-    res, auto_report = yield Heavy(work)
-    return res, camera, scene_objects, lights, t1 - t0, auto_report
-
-
-def choose_face_methods(scene_objects, camera, params, lights):
-    """Auto for a render: per object, the cheapest method per face within the
-    tolerance (``lib_shading.auto.choose``, with the object's expected pixel
-    count), stored as its ``face_modes``; returns one report for all objects."""
-    reports = []
-    for so in scene_objects:
-        choice = auto.choose(so.mesh, params.material(), lights, camera.viewer(), params.tolerance, params.normals,
-                             params.options(), texels=auto.expected_pixels(so.mesh, camera))
-        so.face_modes = choice.face_method
-        reports.append((so.name, choice.report))
-    if len(reports) == 1:
-        return reports[0][1]
-    first = reports[0][1]
-    counts = {name: sum(r.counts.get(name, 0) for _, r in reports) for name in auto.METHODS}
-    methods = {r.object_method for _, r in reports}
-    return auto.AutoReport(
-        first.tolerance, sum(r.faces for _, r in reports), counts,
-        highlight_half_width_deg=first.highlight_half_width_deg,
-        object_method=methods.pop() if len(methods) == 1 else "MIXED",
-        reason="; ".join(f"{name}: {r.reason}" for name, r in reports),
-        seconds=sum(r.seconds for _, r in reports))
+    job = params.job()
+    done = yield Heavy(lambda: jobs.render(scene_objects, camera, lights, job, progress))
+    return done.rendered, camera, scene_objects, lights, t1 - t0, done.auto
 
 
 def render_scene_steps(context, obj, params, result, progress=None):
@@ -182,7 +99,7 @@ def render_scene_steps(context, obj, params, result, progress=None):
     t0 = time.perf_counter()
     name = image_name(params)
     check_image_writable(name, params.overwrite)
-    res, camera, objs, lights, read_s, auto_report = yield from render_arrays_steps(context, params, progress)
+    res, camera, objs, lights, read_s, auto = yield from render_arrays_steps(context, params, progress)
     t1 = time.perf_counter()
     img = store_image(name, res.rgba, params.overwrite)
     # bpy.context, not the context the steps began with: they may resume in a later modal call.
@@ -196,10 +113,7 @@ def render_scene_steps(context, obj, params, result, progress=None):
         result.warnings.append("the scene has no lights: only the ambient term is shaded")
     result.warnings += res.warnings
     result.output = img.name
-    if auto_report is not None:
-        from .shade import auto_dict
-
-        result.auto = auto_dict(auto_report, params.target)
+    result.auto = auto
     result.seconds = {"read": read_s, "shade": (t1 - t0) - read_s, "write": t2 - t1, "total": t2 - t0}
     # shade.shade_steps adds the settings shared by every target.
     result.settings = {"objects": [o.name for o in objs], "size": [int(camera.width), int(camera.height)]}

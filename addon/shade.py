@@ -1,10 +1,15 @@
 """The shade job as a plain function: operators, the command line and live
 update all call :func:`shade_object`.
 
-    read (evaluated mesh, lights, viewer) -> shade (lib_shading) -> write
+    read (evaluated mesh, lights, viewer) -> one lib_shading.jobs call -> write
+
+The house reads top-down: operators, the command line and the panel call
+this module; it calls the target modules (``texture``, ``render``), which
+read Blender data, hand the job to ``lib_shading.jobs`` once and store what
+comes back (``image_store``, ``blender_io``).
 
 :func:`shade_steps` is the same job as a generator that yields its bake or
-render (the part that touches no Blender data) as one :class:`Heavy` step:
+render (the part that touches no Blender data) as one ``steps.Heavy`` step:
 :func:`shade_object` runs it in one go, and :class:`ShadeJob` runs that step
 in a worker thread for the Shade button, which can then be cancelled.
 """
@@ -17,10 +22,11 @@ from dataclasses import asdict, dataclass, field
 
 import bpy
 
-from ..lib_shading import pipelines
+from ..lib_shading import jobs
 from ..lib_shading.lighting import ShadingError, needs_viewer
-from . import blender_io
+from . import blender_io, render, texture
 from .params import ShadeParams
+from .steps import Heavy, run_inline
 
 
 @dataclass
@@ -39,7 +45,7 @@ class ShadeResult:
     output: str = ""
     lights: int = 0
     settings: dict = field(default_factory=dict)
-    #: Auto mode only (else None): what it chose and why, :func:`auto_dict`.
+    #: Auto mode only (else None): what it chose and why, ``lib_shading.jobs.auto_dict``.
     auto: dict = None
 
     def to_dict(self) -> dict:
@@ -78,31 +84,6 @@ def check_can_shade(obj, scene, params: ShadeParams) -> None:
         raise ShadingError("Ks > 0 needs a viewer: add a camera to the scene (or set Ks to 0)")
 
 
-@dataclass
-class Heavy:
-    """A step of :func:`shade_steps` that touches no Blender data (NumPy work
-    on arrays already read): ``fn()`` may run in another thread."""
-
-    fn: object
-
-
-def run_inline(steps):
-    """Drive a generator of :class:`Heavy` steps here, in this thread; returns
-    its return value. An exception from a step is raised inside the
-    generator, where the step was yielded."""
-    try:
-        request = next(steps)
-        while True:
-            try:
-                value = request.fn()
-            except BaseException as exc:  # noqa: B036 (handed back to the generator, which decides)
-                request = steps.throw(exc)
-            else:
-                request = steps.send(value)
-    except StopIteration as stop:
-        return stop.value
-
-
 def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResult:
     """Shade ``obj`` with ``params`` into the target; returns a :class:`ShadeResult`.
 
@@ -115,7 +96,7 @@ def shade_object(context, obj, params: ShadeParams, progress=None) -> ShadeResul
 def shade_steps(context, obj, params: ShadeParams, progress=None):
     """:func:`shade_object` as a generator: the reading and the writing of
     Blender data happen in it, and the bake or render in between (texture
-    and render targets) is yielded as one :class:`Heavy` step, whose result
+    and render targets) is yielded as one ``steps.Heavy`` step, whose result
     is sent back. :func:`run_inline` runs it in one go; :class:`ShadeJob`
     runs the step in a worker thread, so that the UI can cancel it."""
     scene = context.scene
@@ -126,12 +107,8 @@ def shade_steps(context, obj, params: ShadeParams, progress=None):
                          blender_version=bpy.app.version_string)
     if params.target in ("RENDER", "TEXTURE"):
         if params.target == "RENDER":
-            from . import render
-
             yield from render.render_scene_steps(context, obj, params, result, progress)
         else:
-            from . import texture
-
             yield from texture.bake_texture_steps(context, obj, params, result, progress)
         # The shared settings, then what the target added (the render: the objects drawn, the image size).
         result.settings = {**_settings_dict(params), **result.settings}
@@ -144,13 +121,12 @@ def shade_steps(context, obj, params: ShadeParams, progress=None):
     # Blender's per-vertex normals): everything that uses them is in this block.
     with blender_io.EvaluatedMesh(obj, depsgraph, need_triangles=params.mode == "AUTO",
                                   lazy_faces=True) as (mesh, me_eval):
-        lights, viewer = scene_inputs(scene, depsgraph, params, mesh, result)
+        lights, viewer = blender_io.scene_inputs(scene, depsgraph, params, mesh, result)
         t1 = time.perf_counter()
-        if params.mode == "AUTO":
-            rgb, index = shade_auto_corners(mesh, params, lights, viewer, result), None
-        else:
-            rgb, index = pipelines.shade_corners_indexed(mesh, params.mode, params.material(), lights, viewer,
-                                                         params.normals, params.options())
+        done = jobs.shade_corners(mesh, lights, viewer, params.job())
+        rgb, index = done.values, done.index
+        result.warnings.extend(done.warnings)
+        result.auto = done.auto
         t2 = time.perf_counter()
         same = blender_io.same_topology(target_me, mesh)
         if not same:
@@ -232,58 +208,8 @@ class ShadeJob:
         return self.result
 
 
-def shade_auto_corners(mesh, params: ShadeParams, lights, viewer, result: ShadeResult):
-    """Auto for vertex colours: FLAT or GOURAUD per face (Phong cannot be
-    stored per corner); fills ``result.auto``; returns ``(c, 3)`` colours."""
-    from ..lib_shading import auto
-
-    rgb, choice = auto.shade_auto_corners(mesh, params.material(), lights, viewer, params.tolerance,
-                                          params.normals, params.options())
-    rep = choice.report
-    rep.texels = {}
-    if rep.over_tolerance:
-        result.warnings.append(
-            f"Auto: {rep.over_tolerance} faces would need Phong to stay within the tolerance {rep.tolerance:g}, "
-            "which vertex colours cannot store: they are Gouraud; use the texture target for Phong there")
-    result.auto = auto_dict(rep, params.target)
-    return rgb
-
-
-def auto_dict(report, target: str) -> dict:
-    """The ``auto`` field of a report: the lib's AutoReport (tolerance, counts
-    of faces and texels per method, the reasons), the target and a summary line."""
-    d = report.to_dict()
-    d["target"] = target
-    d["summary"] = auto_summary(report)
-    return d
-
-
-def auto_summary(report) -> str:
-    """One line: the faces (and texels) per method, and the tolerance."""
-    c, t = report.counts, report.texels
-    parts = []
-    for name in ("FLAT", "GOURAUD", "PHONG"):
-        label = {"FLAT": "flat", "GOURAUD": "Gouraud", "PHONG": "Phong"}[name]
-        if t:
-            parts.append(f"{c.get(name, 0)} {label} ({t.get(name, 0)} texels)")
-        else:
-            parts.append(f"{c.get(name, 0)} {label}")
-    return f"Auto (tol {report.tolerance:g}): faces " + ", ".join(parts)
-
-
 def _settings_dict(params: ShadeParams) -> dict:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(params).items() if k != "extra"}
-
-
-def scene_inputs(scene, depsgraph, params: ShadeParams, mesh, result: ShadeResult):
-    """The lights and viewer for one shade; records the mesh and light counts
-    (and a warning when there is no light) in ``result``."""
-    lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
-    viewer = blender_io.scene_viewer(scene, depsgraph)
-    result.vertices, result.triangles, result.lights = mesh.n_vertices, mesh.n_triangles, len(lights)
-    if not lights:
-        result.warnings.append("the scene has no lights: only the ambient term is shaded")
-    return lights, viewer
 
 
 def companion_name(obj) -> str:

@@ -7,11 +7,11 @@ import time
 
 import bpy
 
-from ..lib_shading import auto, bake
+from ..lib_shading import bake, jobs
 from ..lib_shading.lighting import ShadingError
 from . import blender_io
-from .render import check_image_writable, show_in_image_editor, store_image
-from .shade import auto_dict, scene_inputs
+from .image_store import check_image_writable, show_in_image_editor, store_image
+from .steps import Heavy
 
 
 def image_name(obj, params) -> str:
@@ -19,39 +19,21 @@ def image_name(obj, params) -> str:
 
 
 def bake_texture_steps(context, obj, params, result, progress=None):
-    """Bake ``obj`` with ``params`` into its image; fills ``result``. A
-    generator (see ``shade.shade_steps``): it yields the bake, which touches
-    no Blender data, as one :class:`shade.Heavy` step."""
-    from .shade import Heavy
-
+    """Bake ``obj`` with ``params`` into its image; fills ``result`` (a
+    ``shade.ShadeResult``). A generator (see ``shade.shade_steps``): it
+    yields the bake (``lib_shading.jobs.bake``), which touches no Blender
+    data, as one :class:`steps.Heavy` step."""
     t0 = time.perf_counter()
     scene = context.scene
     name = image_name(obj, params)
     check_image_writable(name, params.overwrite)
     depsgraph = context.evaluated_depsgraph_get()
     with blender_io.EvaluatedMesh(obj, depsgraph, need_uv=True) as (mesh, _me_eval):
-        lights, viewer = scene_inputs(scene, depsgraph, params, mesh, result)
+        lights, viewer = blender_io.scene_inputs(scene, depsgraph, params, mesh, result)
     t1 = time.perf_counter()
-
-    def work():
-        choice = None
-        if params.mode == "AUTO" and mesh.uv is not None:
-            # Per face the cheapest method within the tolerance, then one bake
-            # with each face in its method (lib_shading.auto, bake face_modes).
-            # Without a UV map the bake below stops with its own message.
-            choice = auto.choose(mesh, params.material(), lights, viewer, params.tolerance, params.normals,
-                                 params.options(), texels=auto.expected_texels(mesh, params.resolution))
-        baked = bake.bake_texture(
-            mesh, bake.MIXED if choice is not None else "FLAT" if params.mode == "AUTO" else params.mode,
-            params.material(), lights, viewer,
-            normals_method=params.normals, options=params.options(),
-            resolution=params.resolution, margin=params.margin, progress=progress,
-            face_modes=None if choice is None else choice.face_method,
-        )
-        return choice, baked.image, baked.stats
-
+    job = params.job()
     try:
-        choice, image, stats = yield Heavy(work)
+        done = yield Heavy(lambda: jobs.bake(mesh, lights, viewer, job, progress))
     except bake.Cancelled:
         raise ShadingError("the bake was cancelled; nothing was changed") from None
     except ShadingError as exc:
@@ -61,16 +43,12 @@ def bake_texture_steps(context, obj, params, result, progress=None):
                                "or UV > Smart UV Project)") from exc
         raise
     t2 = time.perf_counter()
-    if choice is not None:
-        choice.report.texels = dict(stats.mode_texels)
-        result.auto = auto_dict(choice.report, params.target)
-    result.warnings.extend(stats.warnings)
-    if stats.covered == 0:
-        result.warnings.append("no texel centre lies inside a UV triangle: the UVs are degenerate or outside [0, 1]")
-    img = store_image(name, image, params.overwrite)
+    result.auto = done.auto
+    result.warnings.extend(done.warnings)
+    img = store_image(name, done.values, params.overwrite)
     # bpy.context, not the context the steps began with: they may resume in a later modal call.
     show_in_image_editor(bpy.context, img)
     t3 = time.perf_counter()
-    result.pixels = int(stats.covered)
+    result.pixels = int(done.stats.covered)
     result.output = img.name
     result.seconds = {"read": t1 - t0, "shade": t2 - t1, "write": t3 - t2, "total": t3 - t0}

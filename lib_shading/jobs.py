@@ -1,0 +1,169 @@
+"""One entry point per shade job: a job's settings go down once, its result
+comes back once.
+
+- :func:`shade_corners`: vertex colours (FLAT, GOURAUD, or AUTO: FLAT or
+  GOURAUD per face, as Phong cannot be stored per corner).
+- :func:`bake`: the texture in UV space (FLAT, GOURAUD, PHONG, or AUTO: per
+  face the cheapest method within the tolerance).
+- :func:`render`: the camera view of several objects (the same modes).
+
+Each one makes the Auto choice when asked, then runs the pipeline, and hands
+back a :class:`JobResult`. They only call the public functions of
+``pipelines``, ``auto``, ``bake`` and ``render``; no shading happens here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import auto, bake as bake_mod, pipelines, render as render_mod
+from .lighting import Material, ShadeOptions, Viewer
+
+AUTO = "AUTO"
+
+
+@dataclass
+class Job:
+    """The settings of one shade.
+
+    - ``mode``: ``FLAT``, ``GOURAUD``, ``PHONG`` or ``AUTO``.
+    - ``material``, ``options``: as for ``lighting.shade_points``.
+    - ``normals``: ``BLENDER``, ``MEAN``, ``AREA`` or ``ANGLE``.
+    - ``tolerance``: Auto's largest error per channel (linear), > 0.
+    - ``resolution``, ``margin``: the texture's size and margin in texels.
+    - ``interpolation``, ``supersample``: the render's.
+    """
+
+    mode: str
+    material: Material
+    options: ShadeOptions | None = None
+    normals: str = "BLENDER"
+    tolerance: float = auto.DEFAULT_TOLERANCE
+    resolution: int = bake_mod.DEFAULT_RESOLUTION
+    margin: int = bake_mod.DEFAULT_MARGIN
+    interpolation: str = "PERSPECTIVE"
+    supersample: int = 1
+
+
+@dataclass
+class JobResult:
+    """What a job hands back.
+
+    - ``values``: vertex colours ``(k, 3) float32`` (corner ``i`` is
+      ``values[index[i]]``, or ``values[i]`` when ``index`` is None); the
+      texture ``(N, N, 4) float32``; the render ``(h, w, 4) float32``. Rows
+      bottom-up for images.
+    - ``warnings``: messages for the user.
+    - ``auto``: Auto only (else None): ``auto.AutoReport.to_dict()`` with the
+      ``target`` and a one-line ``summary`` (:func:`auto_summary`).
+    - ``stats``: the bake's ``bake.BakeStats``; ``rendered``: the render's
+      ``render.RenderResult`` (else None).
+    """
+
+    values: np.ndarray
+    index: np.ndarray | None = None
+    warnings: list = field(default_factory=list)
+    auto: dict | None = None
+    stats: bake_mod.BakeStats | None = None
+    rendered: render_mod.RenderResult | None = None
+
+
+def shade_corners(mesh, lights, viewer: Viewer | None, job: Job) -> JobResult:
+    """Vertex colours of ``mesh`` (a ``geometry.Mesh``)."""
+    if job.mode != AUTO:
+        rgb, index = pipelines.shade_corners_indexed(mesh, job.mode, job.material, lights, viewer, job.normals,
+                                                     job.options)
+        return JobResult(rgb, index)
+    rgb, choice = auto.shade_auto_corners(mesh, job.material, lights, viewer, job.tolerance, job.normals,
+                                          job.options)
+    rep = choice.report
+    rep.texels = {}
+    warnings = []
+    if rep.over_tolerance:
+        warnings.append(
+            f"Auto: {rep.over_tolerance} faces would need Phong to stay within the tolerance {rep.tolerance:g}, "
+            "which vertex colours cannot store: they are Gouraud; use the texture target for Phong there")
+    return JobResult(rgb, None, warnings, auto_dict(rep, "VERTEX_COLORS"))
+
+
+def bake(mesh, lights, viewer: Viewer | None, job: Job, progress=None) -> JobResult:
+    """The texture of ``mesh`` (with its UV map) in UV space. ``progress``:
+    as for ``bake.bake_texture`` (which raises ``bake.Cancelled``)."""
+    choice = None
+    if job.mode == AUTO and mesh.uv is not None:
+        # Per face the cheapest method within the tolerance, then one bake
+        # with each face in its method. Without a UV map the bake below
+        # stops with its own message.
+        choice = auto.choose(mesh, job.material, lights, viewer, job.tolerance, job.normals, job.options,
+                             texels=auto.expected_texels(mesh, job.resolution))
+    mode = bake_mod.MIXED if choice is not None else "FLAT" if job.mode == AUTO else job.mode
+    baked = bake_mod.bake_texture(mesh, mode, job.material, lights, viewer, normals_method=job.normals,
+                                  options=job.options, resolution=job.resolution, margin=job.margin,
+                                  progress=progress, face_modes=None if choice is None else choice.face_method)
+    stats = baked.stats
+    warnings = list(stats.warnings)
+    if stats.covered == 0:
+        warnings.append("no texel centre lies inside a UV triangle: the UVs are degenerate or outside [0, 1]")
+    report = None
+    if choice is not None:
+        choice.report.texels = dict(stats.mode_texels)
+        report = auto_dict(choice.report, "TEXTURE")
+    return JobResult(baked.image, None, warnings, report, stats=stats)
+
+
+def render(objects, camera, lights, job: Job, progress=None) -> JobResult:
+    """The camera view of ``objects`` (``render.SceneObject``, whose
+    ``face_modes`` Auto sets) seen by ``camera`` (``camera.Camera``)."""
+    mode, report = job.mode, None
+    if mode == AUTO:
+        report = auto_dict(choose_face_methods(objects, camera, lights, job), "RENDER")
+        mode = render_mod.MIXED
+    settings = render_mod.RenderSettings(mode, job.normals, job.interpolation, job.supersample)
+    res = render_mod.render(objects, camera, job.material, lights, job.options, settings, progress)
+    return JobResult(res.rgba, None, list(res.warnings), report, rendered=res)
+
+
+def choose_face_methods(objects, camera, lights, job: Job) -> auto.AutoReport:
+    """Auto for a render: per object, the cheapest method per face within the
+    tolerance (``auto.choose`` with the object's expected pixel count),
+    stored as its ``face_modes``; returns one report for all objects."""
+    reports = []
+    for so in objects:
+        choice = auto.choose(so.mesh, job.material, lights, camera.viewer(), job.tolerance, job.normals,
+                             job.options, texels=auto.expected_pixels(so.mesh, camera))
+        so.face_modes = choice.face_method
+        reports.append((so.name, choice.report))
+    if len(reports) == 1:
+        return reports[0][1]
+    first = reports[0][1]
+    counts = {name: sum(r.counts.get(name, 0) for _, r in reports) for name in auto.METHODS}
+    methods = {r.object_method for _, r in reports}
+    return auto.AutoReport(
+        first.tolerance, sum(r.faces for _, r in reports), counts,
+        highlight_half_width_deg=first.highlight_half_width_deg,
+        object_method=methods.pop() if len(methods) == 1 else "MIXED",
+        reason="; ".join(f"{name}: {r.reason}" for name, r in reports),
+        seconds=sum(r.seconds for _, r in reports))
+
+
+def auto_dict(report: auto.AutoReport, target: str) -> dict:
+    """The ``auto`` field of a report: the AutoReport (tolerance, counts of
+    faces and texels per method, the reasons), the target and a summary line."""
+    d = report.to_dict()
+    d["target"] = target
+    d["summary"] = auto_summary(report)
+    return d
+
+
+def auto_summary(report: auto.AutoReport) -> str:
+    """One line: the faces (and texels) per method, and the tolerance."""
+    c, t = report.counts, report.texels
+    parts = []
+    for name, label in (("FLAT", "flat"), ("GOURAUD", "Gouraud"), ("PHONG", "Phong")):
+        if t:
+            parts.append(f"{c.get(name, 0)} {label} ({t.get(name, 0)} texels)")
+        else:
+            parts.append(f"{c.get(name, 0)} {label}")
+    return f"Auto (tol {report.tolerance:g}): faces " + ", ".join(parts)

@@ -30,12 +30,12 @@ bench: setup
 clean:
 	rm -rf out dist
 
-# The failure-mode gallery (issue 7): docs/images/gallery/*.png and docs/failure-modes.md.
+# The failure-mode gallery: docs/images/gallery/*.png and docs/failure-modes.md.
 .PHONY: gallery
 gallery:
 	$(PY53) docs/make_gallery.py
 
-# Issue 6: the full speed-against-accuracy sweep; regenerates docs/bench.md and docs/images/bench/.
+# The full speed-against-accuracy sweep: regenerates docs/bench.md and docs/images/bench/.
 .PHONY: bench-sweep
 bench-sweep: build
 	rm -rf out/bench-user
@@ -43,7 +43,7 @@ bench-sweep: build
 	BLENDER_USER_RESOURCES=$(CURDIR)/out/bench-user $(PY53) tools/install_extension.py dist
 	BLENDER_USER_RESOURCES=$(CURDIR)/out/bench-user blender_tests/blender --command shading_lab bench --output docs/images/bench --markdown docs/bench.md
 
-# Issue 3: the picture of the result in docs/first-five-minutes.md (installs the extension into a temporary user folder).
+# The picture of the result in docs/first-five-minutes.md (installs the extension into a temporary user folder).
 .PHONY: pictures
 pictures: setup
 	blender_tests/blender -b --python-exit-code 1 --python docs/make_pictures.py

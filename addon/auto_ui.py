@@ -1,4 +1,4 @@
-"""Auto mode in the UI (issue 6): a sub-panel of the Shading Lab panel that
+"""Auto mode in the UI: a sub-panel of the Shading Lab panel that
 analyses the active mesh and shows what Auto would choose per face and why.
 
 The analysis reads the evaluated mesh, the scene's lights and camera and the

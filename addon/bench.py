@@ -1,4 +1,4 @@
-"""``blender --command shading_lab bench [--quick] --output DIR`` (issue 6).
+"""``blender --command shading_lab bench [--quick] --output DIR``.
 
 Runs the speed-against-accuracy sweep of :mod:`lib_shading.bench_sweep` on
 the analytic scenes (no Blender objects needed), printing one progress line

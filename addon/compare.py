@@ -1,4 +1,4 @@
-"""Side-by-side comparison with Eevee and Cycles (issue 5).
+"""Side-by-side comparison with Eevee and Cycles.
 
     blender --command shading_lab compare SCENE.blend --engines eevee,cycles \\
         --modes flat,gouraud,phong --output DIR

@@ -14,7 +14,7 @@ from ..lib_shading.auto import DEFAULT_TOLERANCE
 from ..lib_shading.jobs import Job
 from ..lib_shading.lighting import Material, ShadeOptions, ShadingError
 
-#: AUTO (issue 6): per face the cheapest of FLAT, GOURAUD, PHONG within ``tolerance``.
+#: AUTO: per face the cheapest of FLAT, GOURAUD, PHONG within ``tolerance``.
 MODES = ("FLAT", "GOURAUD", "PHONG", "AUTO")
 TARGETS = ("VERTEX_COLORS", "TEXTURE", "RENDER")
 NORMALS = ("BLENDER", "MEAN", "AREA", "ANGLE")

@@ -1,4 +1,4 @@
-"""Render-target benchmark (issue 5): ~100k triangles at 1920x1080.
+"""Render-target benchmark: ~100k triangles at 1920x1080.
 
 Prints our PHONG render's pixels per second and seconds, and, in the same
 run, Cycles (reference material, 1 sample) and Eevee (1 sample), with the

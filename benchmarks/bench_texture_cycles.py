@@ -1,4 +1,4 @@
-"""Benchmark (issue 4): the texture target's PHONG bake through the add-on,
+"""Benchmark: the texture target's PHONG bake through the add-on,
 against Cycles' own DIFFUSE bake of the same mesh at the same resolution.
 
 For a ~100k-triangle UV sphere (``primitive_uv_sphere_add``, 317 segments x

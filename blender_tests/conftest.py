@@ -74,7 +74,7 @@ def empty_scene(extension):
 
 
 def run_blender(*args, timeout=600, env=None):
-    """Run the ``blender`` stand-in with the session's user folder."""
+    """Run the ``blender`` stand-in with the test run's user folder."""
     full_env = dict(os.environ)
     full_env["BLENDER_USER_RESOURCES"] = USER_DIR
     full_env["BLENDER_PYTHON"] = sys.executable

@@ -1,4 +1,4 @@
-"""Issue 6: Auto as a mode of Shade, through the installed extension.
+"""Auto as a mode of Shade, through the installed extension.
 
 Auto picks per face the cheapest of flat, Gouraud and Phong whose estimated
 error against Phong on the same mesh is within the tolerance

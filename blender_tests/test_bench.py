@@ -1,4 +1,4 @@
-"""`blender --command shading_lab bench --quick` through the stand-in (issue 6)."""
+"""`blender --command shading_lab bench --quick` through the stand-in."""
 
 import csv
 import os

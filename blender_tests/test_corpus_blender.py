@@ -1,4 +1,4 @@
-"""Issue 7: the corpus cases that need Blender (real meshes, modifiers,
+"""The corpus cases that need Blender (real meshes, modifiers,
 parents, UV maps, cameras, images), through the installed extension.
 
 For every case: no crash; no NaN or Inf in any output; nothing of the
@@ -418,7 +418,7 @@ def test_not_a_mesh_names_the_fix(empty_scene):
     shade_fails("no object named 'Nope'", object_name="Nope")
 
 
-# --------------------------------------------------------------------------- render target (issue 5)
+# --------------------------------------------------------------------------- render target
 
 def _render_pixels():
     img = bpy.data.images["ShadingLab Render"]

@@ -1,4 +1,4 @@
-"""Issue 7: the UV cases of the corpus, in Blender, through the texture
+"""The UV cases of the corpus, in Blender, through the texture
 target (``bpy.ops.shading_lab.shade(target="TEXTURE")``, image
 ``ShadingLab <object>``).
 

@@ -1,4 +1,4 @@
-"""Issue 2: the installed extension shades the active mesh into vertex colours.
+"""The installed extension shades the active mesh into vertex colours.
 
 Each result is compared with reference.py, an independent per-corner
 evaluation of the spec's formulas written with mathutils.

@@ -1,5 +1,5 @@
 """The render target against real Cycles (and one Eevee) renders of the node
-reference material, and the compare command (issue 5).
+reference material, and the compare command.
 
 Matching the pixel filter: Cycles jitters its samples over each pixel's
 footprint (box filter of 1 px here), ours takes the pixel centre (s = 1). On

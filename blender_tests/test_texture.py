@@ -1,4 +1,4 @@
-"""Issue 4 in Blender: the texture target through the installed extension.
+"""The texture target in Blender, through the installed extension.
 
 The test finds each sample texel's UV triangle itself (from Blender's own
 loop triangles and UV map), interpolates, and evaluates the model with the

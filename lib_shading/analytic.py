@@ -1,4 +1,4 @@
-"""Scenes with analytic truth, for the speed-against-accuracy sweep (issue 6).
+"""Scenes with analytic truth, for the speed-against-accuracy sweep.
 
 Every scene is a parametric surface ``S(u, v)`` with an exact normal
 ``N(u, v)``, a generated mesh of it at a chosen tessellation (8 to 512

@@ -1,4 +1,4 @@
-"""Auto mode: model no more than the scene needs (issue 6).
+"""Auto mode: model no more than the scene needs.
 
 Given an error tolerance ``tol`` (the worst channel's absolute error, in the
 linear units of the result), Auto picks for every face the cheapest method,

@@ -1,4 +1,4 @@
-"""Charts of the sweep (issue 6). matplotlib is a dev dependency: it is
+"""Charts of the sweep. matplotlib is a dev dependency: it is
 imported here, lazily, and nothing else in Shading Lab needs it."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The speed-against-accuracy sweep (issue 6), bpy-free.
+"""The speed-against-accuracy sweep, bpy-free.
 
 For every scene of :mod:`lib_shading.analytic`, tessellation and mode (FLAT,
 GOURAUD, PHONG and AUTO at one or more tolerances), it measures the wall time

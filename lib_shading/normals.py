@@ -63,7 +63,7 @@ def corner_angles(positions: np.ndarray, mesh: Mesh) -> np.ndarray:
         b, vb = normalize(positions[cv[prv]] - p)
     # atan2(|a x b|, a.b), not arccos(a.b): arccos is ill-conditioned near 0
     # and pi (arccos(1 - 1 ulp) = 2e-8), which made a zero angle depend on
-    # rounding, so the ANGLE normal changed under a rotation (issue 7).
+    # rounding, so the ANGLE normal would change under a rotation.
     ang = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
     ang = np.where(va & vb, ang, 0.0)
     out = np.zeros(mesh.n_corners)

@@ -1,4 +1,4 @@
-"""Texel sampling for the sweep and for Auto's mixed output (issue 6).
+"""Texel sampling for the sweep and for Auto's mixed output.
 
 A small, self-contained UV rasterizer: which triangle covers each texel
 centre, with its barycentric weights, and FLAT / GOURAUD / PHONG / mixed

@@ -1,4 +1,4 @@
-"""The bpy-free corpus of hard and bad meshes (issue 7).
+"""The bpy-free corpus of hard and bad meshes.
 
 Each builder returns a :class:`Case`: a mesh, a material, lights and a viewer,
 built by script from nothing but NumPy, so that the same scenes serve the

@@ -1,4 +1,4 @@
-"""Auto mode (issue 6): within its tolerance on every sweep scene, and
+"""Auto mode: within its tolerance on every sweep scene, and
 faster than Phong where Phong is not needed."""
 
 import time

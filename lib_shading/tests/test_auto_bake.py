@@ -1,4 +1,4 @@
-"""Auto mode as the texture target runs it (issue 6): ``auto.choose`` with
+"""Auto mode as the texture target runs it: ``auto.choose`` with
 the texel count from ``auto.expected_texels``, then one ``bake`` with
 ``face_modes``. Within the tolerance of the Phong bake of the same mesh on
 every sweep scene; vertex colours say where they cannot keep it."""

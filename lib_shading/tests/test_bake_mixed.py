@@ -1,6 +1,7 @@
-"""lib_shading.bake with ``face_modes`` (Auto mode, issue 6): each face in its
-own method. Every texel must be exactly what the bake in its face's method
-gives it, whatever the mix, the thread count or overlapping UVs."""
+"""lib_shading.bake with ``face_modes`` (Auto mode): each face in its
+own method. Every texel must be what the bake in its face's method gives
+it (coverage exactly, colours to REORDERED_SUM_RTOL), whatever the mix, the
+thread count or overlapping UVs."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Convergence against the analytic truth (issue 6): Phong on a finely
+"""Convergence against the analytic truth: Phong on a finely
 tessellated sphere converges toward zero error, and the measured orders in
 h = 1 / segments lie in sane bands (flat about 1, Phong about 2)."""
 

@@ -1,4 +1,4 @@
-"""Issue 7: the bpy-free corpus of hard and bad meshes (corpus.py builds them).
+"""Tests on the bpy-free corpus of hard and bad meshes (corpus.py builds them).
 
 For every case: no crash, no NaN or Inf in any output, the input (mesh,
 material, lights, viewer) unchanged, and either the result checked against

@@ -1,4 +1,4 @@
-"""The error metrics of issue 6 against a hand-computed case."""
+"""The error metrics against a hand-computed case."""
 
 import math
 

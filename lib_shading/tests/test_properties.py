@@ -1,4 +1,4 @@
-"""Issue 7: property-based tests (hypothesis) of lib_shading on random meshes,
+"""Property-based tests (hypothesis) of lib_shading on random meshes,
 degenerate ones included.
 
 Random meshes take their vertices from a small integer grid, so that

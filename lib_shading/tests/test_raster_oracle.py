@@ -1,4 +1,4 @@
-"""The vectorised rasterizer against the lecture's scanline oracle (issue 4).
+"""The vectorised rasterizer against the lecture's scanline oracle.
 
 Both must cover the same (pixel, triangle) pairs, and interpolated values
 (Gouraud intensities, Phong normals renormalised) must agree within TOL.

@@ -1,5 +1,5 @@
-"""lib_shading.render with mode MIXED (Auto, issue 6): each face in its own
-method; a sample gets exactly what the render in its face's method gives."""
+"""lib_shading.render with mode MIXED (Auto): each face in its own
+method; a sample gets what the render in its face's method gives (to REORDERED_SUM_RTOL)."""
 
 import numpy as np
 import pytest

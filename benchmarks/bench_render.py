@@ -74,9 +74,24 @@ def main():
     print(f"blender {bpy.app.version_string}, {tris} triangles, {w}x{h}, {res.pixels} object pixels")
     print(f"ours PHONG (s=1):   {ours:8.3f} s  {px / ours / 1e6:8.2f} Mpixel/s  (read {read_s:.3f} s)")
     engines = ["cycles"] + ([] if args.no_eevee else ["eevee"])
+    seconds = {}
     for engine in engines:
         _, secs = addon.compare.engine_render(bpy.context, params, engine, "FORMULA", samples=1)
+        seconds[engine] = secs
         print(f"{engine:7s} 1 sample: {secs:8.3f} s  {px / secs / 1e6:8.2f} Mpixel/s  ratio {engine}/ours {secs / ours:6.2f}")
+    import _report
+
+    _report.record(
+        "render", "Render: PHONG camera view against Cycles and Eevee", [
+            f"{tris:,} triangles at {w} x {h} ({res.pixels:,} object pixels), one sample per pixel.", "",
+            "| | seconds | Mpixel/s | engine / ours |", "|---|---|---|---|",
+            f"| ours, PHONG (read {read_s:.3f} s) | {ours:.3f} s | {px / ours / 1e6:.2f} | |",
+        ] + [f"| {e}, reference material, 1 sample | {t:.3f} s | {px / t / 1e6:.2f} | {t / ours:.2f}x |"
+             for e, t in seconds.items()] + ["", "Engine times include scene sync and shader compilation."],
+        f".venv/blender-5.3/bin/python benchmarks/bench_render.py --size {w}x{h}",
+        [{"target": "Render", "workload": f"PHONG, {tris:,} triangles, {w} x {h}", "ours": f"{ours:.3f} s",
+          "engine": f"Cycles 1 sample {seconds['cycles']:.2f} s", "ratio": f"{seconds['cycles'] / ours:.2f}x",
+          "headline": True}])
 
 
 if __name__ == "__main__":

@@ -43,6 +43,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 
 import bpy  # noqa: E402
+import _report  # noqa: E402
 import _scene  # noqa: E402
 import bench_raster  # noqa: E402
 import install_extension  # noqa: E402
@@ -204,14 +205,34 @@ def main():
     rows = []
     for n in sizes:
         rows.append((n, *bench_ours(shade, packing, recorder, scene, obj, n, args.repeat)))
+    report = []
     for n, ours, with_pack, _covered in rows:
         cyc = bench_cycles(scene, obj, n)
         ratio = cyc / ours
+        report.append((n, ours, with_pack, _covered, cyc))
         print(f"ratio cycles / ours at {n}^2: {ratio:.1f}x (ours {ours:.3f} s full path, cycles {cyc:.3f} s; "
               f"goal >= {GOAL_RATIO:.0f}x: {'met' if ratio >= GOAL_RATIO else 'NOT met'}); "
               f"{cyc / with_pack:.1f}x with the operator's packing")
     bench_raster.bench_oracle()      # the scanline oracle, for the record (bpy-free, same case)
     print(f"load average after: {load_average()}")
+    _report.record(
+        "texture", "Texture: PHONG bake against Cycles' DIFFUSE bake", [
+            f"A UV sphere of {args.segments} x {args.rings} ({tris:,} triangles, smooth, its own UV map), one point "
+            f"light, margin 16; ours best of {args.repeat} through `shade.shade_object` (read, bake, image write), "
+            "then what the Shade operator adds (packing the image for undo); Cycles' DIFFUSE bake (CPU, 1 sample, "
+            "direct light only, margin 16) into a new float image, in the same run.",
+            "",
+            "| size | ours, full path | shaded texels/s | + packing | Cycles | ratio (with packing) |",
+            "|---|---|---|---|---|---|",
+        ] + [f"| {n}² | {ours:.3f} s | {cov / ours / 1e6:.1f} M | {wp:.3f} s | {cyc:.2f} s | "
+             f"**{cyc / ours:.1f}x** ({cyc / wp:.1f}x) |" for n, ours, wp, cov, cyc in report] + [
+            "",
+            f"Goals: {GOAL_TEXELS_PER_S / 1e6:.0f} M shaded texels/s over the full path, and {GOAL_RATIO:.0f}x "
+            "Cycles."],
+        f".venv/blender-5.3/bin/python benchmarks/bench_texture_cycles.py --sizes {args.sizes} --repeat {args.repeat}",
+        [{"target": "Texture", "workload": f"PHONG, {tris:,} triangles, {n}²", "ours": f"{ours:.3f} s",
+          "engine": f"Cycles bake {cyc:.2f} s", "ratio": f"{cyc / ours:.1f}x", "headline": n == max(sizes)}
+         for n, ours, _wp, _cov, cyc in report])
 
 
 if __name__ == "__main__":

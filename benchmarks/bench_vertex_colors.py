@@ -2,8 +2,9 @@
 own DIFFUSE bake to vertex colours of the same mesh (1 sample, direct light).
 
 Prints the seconds of read, shade and write, Cycles' bake seconds, and their
-ratio. Not a test: it measures. Run: `make bench` (or with a venv python:
-python benchmarks/bench_vertex_colors.py [SEGMENTS]).
+ratio, and writes them into its section of docs/performance.md
+(``_report.record``). Not a test: it measures. Run: `make bench` (or with a
+venv python: python benchmarks/bench_vertex_colors.py [SEGMENTS]).
 """
 
 import os
@@ -16,6 +17,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 
 import bpy  # noqa: E402
+import _report  # noqa: E402
 import _scene  # noqa: E402
 import install_extension  # noqa: E402
 
@@ -96,7 +98,25 @@ def main():
     print(f"shading_lab GOURAUD vertex colours (best of 3): read {s['read']:.3f} s, shade {s['shade']:.3f} s, "
           f"write {s['write']:.3f} s, total {s['total']:.3f} s")
     print(f"cycles DIFFUSE bake to vertex colours (1 sample, direct): {cycles_seconds:.3f} s")
-    print(f"ratio cycles / shading_lab: {cycles_seconds / s['total']:.1f}x (goal: >= 15x)")
+    ratio = cycles_seconds / s["total"]
+    print(f"ratio cycles / shading_lab: {ratio:.1f}x (goal: >= 15x)")
+    workload = f"GOURAUD, {n_tris:,} triangles"
+    _report.record(
+        "vertex-colors", "Vertex colours: GOURAUD against Cycles' bake to vertex colours", [
+            f"A torus of {segments} x {segments // 2} quads: {best.vertices:,} vertices, {n_tris:,} triangles, "
+            "smooth; one point light, Ks 0.5.",
+            "",
+            "| | read | shade | write | total |",
+            "|---|---|---|---|---|",
+            f"| ours, GOURAUD vertex colours (best of 3) | {s['read']:.3f} s | {s['shade']:.3f} s | "
+            f"{s['write']:.3f} s | {s['total']:.3f} s |",
+            "",
+            f"Cycles' DIFFUSE bake to vertex colours of the same mesh (CPU, 1 sample, direct light only): "
+            f"{cycles_seconds:.3f} s, **{ratio:.1f}x** ours (goal: at least 15x).",
+        ],
+        f"make bench   # or: .venv/blender-5.3/bin/python benchmarks/bench_vertex_colors.py {segments}",
+        [{"target": "Vertex colours", "workload": workload, "ours": f"{s['total']:.3f} s",
+          "engine": f"Cycles bake {cycles_seconds:.2f} s", "ratio": f"{ratio:.1f}x", "headline": True}])
 
 
 if __name__ == "__main__":

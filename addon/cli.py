@@ -1,4 +1,7 @@
-"""``blender --command shading_lab <subcommand> ...`` (spec 8).
+"""``blender --command shading_lab <subcommand> ...`` (spec 8): the
+registered command, its parser (``shade``, and the ``compare`` and ``bench``
+subcommands of :mod:`.compare` and :mod:`.bench`) and the ``shade``
+subcommand. The plumbing they share is in :mod:`.cli_common`.
 
 Exit status 0 on success; on failure 1 and one line on stderr that begins
 ``shading_lab: error:``. Every input is checked before anything is written,

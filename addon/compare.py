@@ -410,10 +410,10 @@ def add_arguments(p):
     from .cli_common import add_shade_arguments
 
     p.add_argument("scene", metavar="SCENE.blend", help="the .blend file to open (it is not changed)")
-    # The camera view of every visible mesh, in each mode of --modes, into files only: the options of one
-    # object, one target or one Blender datablock do not apply, and the supersampling has its own default.
-    add_shade_arguments(p, leave_out=("object", "mode", "target", "supersample", "resolution", "margin",
-                                      "attribute_name", "image_name", "overwrite"))
+    # The camera view of every visible mesh, in each mode of --modes (not Auto), into files only: the options
+    # of one object, one target, Auto or one Blender datablock do not apply; supersampling has its own default.
+    add_shade_arguments(p, leave_out=("object", "mode", "tolerance", "target", "supersample", "resolution",
+                                      "margin", "attribute_name", "image_name", "overwrite"))
     p.add_argument("--engines", default="eevee,cycles", metavar="{eevee,cycles}[,...]",
                    help="the engines to compare with, comma-separated; default: eevee,cycles")
     p.add_argument("--modes", default="flat,gouraud,phong", metavar="{flat,gouraud,phong}[,...]",

@@ -67,6 +67,13 @@ def machine() -> dict:
     return info
 
 
+def python() -> str:
+    """The running Python as a reproducing command names it: relative to the
+    project (``.venv/blender-5.3/bin/python``) when it lives there."""
+    rel = os.path.relpath(os.path.abspath(sys.executable), ROOT)
+    return rel if not rel.startswith("..") else "python"
+
+
 def short_machine(m: dict) -> str:
     return f"{m['cpu']}, {m['cores']} cores"
 

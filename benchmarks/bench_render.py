@@ -88,7 +88,7 @@ def main():
             f"| ours, PHONG (read {read_s:.3f} s) | {ours:.3f} s | {px / ours / 1e6:.2f} | |",
         ] + [f"| {e}, reference material, 1 sample | {t:.3f} s | {px / t / 1e6:.2f} | {t / ours:.2f}x |"
              for e, t in seconds.items()] + ["", "Engine times include scene sync and shader compilation."],
-        f".venv/blender-5.3/bin/python benchmarks/bench_render.py --size {w}x{h}",
+        f"{_report.python()} benchmarks/bench_render.py --size {w}x{h}",
         [{"target": "Render", "workload": f"PHONG, {tris:,} triangles, {w} x {h}", "ours": f"{ours:.3f} s",
           "engine": f"Cycles 1 sample {seconds['cycles']:.2f} s", "ratio": f"{seconds['cycles'] / ours:.2f}x",
           "headline": True}])

@@ -229,7 +229,7 @@ def main():
             "",
             f"Goals: {GOAL_TEXELS_PER_S / 1e6:.0f} M shaded texels/s over the full path, and {GOAL_RATIO:.0f}x "
             "Cycles."],
-        f".venv/blender-5.3/bin/python benchmarks/bench_texture_cycles.py --sizes {args.sizes} --repeat {args.repeat}",
+        f"{_report.python()} benchmarks/bench_texture_cycles.py --sizes {args.sizes} --repeat {args.repeat}",
         [{"target": "Texture", "workload": f"PHONG, {tris:,} triangles, {n}²", "ours": f"{ours:.3f} s",
           "engine": f"Cycles bake {cyc:.2f} s", "ratio": f"{cyc / ours:.1f}x", "headline": n == max(sizes)}
          for n, ours, _wp, _cov, cyc in report])

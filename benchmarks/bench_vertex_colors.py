@@ -114,7 +114,7 @@ def main():
             f"Cycles' DIFFUSE bake to vertex colours of the same mesh (CPU, 1 sample, direct light only): "
             f"{cycles_seconds:.3f} s, **{ratio:.1f}x** ours (goal: at least 15x).",
         ],
-        f"make bench   # or: .venv/blender-5.3/bin/python benchmarks/bench_vertex_colors.py {segments}",
+        f"{_report.python()} benchmarks/bench_vertex_colors.py {segments}",
         [{"target": "Vertex colours", "workload": workload, "ours": f"{s['total']:.3f} s",
           "engine": f"Cycles bake {cycles_seconds:.2f} s", "ratio": f"{ratio:.1f}x", "headline": True}])
 

@@ -113,13 +113,29 @@ def record(name: str, title: str, lines, command: str, summary=(), path: str = P
         with open(path, encoding="utf-8") as f:
             sections = {mm["key"]: mm.group(0) for mm in _SECTION.finditer(f.read())}
     sections[key] = section
+    _rebuild(sections, path, readme)
+    return key
+
+
+TARGETS = ("Vertex colours", "Texture", "Render")
+
+
+def _target_order(row: dict):
+    t = row.get("target", "")
+    return (TARGETS.index(t) if t in TARGETS else len(TARGETS), t)
+
+
+def _rebuild(sections: dict, path: str, readme: str | None) -> list:
+    """Write ``path`` from its sections (by key) with the summary table (by
+    target), and README's table; returns the summary rows."""
     rows = [json.loads(s["json"]) for k in sorted(sections) for s in _SUMMARY.finditer(sections[k])]
+    rows.sort(key=_target_order)                                   # stable: by Blender within a target
     text = HEADER + "\n## Summary\n\n" + _table(rows, SUMMARY_COLUMNS) + "\n" + "\n".join(
         sections[k] for k in sorted(sections))
     _write(path, text)
     if readme and os.path.exists(readme):
         update_readme(rows, readme, os.path.relpath(path, os.path.dirname(readme)))
-    return key
+    return rows
 
 
 def _cells(row: dict, columns) -> list:
@@ -146,9 +162,7 @@ def readme_rows(rows) -> list:
         t = r["target"]
         if t not in best or version(r) > version(best[t]):
             best[t] = r
-    order = ("Vertex colours", "Texture", "Render")
-    return sorted(best.values(), key=lambda r: (order.index(r["target"]) if r["target"] in order else 9,
-                                               r["target"]))
+    return sorted(best.values(), key=_target_order)
 
 
 def update_readme(rows, readme: str = README, link: str = "docs/performance.md") -> bool:
@@ -177,14 +191,11 @@ def _write(path: str, text: str) -> None:
 
 
 def refresh(path: str = PERFORMANCE, readme: str = README) -> int:
-    """Rebuild README's performance table from docs/performance.md as it is;
-    returns the number of summary rows."""
+    """Rebuild the summary tables (docs/performance.md's and README's) from
+    the sections as they are; returns the number of summary rows."""
     with open(path, encoding="utf-8") as f:
-        text = f.read()
-    rows = [json.loads(s["json"]) for mm in sorted(_SECTION.finditer(text), key=lambda mm: mm["key"])
-            for s in _SUMMARY.finditer(mm.group(0))]
-    update_readme(rows, readme, os.path.relpath(path, os.path.dirname(readme)))
-    return len(rows)
+        sections = {mm["key"]: mm.group(0) for mm in _SECTION.finditer(f.read())}
+    return len(_rebuild(sections, path, readme))
 
 
 if __name__ == "__main__":

@@ -151,6 +151,8 @@ class BakeResult:
 
     image: np.ndarray
     stats: BakeStats
+    #: With ``keep``: the surface samples, a :class:`lib_shading.relight.TextureSamples`.
+    kept: object = None
 
     def __iter__(self):
         yield self.image
@@ -304,7 +306,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
                  normals_method: str = "BLENDER", options: ShadeOptions | None = None,
                  resolution: int = DEFAULT_RESOLUTION, margin: int = DEFAULT_MARGIN, *,
                  progress=None, threads: int | None = None, margin_filler=None,
-                 chunk_samples: int = CHUNK_SAMPLES, face_modes=None) -> BakeResult:
+                 chunk_samples: int = CHUNK_SAMPLES, face_modes=None, keep: bool = False) -> BakeResult:
     """Bake ``mesh`` shaded in ``mode`` into an ``(N, N, 4) float32`` texture.
 
     - ``mesh``: a :class:`Mesh` with ``uv (c, 2)`` per corner (the active
@@ -326,6 +328,11 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
       ``MIXED``; ``stats.mode`` is ``MIXED``); each texel is shaded exactly
       as the bake in its face's method would shade it, and
       ``stats.mode_texels`` counts the covered texels per method.
+    - ``keep``: also return the surface samples (``result.kept``, a
+      :class:`lib_shading.relight.TextureSamples`), so that
+      :func:`lib_shading.relight.relight_texture` can shade them again with
+      other lights or coefficients. Not with ``face_modes`` or
+      ``margin_filler`` (``kept`` is then None).
 
     Returns a :class:`BakeResult` ``(image, stats)``. Raises
     :class:`ShadingError` for a bad resolution, margin or mode, a mesh with no
@@ -370,8 +377,9 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
 
     image = _zeros((n, n, 4), np.float32)
     covered = _zeros((n, n), bool)                                       # alpha == 1, set band by band
+    keep = bool(keep) and tri_modes is None and (margin_filler is None or margin <= 0)
     baker = _BandBaker(rast, mode, tables, material, lights, viewer, options, image, covered,
-                       max(int(chunk_samples), 1), tri_modes)
+                       max(int(chunk_samples), 1), tri_modes, keep)
     # Bands depend on the resolution only, so that the image does not depend
     # on the number of threads (column runs start at band edges).
     band_rows = min(n, max(MIN_BAND_ROWS, BAND_TEXELS // n))
@@ -386,12 +394,20 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     t_shade = time.perf_counter()
 
     report.check(0.9)
+    margin_record = [] if keep else None
     if margin > 0:
         if margin_filler is not None:
             stats.margin_filled = int(margin_filler(image, covered, margin))
         else:
             stats.margin_filled = fill_margin(image, covered, margin, threads=threads,
-                                              progress=lambda f: report.check(0.9 + 0.1 * f))
+                                              progress=lambda f: report.check(0.9 + 0.1 * f),
+                                              record=margin_record)
+    kept = None
+    if keep:
+        from . import relight  # (relight imports this module)
+
+        kept = relight.TextureSamples.from_bake(mesh, mode, normals_method, rast, baker.kept, margin_record,
+                                                baker.options, image)
     t_end = time.perf_counter()
     if stats.overlapping:
         stats.warnings.append(
@@ -400,7 +416,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     stats.seconds = {"setup": t_setup - t_start, "shade": t_shade - t_setup,
                      "margin": t_end - t_shade, "total": t_end - t_start}
     report(1.0)
-    return BakeResult(image, stats)
+    return BakeResult(image, stats, kept)
 
 
 def _zeros(shape: tuple, dtype) -> np.ndarray:
@@ -490,7 +506,7 @@ class _BandBaker:
     overlap, resolves the coverage and shades the owned texels again."""
 
     def __init__(self, rast: Rasterizer, mode, tables, material, lights, viewer,
-                 options: ShadeOptions, image, covered, chunk_samples, tri_modes=None):
+                 options: ShadeOptions, image, covered, chunk_samples, tri_modes=None, keep=False):
         self.rast = rast
         self.mode = mode
         self.tables = tables      # a _Tables, or with tri_modes {method code: _Tables}
@@ -506,6 +522,9 @@ class _BandBaker:
         self.image = image
         self.covered = covered
         self.chunk = chunk_samples
+        #: With ``keep``: {first row of a band: [(pixel, tri, values or None), ...]}, the
+        #: samples written last (see :meth:`_pass`), for ``relight.TextureSamples``.
+        self.kept = {} if keep else None
 
     def __call__(self, rows, cancelled: threading.Event):
         """Bake rows ``r0 <= j < r1``. Returns ``(samples, overlapping texels,
@@ -516,7 +535,8 @@ class _BandBaker:
         # overlaps show as fewer covered texels (alpha 1) than samples, and
         # send the band through a careful pass: the coverage resolved (later
         # triangle wins), then the owned texels shaded again.
-        samples, per_mode = self._pass(rows, cancelled)
+        record = [] if self.kept is not None else None
+        samples, per_mode = self._pass(rows, cancelled, record=record)
         if cancelled.is_set():
             return samples, 0, per_mode
         overlap = 0
@@ -525,13 +545,19 @@ class _BandBaker:
             owner = np.full((r1 - r0, self.rast.width), -1, dtype=np.int32)   # this band only
             cov = self.rast.coverage(rows, owner=owner, max_samples=self.chunk)
             overlap = cov.overlap
-            _, per_mode = self._pass(rows, cancelled, owner)
+            record = [] if record is not None else None
+            _, per_mode = self._pass(rows, cancelled, owner, record=record)
+        if record is not None:
+            self.kept[r0] = record
         return samples, overlap, per_mode
 
-    def _pass(self, rows, cancelled, owner=None):
+    def _pass(self, rows, cancelled, owner=None, record=None):
         """Shade the samples of rows ``rows``; only those of the triangle in
         ``owner ((r1 - r0, W) int32)`` if given. Returns the number of samples
-        and ``(3,)`` the texels written per method (with ``tri_modes``)."""
+        and ``(3,)`` the texels written per method (with ``tri_modes``).
+        ``record``: a list that gets ``(pixel (k,), tri (k,), values)`` per
+        chunk for the texels written (``values``: PHONG's ``(6, k) float32``
+        points and unit normals, else None)."""
         n = self.rast.width
         base = rows[0] * n
         owner_flat = None if owner is None else owner.reshape(-1)
@@ -548,7 +574,8 @@ class _BandBaker:
                 sr = part.rows(n)
                 samples += sr.k
                 rgba = np.empty((sr.k, 4), dtype=np.float32)
-                self._shade(mode, tables, sr, rgba)
+                values = self._shade(mode, tables, sr, rgba)
+                keep = None
                 if owner_flat is None:
                     texels[sr.pixel] = rgba.reshape(-1).view(_TEXEL)
                     written = sr.k
@@ -556,6 +583,12 @@ class _BandBaker:
                     keep = owner_flat[sr.pixel - base] == sr.spread(sr.tri)
                     texels[sr.pixel[keep]] = rgba[keep].reshape(-1).view(_TEXEL)
                     written = int(np.count_nonzero(keep))
+                if record is not None:
+                    tri = sr.spread(sr.tri)
+                    if keep is None:
+                        record.append((sr.pixel, tri, values))
+                    else:
+                        record.append((sr.pixel[keep], tri[keep], None if values is None else values[:, keep]))
                 if code is not None:
                     per_mode[code] += written
         return samples, per_mode
@@ -574,11 +607,12 @@ class _BandBaker:
     def _shade(self, mode, tables: _Tables, sr, rgba):
         """Colours in ``mode`` (with its ``tables``) of the samples of ``sr``
         (:class:`raster.SampleRows`), written to ``rgba`` (``(k, 4) float32``,
-        in the samples' order) with alpha 1."""
+        in the samples' order) with alpha 1. Returns PHONG's ``(6, k)
+        float32`` shaded points and unit normals, else None."""
         if mode == "FLAT":
             rgba[:, :3] = sr.spread(tables.flat[sr.tri].astype(np.float32))   # (k, 3)
             rgba[:, 3] = 1.0
-            return
+            return None
         # Values at each piece's first texel, and their step per texel along it.
         ch = tables.planes.shape[1] // 3
         q = np.take(tables.planes, sr.tri, axis=0).T.copy()             # (3 ch, p) float32
@@ -594,9 +628,10 @@ class _BandBaker:
             normalize_rows(normals, np.float32, MIN_NORMAL_LENGTH)     # zero length: 0, ambient only
             shade_rows(points, normals, None, self.material, self.lights, self.viewer,
                        self.options, finite=True, texels=rgba)         # RGBA, alpha 1
-            return
+            return values
         rgba[:, :3] = values.T
         rgba[:, 3] = 1.0
+        return None
 
 
 _TEXEL = np.dtype("V16")   # one RGBA float32 texel
@@ -613,7 +648,7 @@ MARGIN_BLOCK_REACHES = 8
 
 
 def fill_margin(image: np.ndarray, covered: np.ndarray, margin: int, *, threads: int = 1,
-                progress=None) -> int:
+                progress=None, record: list | None = None) -> int:
     """Fill the uncovered texels near covered ones, in place.
 
     - ``image`` ``(H, W, 4) float32``: RGBA, alpha 1 on covered texels.
@@ -626,7 +661,8 @@ def fill_margin(image: np.ndarray, covered: np.ndarray, margin: int, *, threads:
     separable distance transform, first along each row (the nearest covered
     texel left or right, by running maxima and minima), then across rows
     over the ``2 margin + 1`` row offsets. Returns the number of texels
-    filled. This is the NumPy implementation; :func:`bake_texture` accepts
+    filled (``record``, a list, also gets ``(destination, source)`` flat
+    texel indices ``(m,) int64`` per block). This is the NumPy implementation; :func:`bake_texture` accepts
     another (``margin_filler``), for example OpenImageIO's push-pull fill.
 
     The image is filled in blocks of rows, each with its own work arrays over
@@ -691,7 +727,11 @@ def fill_margin(image: np.ndarray, covered: np.ndarray, margin: int, *, threads:
             return 0
         sj = tj + r0 + (best & key_dtype(low_mask)).astype(np.int64) - m    # the source texel's row
         si = near_col[sj - h0, ti].astype(np.int64)                        # ... and column
-        texels[(tj + r0) * w + ti] = texels[sj * w + si]     # RGBA of a covered texel: alpha 1
+        dst = (tj + r0) * w + ti
+        src = sj * w + si
+        texels[dst] = texels[src]                            # RGBA of a covered texel: alpha 1
+        if record is not None:
+            record.append((dst, src))
         return len(tj)
 
     filled = _map(fill_block, len(blocks), threads,

@@ -19,10 +19,19 @@ MIN_NORMAL_LENGTH = 1e-20
 #: roughly ``CHUNK_POINTS * 40 * 4`` bytes of float32 temporaries.
 CHUNK_POINTS = 1 << 18
 
+#: A relit value may differ from the same shade from scratch by float32
+#: rounding where the two interpolate in another order (GOURAUD: the bake
+#: steps along runs of texels, a relight weights by the barycentrics): at
+#: most this relative to the value, plus RELIGHT_ATOL.
+RELIGHT_RTOL = 1e-5
+RELIGHT_ATOL = 1e-6
+
 __all__ = [
     "DEGENERATE_AREA_REL",
     "MIN_DISTANCE",
     "ZERO_NORMAL_REL",
     "MIN_NORMAL_LENGTH",
     "CHUNK_POINTS",
+    "RELIGHT_RTOL",
+    "RELIGHT_ATOL",
 ]

@@ -23,8 +23,16 @@ Rules:
   mesh, and Scene, Image and Material updates never count;
 - never raises inside the handler or the timer: errors go to
   ``scene.shading_lab.last_error``;
-- backs off: a shade slower than ``BUDGET`` seconds turns live update off,
-  with the reason in ``last_error``.
+- keeps what a shade built and relights it when only the lighting changed
+  (:mod:`addon.relight`); the kept record is freed when live update turns
+  off, when another object becomes active, on file load and on undo or redo
+  (after which the next live shade rebuilds);
+- backs off: two relights in a row slower than their budget
+  (:func:`budget`) turn live update off, with the budget and what to lower
+  in ``last_error``. A rebuild (the first shade after a change of the mesh,
+  the UV map, the resolution, the mode ...) may be slow and does not count;
+  a shade that can never be relit (Auto, the render target) counts as a
+  relight, since every change costs one.
 """
 
 from __future__ import annotations
@@ -38,8 +46,15 @@ from ..lib_shading.lighting import ShadingError
 
 #: Seconds to wait after the last change before re-shading.
 DEBOUNCE = 0.1
-#: A live shade slower than this (seconds) turns live update off.
-BUDGET = 0.2
+#: Seconds a relight may take (the goals that benchmarks/bench_live.py
+#: measures): vertex colours; a texture up to 1024^2, and up to 2048^2; a
+#: render up to 1280 x 720 samples. Larger textures and renders get the
+#: last two scaled by their samples, up to MAX_BUDGET.
+BUDGETS = {"VERTEX_COLORS": 0.05, "TEXTURE_1K": 0.10, "TEXTURE_2K": 0.30, "RENDER": 0.15}
+MAX_BUDGET = 0.5
+#: Relights in a row over budget that turn live update off (one slow
+#: relight, the machine busy for a moment, does not).
+OVER_BUDGET_RUNS = 2
 
 
 class _State:
@@ -48,6 +63,8 @@ class _State:
     running = False        # a shade is under way (re-entrancy guard)
     ignore = frozenset()   # ID names whose next update is our own write
     last_result = None     # the last live ShadeResult (for tests and the UI)
+    last_kind = None       # "relight", "rebuild" or "full" (for tests and the benchmark)
+    over_budget = 0        # relights in a row over budget
 
 
 state = _State()
@@ -95,11 +112,24 @@ def cancel() -> None:
         pass
 
 
+def free() -> None:
+    """Free what live update keeps for relighting."""
+    from . import relight
+
+    relight.free()
+    state.over_budget = 0
+
+
 def on_setting_changed(context):
-    """Property update callback: schedule a re-shade if live update is on."""
+    """Property update callback: schedule a re-shade if live update is on
+    (and free the kept buffers when it is off)."""
+    scene = None
     try:
         scene = getattr(context, "scene", None)
-        if scene is None or state.running or not scene.shading_lab.live_update:
+        if scene is None or state.running:
+            return
+        if not scene.shading_lab.live_update:
+            free()
             return
         schedule(scene)
     except Exception as err:
@@ -108,9 +138,15 @@ def on_setting_changed(context):
 
 
 def _relevant(scene, depsgraph, ignore) -> bool:
-    """Whether this depsgraph update should re-shade the active object."""
+    """Whether this depsgraph update should re-shade the active object (frees
+    the kept buffers when another object has become active)."""
+    from . import relight
+
     view_layer = depsgraph.view_layer
     active = view_layer.objects.active if view_layer is not None else None
+    kept = relight.kept_object()
+    if kept is not None and (active is None or active.name != kept):
+        free()
     if active is None or active.type != "MESH":
         return False
     every_mesh = scene.shading_lab.target == "RENDER"  # other meshes occlude in renders
@@ -182,11 +218,54 @@ def _context_for(scene):
     return {"scene": scene}
 
 
+def budget(params, scene) -> tuple[float, str]:
+    """``(seconds, what to lower)``: the budget of a relight with ``params``
+    (see :data:`BUDGETS`) and the advice that goes with it."""
+    if params.target == "VERTEX_COLORS":
+        return BUDGETS["VERTEX_COLORS"], "use a lighter mesh (fewer faces, a lower subdivision level)"
+    if params.target == "TEXTURE":
+        n = int(params.resolution)
+        seconds = BUDGETS["TEXTURE_1K"] if n <= 1024 else BUDGETS["TEXTURE_2K"] * max(1.0, (n / 2048) ** 2)
+        return min(seconds, MAX_BUDGET), f"lower the texture resolution (now {n})"
+    r = scene.render
+    samples = (r.resolution_x * r.resolution_y * (r.resolution_percentage / 100) ** 2
+               * int(params.supersample) ** 2)
+    seconds = BUDGETS["RENDER"] * max(1.0, samples / (1280 * 720))
+    return min(seconds, MAX_BUDGET), "lower the render resolution or its percentage, or the supersampling"
+
+
+def _back_off(scene, settings, params, obj, kind: str, elapsed: float) -> None:
+    """Count a relight over budget; turn live update off after OVER_BUDGET_RUNS in a row."""
+    if kind == "rebuild":
+        return                              # the first shade after a rebuild may be slow
+    seconds, lower = budget(params, scene)
+    if elapsed <= seconds:
+        state.over_budget = 0
+        return
+    state.over_budget += 1
+    if state.over_budget < OVER_BUDGET_RUNS:
+        return
+    what = "relighting" if kind == "relight" else "re-shading"
+    why = ""
+    if kind == "full":
+        why = (" (Auto chooses per face anew with every change and cannot relight: choose Flat, Gouraud "
+               "or Phong)" if params.mode == "AUTO" else " (the render target is shaded in full each time)")
+    settings.live_update = False            # frees the kept buffers (on_setting_changed)
+    free()
+    settings.last_error = (
+        f"Live update turned off: {what} '{obj.name}' ({params.target.replace('_', ' ').lower()}) took "
+        f"{elapsed:.2f} s, over the {seconds:.2f} s budget{why}. To stay live, {lower}; "
+        "then turn Live Update on again."
+    )
+
+
 def reshade_now(scene):
     """Re-shade ``scene``'s active object with its settings, as live update
-    does. Returns the :class:`ShadeResult`, or None on an error (kept in
-    ``last_error``). Never raises; not re-entrant."""
-    from . import shade
+    does: a relight of the kept buffers when only the lighting changed, else
+    a rebuild (:func:`relight.live_shade`). Returns the :class:`ShadeResult`,
+    or None on an error (kept in ``last_error``). Never raises; not
+    re-entrant."""
+    from . import relight, shade
 
     if state.running:
         return None
@@ -201,20 +280,16 @@ def reshade_now(scene):
             obj = shade.pick_object(scene, view_layer, None)
             params = settings.to_params()
             t0 = time.perf_counter()
-            result = shade.shade_object(context, obj, params)
+            result, kind = relight.live_shade(context, obj, params)
             elapsed = time.perf_counter() - t0
-        state.last_result = result
-        if elapsed > BUDGET:
-            settings.live_update = False
-            settings.last_error = (
-                f"Live update turned off: shading '{obj.name}' took {elapsed:.2f} s, more than the "
-                f"interactive budget of {BUDGET:.2f} s. Use the Shade button, a lighter mesh, or a smaller "
-                "resolution, then turn Live Update on again."
-            )
+        state.last_result, state.last_kind = result, kind
+        _back_off(scene, settings, params, obj, kind, elapsed)
         return result
     except ShadingError as err:
+        free()
         settings.last_error = f"Live update: {err}"
     except Exception as err:
+        free()
         settings.last_error = f"Live update failed: {type(err).__name__}: {err}"
     finally:
         if obj is not None:
@@ -229,20 +304,42 @@ def reshade_now(scene):
 @persistent
 def _on_load_pre(*_args):
     cancel()
+    free()
     state.ignore = frozenset()
     state.running = False
 
 
+@persistent
+def _on_undo_redo(scene, *_args):
+    """``undo_post`` / ``redo_post``: what was kept may describe another
+    state of the file: free it, and re-shade if live update is on, so that
+    the shown result follows the restored settings (an image's pixels are
+    not part of an undo step unless it is packed)."""
+    try:
+        free()
+        state.ignore = frozenset()
+        scene = bpy.context.scene
+        if scene is not None and not state.running and scene.shading_lab.live_update:
+            schedule(scene)
+    except Exception:  # never raise from a handler
+        pass
+
+
+_HANDLERS = (("depsgraph_update_post", on_depsgraph_update), ("load_pre", _on_load_pre),
+             ("load_post", _on_load_pre), ("undo_post", _on_undo_redo), ("redo_post", _on_undo_redo))
+
+
 def register():
-    if on_depsgraph_update not in bpy.app.handlers.depsgraph_update_post:
-        bpy.app.handlers.depsgraph_update_post.append(on_depsgraph_update)
-    if _on_load_pre not in bpy.app.handlers.load_pre:
-        bpy.app.handlers.load_pre.append(_on_load_pre)
+    for name, fn in _HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        if fn not in handlers:
+            handlers.append(fn)
 
 
 def unregister():
     cancel()
-    if on_depsgraph_update in bpy.app.handlers.depsgraph_update_post:
-        bpy.app.handlers.depsgraph_update_post.remove(on_depsgraph_update)
-    if _on_load_pre in bpy.app.handlers.load_pre:
-        bpy.app.handlers.load_pre.remove(_on_load_pre)
+    free()
+    for name, fn in _HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        if fn in handlers:
+            handlers.remove(fn)

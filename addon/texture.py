@@ -32,6 +32,8 @@ def bake_texture_steps(context, obj, params, result, progress=None):
     with blender_io.EvaluatedMesh(obj, depsgraph, need_uv=True) as (mesh, _me_eval):
         lights, viewer = scene_inputs(scene, depsgraph, params, mesh, result)
     t1 = time.perf_counter()
+    # Live relighting (addon.relight) asks for the bake's surface samples with a callable here.
+    keep = params.extra.get("keep")
 
     def work():
         choice = None
@@ -46,12 +48,12 @@ def bake_texture_steps(context, obj, params, result, progress=None):
             params.material(), lights, viewer,
             normals_method=params.normals, options=params.options(),
             resolution=params.resolution, margin=params.margin, progress=progress,
-            face_modes=None if choice is None else choice.face_method,
+            face_modes=None if choice is None else choice.face_method, keep=keep is not None,
         )
-        return choice, baked.image, baked.stats
+        return choice, baked, baked.stats
 
     try:
-        choice, image, stats = yield Heavy(work)
+        choice, baked, stats = yield Heavy(work)
     except bake.Cancelled:
         raise ShadingError("the bake was cancelled; nothing was changed") from None
     except ShadingError as exc:
@@ -67,7 +69,9 @@ def bake_texture_steps(context, obj, params, result, progress=None):
     result.warnings.extend(stats.warnings)
     if stats.covered == 0:
         result.warnings.append("no texel centre lies inside a UV triangle: the UVs are degenerate or outside [0, 1]")
-    img = store_image(name, image, params.overwrite)
+    img = store_image(name, baked.image, params.overwrite)
+    if keep is not None:
+        keep(baked.kept)
     # bpy.context, not the context the steps began with: they may resume in a later modal call.
     show_in_image_editor(bpy.context, img)
     t3 = time.perf_counter()

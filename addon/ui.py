@@ -7,7 +7,8 @@
   intensity (and Use when lights are picked), the viewer.
 - Output: the target's own options (attribute; image, resolution, margin;
   supersample, interpolation).
-- Last Run: time, triangles, pixels, what Auto chose, warnings, error.
+- Last Run: time, triangles, pixels, the memory kept for live relighting,
+  what Auto chose, warnings, error.
 
 An option that does not apply is drawn in a row with ``enabled = False``
 and a label that gives the reason (:mod:`.availability`).
@@ -16,6 +17,7 @@ and a label that gives the reason (:mod:`.availability`).
 import bpy
 
 from . import availability as av
+from . import relight
 from .presets import SHADINGLAB_MT_presets
 from .viewport import has_records
 
@@ -258,6 +260,9 @@ class SHADINGLAB_PT_last_run(_SidebarPanel, bpy.types.Panel):
         col.label(text=f"Time: {s.last_seconds:.3f} s", icon="TIME")
         col.label(text=f"Triangles: {s.last_triangles:,}", icon="MESH_DATA")
         col.label(text=f"Pixels: {s.last_pixels:,}", icon="IMAGE_DATA")
+        kept = relight.kept_bytes()
+        if kept:
+            col.label(text=f"Kept for relighting: {kept / 2**20:.1f} MB", icon="MEMORY")
         if s.last_auto:
             for i, line in enumerate(_wrap(s.last_auto)):
                 col.label(text=line, icon="AUTO" if i == 0 else "BLANK1")

@@ -12,9 +12,11 @@ import pytest
 def live(extension):
     module = extension.addon.live
     module.cancel()
+    budgets = dict(module.BUDGETS)
     yield module
     module.cancel()
-    module.BUDGET = 0.2
+    module.free()
+    module.BUDGETS.update(budgets)
 
 
 @pytest.fixture
@@ -38,6 +40,12 @@ def colours(obj):
     out = np.empty(len(attr.data) * 4, dtype=np.float32)
     attr.data.foreach_get("color", out)
     return out.reshape(-1, 4)
+
+
+def extension_relight(live):
+    import importlib
+
+    return importlib.import_module(live.__name__.rsplit(".", 1)[0] + ".relight")
 
 
 def handler_registered(live):
@@ -133,16 +141,23 @@ def test_not_reentrant(scene, live):
         live.state.running = False
 
 
-def test_backs_off_over_budget(scene, live):
+def test_backs_off_when_relights_are_over_budget(scene, live):
     s = scene.shading_lab
     s.live_update = True
-    live.cancel()
-    live.BUDGET = 0.0                          # any shade is now too slow
+    live.BUDGETS["VERTEX_COLORS"] = 0.0        # any relight is now too slow
+    assert live.process_pending() is True      # the first shade builds what is kept: it may be slow
+    assert live.state.last_kind == "rebuild" and s.live_update
+    bpy.data.objects["Point"].location.x += 1
+    bpy.context.view_layer.update()
+    assert live.process_pending() is True
+    assert live.state.last_kind == "relight" and s.live_update   # one slow relight is forgiven
     bpy.data.objects["Point"].location.x += 1
     bpy.context.view_layer.update()
     assert live.process_pending() is True
     assert s.live_update is False
-    assert "budget" in s.last_error and "Live update turned off" in s.last_error
+    assert "Live update turned off" in s.last_error and "0.00 s budget" in s.last_error
+    assert "lighter mesh" in s.last_error      # what to lower
+    assert extension_relight(live).kept_bytes() == 0
     # Off now: further moves schedule nothing.
     bpy.data.objects["Point"].location.x += 1
     bpy.context.view_layer.update()

@@ -1,0 +1,198 @@
+"""Live relighting: keep what a shade built, and re-run only the lighting
+when nothing it was built from has changed.
+
+After a live shade of a vertex-colour or texture target (FLAT, GOURAUD or
+PHONG; not Auto, whose per-face choice depends on the lights) one
+:class:`Kept` record holds:
+
+- the key: a digest of everything the kept data depends on (see
+  :func:`rebuild_key`): the evaluated mesh of the object (positions,
+  Blender's normals, topology, the UV map for a texture, the object's
+  transform; so modifiers and edits show through the evaluated mesh), the
+  target, its size and name, the mode and the normals method;
+- the data: the evaluated mesh as read (:class:`lib_shading.geometry.Mesh`),
+  and for a texture the bake's surface samples
+  (:class:`lib_shading.relight.TextureSamples`: the covered texels, what
+  shading needs at each, the margin's sources and the image buffer).
+
+A later live shade reads the evaluated mesh again (a bulk ``foreach_get``,
+a few milliseconds for 50k triangles) and compares keys:
+
+- the same key: a **relight**. The lights and the viewer are read again, the
+  lighting model runs over the kept samples (PHONG per texel, GOURAUD at the
+  corners then interpolated, FLAT per face), and the result is written in
+  bulk (``foreach_set``). The image is not packed (only a save packs it,
+  :mod:`addon.packing`). Everything the lighting model takes is a relight:
+  Ka, Kd, Ks, the shininess, the colours, the specular model, attenuation,
+  units, a light's intensity, colour, position or direction, and, for a
+  texture, the camera (only V changes).
+- another key: a **rebuild**, the full shade, which is kept in turn.
+
+The record is freed (:func:`free`) when live update turns off, when another
+object becomes active, on file load and on undo or redo (``addon.live``'s
+handlers); a stale result never shows, because every live shade checks the
+key first. The render target is not kept: each of its live shades is a full
+one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+import bpy
+
+from ..lib_shading import pipelines
+from ..lib_shading import relight as lib_relight
+from . import blender_io, shade
+
+#: Shade modes whose live shades can be kept and relit.
+RELIT_MODES = ("FLAT", "GOURAUD", "PHONG")
+#: Targets whose live shades can be kept and relit.
+RELIT_TARGETS = ("VERTEX_COLORS", "TEXTURE")
+
+
+@dataclass
+class Kept:
+    """What a live shade built, for the relights that follow."""
+
+    key: bytes
+    object: str
+    target: str
+    output: str               # the image name, or the name of the mesh holding the attribute
+    mesh: object              # lib_shading.geometry.Mesh, as read for the key
+    samples: object = None    # lib_shading.relight.TextureSamples (texture)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held: the samples and image buffer, and the mesh's arrays."""
+        arrays = [v for v in vars(self.mesh).values() if isinstance(v, np.ndarray)]
+        return int(sum(a.nbytes for a in arrays) + (self.samples.nbytes if self.samples is not None else 0))
+
+
+class _State:
+    kept: Kept | None = None
+
+
+state = _State()
+
+
+def free() -> None:
+    """Drop the kept record (its memory goes with it)."""
+    state.kept = None
+
+
+def kept_bytes() -> int:
+    """Bytes held for relighting (0 when nothing is kept)."""
+    return state.kept.nbytes if state.kept is not None else 0
+
+
+def kept_object() -> str | None:
+    return state.kept.object if state.kept is not None else None
+
+
+def relightable(params) -> bool:
+    return params.target in RELIT_TARGETS and params.mode in RELIT_MODES
+
+
+def read_mesh(obj, depsgraph, params):
+    """The evaluated mesh of ``obj`` as a :class:`Mesh` (faces read, no
+    triangulation; the UV map for a texture: its absence is an error)."""
+    with blender_io.EvaluatedMesh(obj, depsgraph, need_uv=params.target == "TEXTURE",
+                                  need_triangles=False) as (mesh, _me):
+        return mesh
+
+
+def rebuild_key(obj, mesh, params) -> bytes:
+    """A digest of what kept data depends on: the evaluated ``mesh`` (read by
+    :func:`read_mesh`) of ``obj``, and the settings that decide what is
+    sampled and where it is written."""
+    h = hashlib.blake2b(digest_size=20)
+    settings = (obj.name, params.target, params.mode, params.normals, params.attribute_name)
+    if params.target == "TEXTURE":
+        settings += (params.resolution, params.margin, params.image_name)
+    h.update(repr(settings).encode())
+    for name in ("positions", "corner_verts", "face_starts", "vertex_normals", "corner_normals", "uv",
+                 "matrix_world"):
+        value = getattr(mesh, name)
+        h.update(name.encode())
+        if value is not None:
+            a = np.ascontiguousarray(value)
+            h.update(repr((a.dtype.str, a.shape)).encode())
+            h.update(a.data)
+    return h.digest()
+
+
+def live_shade(context, obj, params):
+    """One live shade of ``obj``: a relight if the kept record's key still
+    holds, else a rebuild (kept in turn when the target and mode allow).
+    Returns ``(ShadeResult, "relight" | "rebuild" | "full")`` ("full": a
+    shade that cannot be kept, as Auto's)."""
+    if not relightable(params):
+        free()
+        return shade.shade_object(context, obj, params), "full"
+    shade.check_can_shade(obj, context.scene, params)
+    depsgraph = context.evaluated_depsgraph_get()
+    t0 = time.perf_counter()
+    mesh = read_mesh(obj, depsgraph, params)
+    key = rebuild_key(obj, mesh, params)
+    kept = state.kept
+    if kept is not None and kept.key == key and _output_intact(kept, params):
+        return _relight(context, obj, params, kept, t0), "relight"
+    free()  # before the rebuild, so that the old buffers are gone while the new ones are made
+    sink = []
+    params.extra["keep"] = sink.append
+    try:
+        result = shade.shade_object(context, obj, params)
+    finally:
+        params.extra.pop("keep", None)
+    if params.target == "TEXTURE":
+        if sink and sink[0] is not None:
+            state.kept = Kept(key, obj.name, params.target, result.output, sink[0].mesh, sink[0])
+    else:
+        state.kept = Kept(key, obj.name, params.target, result.output.rsplit(":", 1)[0], mesh)
+    return result, "rebuild"
+
+
+def _output_intact(kept: Kept, params) -> bool:
+    """The target that the kept record writes still exists as it left it
+    (undo, or a script, may have removed or resized it)."""
+    if kept.target == "TEXTURE":
+        img = bpy.data.images.get(kept.output)
+        n = kept.samples.resolution
+        return img is not None and tuple(img.size) == (n, n) and blender_io.is_owned(img)
+    me = bpy.data.meshes.get(kept.output)
+    return me is not None and len(me.loops) == kept.mesh.n_corners
+
+
+def _relight(context, obj, params, kept: Kept, t0: float):
+    """Shade the kept data with the scene's lights and viewer now, and write it."""
+    from .render import show_in_image_editor, store_image
+
+    scene = context.scene
+    depsgraph = context.evaluated_depsgraph_get()
+    result = shade.ShadeResult(object=obj.name, mode=params.mode, target=params.target,
+                               blender_version=bpy.app.version_string)
+    lights, viewer = shade.scene_inputs(scene, depsgraph, params, kept.mesh, result)
+    t1 = time.perf_counter()
+    if kept.target == "TEXTURE":
+        image = lib_relight.relight_texture(kept.samples, params.material(), lights, viewer, params.options())
+        t2 = time.perf_counter()
+        img = store_image(kept.output, image, params.overwrite)
+        show_in_image_editor(bpy.context, img)
+        result.pixels = kept.samples.n_samples
+    else:
+        rgb, index = pipelines.shade_corners_indexed(kept.mesh, params.mode, params.material(), lights, viewer,
+                                                     params.normals, params.options())
+        t2 = time.perf_counter()
+        blender_io.write_corner_colors(bpy.data.meshes[kept.output], params.attribute_name, rgb, params.overwrite,
+                                       index)
+    t3 = time.perf_counter()
+    result.output = kept.output if kept.target == "TEXTURE" else f"{kept.output}:{params.attribute_name}"
+    result.seconds = {"read": t1 - t0, "shade": t2 - t1, "write": t3 - t2, "total": t3 - t0}
+    result.settings = shade._settings_dict(params)
+    shade.record_last_run(scene, result)
+    return result

@@ -5,13 +5,15 @@ After a live shade of a vertex-colour or texture target (FLAT, GOURAUD or
 PHONG; not Auto, whose per-face choice depends on the lights) one
 :class:`Kept` record holds:
 
-- the key: a digest of everything the kept data depends on (see
-  :func:`rebuild_key`): the evaluated mesh of the object (positions,
-  Blender's normals, topology, the UV map for a texture, the object's
-  transform; so modifiers and edits show through the evaluated mesh), the
-  target, its size and name, the mode and the normals method;
-- the data: the evaluated mesh as read (:class:`lib_shading.geometry.Mesh`),
-  and for a texture the bake's surface samples
+- the key: everything the kept data depends on (:func:`rebuild_key`): the
+  evaluated mesh of the object (positions, Blender's normals, topology, the
+  UV map for a texture, the object's transform; so modifiers and edits show
+  through the evaluated mesh), the target, its size and name, the mode and
+  the normals method. The mesh's arrays are kept and compared whole (a
+  digest of them cost more than reading them);
+- the data: for vertex colours the points where the model is evaluated
+  (:class:`lib_shading.pipelines.ShadingPoints`: faces for FLAT, vertices
+  or corners for GOURAUD); for a texture the bake's surface samples
   (:class:`lib_shading.relight.TextureSamples`: the covered texels, what
   shading needs at each, the margin's sources and the image buffer).
 
@@ -37,9 +39,9 @@ one.
 
 from __future__ import annotations
 
-import hashlib
 import time
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -59,18 +61,24 @@ RELIT_TARGETS = ("VERTEX_COLORS", "TEXTURE")
 class Kept:
     """What a live shade built, for the relights that follow."""
 
-    key: bytes
+    key: tuple                # (settings, {name: array}), see rebuild_key
     object: str
     target: str
     output: str               # the image name, or the name of the mesh holding the attribute
-    mesh: object              # lib_shading.geometry.Mesh, as read for the key
-    samples: object = None    # lib_shading.relight.TextureSamples (texture)
+    vertices: int
+    triangles: int
+    data: object              # ShadingPoints (vertex colours) or TextureSamples (texture)
 
     @property
     def nbytes(self) -> int:
-        """Bytes held: the samples and image buffer, and the mesh's arrays."""
-        arrays = [v for v in vars(self.mesh).values() if isinstance(v, np.ndarray)]
-        return int(sum(a.nbytes for a in arrays) + (self.samples.nbytes if self.samples is not None else 0))
+        """Bytes held: the kept data, and the mesh arrays of the key."""
+        return int(self.data.nbytes + sum(a.nbytes for a in self.key[1].values()))
+
+    def matches(self, key) -> bool:
+        settings, arrays = key
+        mine = self.key[1]
+        return (settings == self.key[0] and arrays.keys() == mine.keys()
+                and all(arrays[k].shape == mine[k].shape and np.array_equal(arrays[k], mine[k]) for k in arrays))
 
 
 class _State:
@@ -106,24 +114,18 @@ def read_mesh(obj, depsgraph, params):
         return mesh
 
 
-def rebuild_key(obj, mesh, params) -> bytes:
-    """A digest of what kept data depends on: the evaluated ``mesh`` (read by
-    :func:`read_mesh`) of ``obj``, and the settings that decide what is
-    sampled and where it is written."""
-    h = hashlib.blake2b(digest_size=20)
+def rebuild_key(obj, mesh, params) -> tuple:
+    """What kept data depends on: ``(settings, {name: array})``, the settings
+    that decide what is sampled and where it is written, and the arrays of
+    the evaluated ``mesh`` (read by :func:`read_mesh`) of ``obj`` (the UV
+    map for a texture only)."""
     settings = (obj.name, params.target, params.mode, params.normals, params.attribute_name)
+    names = ["positions", "corner_verts", "face_starts", "vertex_normals", "corner_normals", "matrix_world"]
     if params.target == "TEXTURE":
         settings += (params.resolution, params.margin, params.image_name)
-    h.update(repr(settings).encode())
-    for name in ("positions", "corner_verts", "face_starts", "vertex_normals", "corner_normals", "uv",
-                 "matrix_world"):
-        value = getattr(mesh, name)
-        h.update(name.encode())
-        if value is not None:
-            a = np.ascontiguousarray(value)
-            h.update(repr((a.dtype.str, a.shape)).encode())
-            h.update(a.data)
-    return h.digest()
+        names.append("uv")
+    arrays = {name: np.asarray(getattr(mesh, name)) for name in names if getattr(mesh, name) is not None}
+    return settings, arrays
 
 
 def live_shade(context, obj, params):
@@ -140,7 +142,7 @@ def live_shade(context, obj, params):
     mesh = read_mesh(obj, depsgraph, params)
     key = rebuild_key(obj, mesh, params)
     kept = state.kept
-    if kept is not None and kept.key == key and _output_intact(kept, params):
+    if kept is not None and kept.matches(key) and _output_intact(kept, params):
         return _relight(context, obj, params, kept, t0), "relight"
     free()  # before the rebuild, so that the old buffers are gone while the new ones are made
     sink = []
@@ -151,9 +153,12 @@ def live_shade(context, obj, params):
         params.extra.pop("keep", None)
     if params.target == "TEXTURE":
         if sink and sink[0] is not None:
-            state.kept = Kept(key, obj.name, params.target, result.output, sink[0].mesh, sink[0])
+            state.kept = Kept(key, obj.name, params.target, result.output, mesh.n_vertices, result.triangles,
+                              sink[0])
     else:
-        state.kept = Kept(key, obj.name, params.target, result.output.rsplit(":", 1)[0], mesh)
+        points = pipelines.corner_points(mesh, params.mode, params.normals, params.options())
+        state.kept = Kept(key, obj.name, params.target, result.output.rsplit(":", 1)[0], mesh.n_vertices,
+                          result.triangles, points)
     return result, "rebuild"
 
 
@@ -162,10 +167,11 @@ def _output_intact(kept: Kept, params) -> bool:
     (undo, or a script, may have removed or resized it)."""
     if kept.target == "TEXTURE":
         img = bpy.data.images.get(kept.output)
-        n = kept.samples.resolution
+        n = kept.data.resolution
         return img is not None and tuple(img.size) == (n, n) and blender_io.is_owned(img)
     me = bpy.data.meshes.get(kept.output)
-    return me is not None and len(me.loops) == kept.mesh.n_corners
+    n_corners = len(kept.key[1]["corner_verts"])
+    return me is not None and len(me.loops) == n_corners
 
 
 def _relight(context, obj, params, kept: Kept, t0: float):
@@ -176,20 +182,21 @@ def _relight(context, obj, params, kept: Kept, t0: float):
     depsgraph = context.evaluated_depsgraph_get()
     result = shade.ShadeResult(object=obj.name, mode=params.mode, target=params.target,
                                blender_version=bpy.app.version_string)
-    lights, viewer = shade.scene_inputs(scene, depsgraph, params, kept.mesh, result)
+    counts = SimpleNamespace(n_vertices=kept.vertices, n_triangles=kept.triangles)   # what scene_inputs reports
+    lights, viewer = shade.scene_inputs(scene, depsgraph, params, counts, result)
     t1 = time.perf_counter()
     if kept.target == "TEXTURE":
-        image = lib_relight.relight_texture(kept.samples, params.material(), lights, viewer, params.options())
+        image = lib_relight.relight_texture(kept.data, params.material(), lights, viewer, params.options())
         t2 = time.perf_counter()
         img = store_image(kept.output, image, params.overwrite)
         show_in_image_editor(bpy.context, img)
-        result.pixels = kept.samples.n_samples
+        result.pixels = kept.data.n_samples
     else:
-        rgb, index = pipelines.shade_corners_indexed(kept.mesh, params.mode, params.material(), lights, viewer,
-                                                     params.normals, params.options())
+        points = kept.data.with_options(params.options())
+        rgb = pipelines.shade_at(points, params.material(), lights, viewer)
         t2 = time.perf_counter()
         blender_io.write_corner_colors(bpy.data.meshes[kept.output], params.attribute_name, rgb, params.overwrite,
-                                       index)
+                                       points.index)
     t3 = time.perf_counter()
     result.output = kept.output if kept.target == "TEXTURE" else f"{kept.output}:{params.attribute_name}"
     result.seconds = {"read": t1 - t0, "shade": t2 - t1, "write": t3 - t2, "total": t3 - t0}

@@ -152,7 +152,7 @@ def test_a_relight_writes_in_place_and_does_not_pack(scene, mods):
     assert live_shade(scene, mods) == "relight"
     img = bpy.data.images["ShadingLab Sphere"]
     assert img.as_pointer() == pointer and img.packed_file is None
-    assert scene.shading_lab.last_pixels == relight.state.kept.samples.n_samples > 0
+    assert scene.shading_lab.last_pixels == relight.state.kept.data.n_samples > 0
 
 
 # --------------------------------------------------------------------------- rebuilds
@@ -204,11 +204,11 @@ def test_each_rebuild_cause_rebuilds_and_the_result_is_right(scene, mods, cause)
     assert live_shade(scene, mods) == "rebuild"
     scene.shading_lab.kd = 0.4
     assert live_shade(scene, mods) == "relight"
-    key = relight.state.kept.key
+    old = relight.state.kept
     REBUILDS[cause](scene)
     bpy.context.view_layer.update()
     assert live_shade(scene, mods) == "rebuild"
-    assert relight.state.kept.key != key
+    assert relight.state.kept is not old and not old.matches(relight.state.kept.key)
     rebuilt = result(target)
     assert live_shade(scene, mods) == "relight"           # kept again
     assert_same(result(target), rebuilt, tol)

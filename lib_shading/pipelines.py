@@ -18,7 +18,7 @@ import numpy as np
 
 from . import geometry, normals as normals_mod
 from .geometry import Mesh
-from .lighting import (Material, ShadeOptions, ShadingError, Viewer, check_inputs, normalize_rows, shade_points,
+from .lighting import (Material, ShadeOptions, ShadingError, Viewer, check_inputs, normalize_rows,
                        shade_rows)
 from .tolerances import MIN_NORMAL_LENGTH
 
@@ -90,14 +90,76 @@ def _origin(points: np.ndarray, matrix_world: np.ndarray | None = None) -> np.nd
     return 0.5 * (finite.min(axis=0) + finite.max(axis=0)) if len(finite) else np.zeros(3)
 
 
+@dataclass
+class ShadingPoints:
+    """The points where FLAT (faces) or GOURAUD (vertices or corners)
+    evaluates the model, as the lighting kernel's rows: what
+    :func:`shade_at` shades, and what live relighting keeps.
+
+    - ``P`` ``(3, n)`` of ``options.dtype``: world positions minus ``options.origin``.
+    - ``N`` ``(3, n)`` of ``options.dtype``: unit world normals (zero: none).
+    - ``valid`` ``(n,) bool`` or None: False where there is no normal.
+    - ``options``: the :class:`ShadeOptions` with the working origin.
+    - ``index`` ``(c,) int`` or None: the point of each corner (None: point
+      ``i`` is corner ``i``).
+    """
+
+    P: np.ndarray
+    N: np.ndarray
+    valid: np.ndarray
+    options: ShadeOptions
+    index: np.ndarray = None
+
+    @property
+    def nbytes(self) -> int:
+        return int(sum(a.nbytes for a in (self.P, self.N, self.valid, self.index) if a is not None))
+
+    def with_options(self, options: ShadeOptions | None) -> "ShadingPoints":
+        """The same points, shaded with ``options`` (attenuation, units) at their own origin and dtype."""
+        options = options or ShadeOptions()
+        return dataclasses.replace(self, options=dataclasses.replace(options, origin=self.options.origin,
+                                                                     dtype=self.options.dtype))
+
+
+def _points(points, normals, valid, options: ShadeOptions, index=None) -> ShadingPoints:
+    """``(n, 3)`` world points and unit normals as rows (the conversion of :func:`lighting.shade_points`)."""
+    dt = options.dtype
+    with np.errstate(all="ignore"):
+        P = np.ascontiguousarray(np.asarray(points, dtype=np.float64).T - options.origin[:, None], dtype=dt)
+        N = np.ascontiguousarray(np.asarray(normals, dtype=np.float64).T, dtype=dt)
+    return ShadingPoints(P, N, None if valid is None else np.asarray(valid, dtype=bool), options, index)
+
+
+def shade_at(points: ShadingPoints, material: Material, lights, viewer: Viewer | None) -> np.ndarray:
+    """The model at ``points``: ``(n, 3)`` of ``points.options.dtype``, finite
+    (a transposed view of the kernel's ``(3, n)`` rows)."""
+    check_inputs(material, viewer)
+    options = points.options
+    n = points.P.shape[1]
+    rgb = np.empty((3, n), dtype=options.dtype)
+    step = max(int(options.chunk), 1)
+    for start in range(0, n, step):
+        stop = min(start + step, n)
+        shade_rows(points.P[:, start:stop], points.N[:, start:stop],
+                   None if points.valid is None else points.valid[start:stop], material, lights, viewer, options,
+                   out=rgb[:, start:stop])
+    return rgb.T
+
+
+def flat_points(mesh: Mesh, options: ShadeOptions | None = None,
+                world: WorldGeometry | None = None) -> ShadingPoints:
+    """FLAT's points: the face centres with the face normals (one per face;
+    ``index`` each corner's face)."""
+    world = world or world_geometry(mesh)
+    options = _with_origin(options, world.origin)
+    return _points(world.face_centers, world.face_normals, world.face_valid, options, mesh.corner_faces())
+
+
 def shade_flat(mesh: Mesh, material: Material, lights, viewer: Viewer | None,
                options: ShadeOptions | None = None, world: WorldGeometry | None = None) -> np.ndarray:
     """FLAT: ``(f, 3) float32`` colour of each face. A degenerate face gets the
     ambient term only."""
-    world = world or world_geometry(mesh)
-    options = _with_origin(options, world.origin)
-    return shade_points(world.face_centers, world.face_normals, world.face_valid,
-                        material, lights, viewer, options)
+    return np.ascontiguousarray(shade_at(flat_points(mesh, options, world), material, lights, viewer))
 
 
 def shade_gouraud(mesh: Mesh, material: Material, lights, viewer: Viewer | None,
@@ -122,28 +184,35 @@ def shade_gouraud_indexed(mesh: Mesh, material: Material, lights, viewer: Viewer
     ``index`` is None). Per-vertex shading returns the vertex colours and
     ``mesh.corner_verts``, so that a writer can gather once, straight into its
     own buffer."""
+    points = gouraud_points(mesh, normals_method, options, world)
+    return shade_at(points, material, lights, viewer), points.index
+
+
+def gouraud_points(mesh: Mesh, normals_method: str = "BLENDER", options: ShadeOptions | None = None,
+                   world: WorldGeometry | None = None) -> ShadingPoints:
+    """GOURAUD's points: one per vertex with per-vertex normals (MEAN, AREA,
+    ANGLE, or Blender's given per vertex; ``index`` is then
+    ``mesh.corner_verts``), else one per corner (Blender's corner normals)."""
     if normals_method.upper() == "BLENDER" and mesh.vertex_normals is not None:
         # Blender's normals are per vertex (a smooth mesh): no face work needed
         # (``world`` or not, so that every caller gets the same bits).
-        return shade_vertex_rows(mesh, material, lights, viewer, options), mesh.corner_verts
+        return vertex_rows(mesh, options)
     if normals_method.upper() == "BLENDER":
         world = world if world is not None and world.corner_normals is not None else world_geometry(mesh, "BLENDER")
         options = _with_origin(options, world.origin)
         pos = world.positions[mesh.corner_verts]
-        return shade_points(pos, world.corner_normals, world.corner_valid, material, lights, viewer, options), None
+        return _points(pos, world.corner_normals, world.corner_valid, options)
     faces = geometry.face_geometry(mesh.positions, mesh)
     vn, vvalid = normals_mod.vertex_normals(mesh.positions, mesh, normals_method, faces)
     vn, vvalid = normals_mod.transform_normals(vn, mesh.matrix_world, vvalid)
     world = world or world_geometry(mesh)
     options = _with_origin(options, world.origin)
-    return shade_points(world.positions, vn, vvalid, material, lights, viewer, options), mesh.corner_verts
+    return _points(world.positions, vn, vvalid, options, mesh.corner_verts)
 
 
-def shade_vertex_rows(mesh: Mesh, material: Material, lights, viewer: Viewer | None,
-                      options: ShadeOptions | None = None) -> np.ndarray:
-    """The model once per vertex with Blender's per-vertex normals
-    (``mesh.vertex_normals``): ``(v, 3) float32`` (a transposed view of the
-    kernel's ``(3, v)`` rows).
+def vertex_rows(mesh: Mesh, options: ShadeOptions | None = None) -> ShadingPoints:
+    """The vertices with Blender's per-vertex normals (``mesh.vertex_normals``)
+    as the kernel's rows, ``index`` ``mesh.corner_verts``.
 
     The fast path of the vertex-colour target: object-space positions and
     normals go straight to the kernel's structure-of-arrays rows (world
@@ -152,7 +221,6 @@ def shade_vertex_rows(mesh: Mesh, material: Material, lights, viewer: Viewer | N
     A zero (or, for a singular ``matrix_world``, every) normal gives the
     ambient term only, as in :func:`shade_points`.
     """
-    check_inputs(material, viewer)
     m = mesh.matrix_world
     n = mesh.n_vertices
     options = _with_origin(options, _origin(mesh.positions, m))
@@ -166,13 +234,16 @@ def shade_vertex_rows(mesh: Mesh, material: Material, lights, viewer: Viewer | N
         normalize_rows(N, dt, MIN_NORMAL_LENGTH)
     else:
         N = np.zeros((3, n), dtype=dt)
-    rgb = np.empty((3, n), dtype=dt)
-    step = max(int(options.chunk), 1)
-    for start in range(0, n, step):
-        stop = min(start + step, n)
-        shade_rows(P[:, start:stop], N[:, start:stop], None, material, lights, viewer, options,
-                   out=rgb[:, start:stop])
-    return rgb.T
+    return ShadingPoints(P, N, None, options, mesh.corner_verts)
+
+
+def shade_vertex_rows(mesh: Mesh, material: Material, lights, viewer: Viewer | None,
+                      options: ShadeOptions | None = None) -> np.ndarray:
+    """The model once per vertex with Blender's per-vertex normals: ``(v, 3)
+    float32`` (a transposed view of the kernel's ``(3, v)`` rows; see
+    :func:`vertex_rows`)."""
+    check_inputs(material, viewer)
+    return shade_at(vertex_rows(mesh, options), material, lights, viewer)
 
 
 def face_colors_to_corners(mesh: Mesh, face_colors: np.ndarray) -> np.ndarray:
@@ -193,11 +264,19 @@ def shade_corners_indexed(mesh: Mesh, mode: str, material: Material, lights, vie
     """:func:`shade_corners` as ``(values (k, 3) float32, index (c,) or None)``
     (see :func:`shade_gouraud_indexed`): FLAT gives the face colours and each
     corner's face."""
+    points = corner_points(mesh, mode, normals_method, options)
+    return shade_at(points, material, lights, viewer), points.index
+
+
+def corner_points(mesh: Mesh, mode: str, normals_method: str = "BLENDER",
+                  options: ShadeOptions | None = None) -> ShadingPoints:
+    """The points that the vertex-colour target shades in ``mode`` (FLAT:
+    :func:`flat_points`, GOURAUD: :func:`gouraud_points`)."""
     mode = mode.upper()
     if mode == "FLAT":
-        return shade_flat(mesh, material, lights, viewer, options), mesh.corner_faces()
+        return flat_points(mesh, options)
     if mode == "GOURAUD":
-        return shade_gouraud_indexed(mesh, material, lights, viewer, normals_method, options)
+        return gouraud_points(mesh, normals_method, options)
     if mode == "PHONG":
         raise ShadingError(
             "Phong shading is per pixel and cannot be stored per corner: "

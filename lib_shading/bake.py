@@ -75,11 +75,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import pipelines
+from . import pipelines, surface
 from .geometry import Mesh
-from .lighting import Material, ShadeOptions, ShadingError, Viewer, needs_viewer, normalize_rows, shade_rows
+from .lighting import Material, ShadeOptions, ShadingError, Viewer, needs_viewer
 from .raster import Rasterizer, uv_to_pixel
-from .tolerances import MIN_NORMAL_LENGTH
 
 MODES = ("FLAT", "GOURAUD", "PHONG")
 #: ``mode`` of a bake whose method is chosen per face (``face_modes``).
@@ -147,10 +146,12 @@ class BakeStats:
 @dataclass
 class BakeResult:
     """``image (N, N, 4) float32`` (rows bottom-up) and :class:`BakeStats`.
-    Unpacks as ``image, stats = bake_texture(...)``."""
+    Unpacks as ``image, stats = bake_texture(...)``. ``surface``: the kept
+    :class:`surface.SurfaceBuffer` (``keep=True``), else None."""
 
     image: np.ndarray
     stats: BakeStats
+    surface: object = None
 
     def __iter__(self):
         yield self.image
@@ -204,78 +205,20 @@ def _check_inputs(mesh: Mesh, mode: str, material: Material, viewer, mixed: bool
 # Per-triangle corner tables
 
 
-@dataclass
-class _Tables:
-    """Per-triangle corner values, float64.
-
-    - ``corner`` ``(t, 3, ch)``: values at the three corners (GOURAUD: RGB;
-      PHONG: position minus ``origin``, then the normal), or None for FLAT.
-    - ``flat``   ``(t, 3)``: FLAT only, the colour of each triangle's face.
-    - ``planes`` ``(t, 3 * ch) float32`` and ``ref_x, ref_y (t,) int64``: the
-      barycentric interpolation of ``corner`` as planes in texel indices
-      relative to a reference texel (see :func:`_value_planes`).
-    """
-
-    corner: np.ndarray = None
-    flat: np.ndarray = None
-    options: ShadeOptions = None
-    planes: np.ndarray = None
-    ref_x: np.ndarray = None
-    ref_y: np.ndarray = None
-
-
-def _local_planes(bc_planes: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """``bc_planes (t, 3, 3)`` from :meth:`Rasterizer.barycentric_planes`
-    (``bc[v] = P[0, v] i + P[1, v] j + P[2, v]``) rewritten relative to a
-    reference texel ``reference (t, 2) int64`` near each triangle:
-    ``bc[v] = P[0, v] (i - i_ref) + P[1, v] (j - j_ref) + P'[2, v]``."""
-    local = bc_planes.copy()
-    ref = reference.astype(np.float64)
-    local[:, 2] += local[:, 0] * ref[:, :1]
-    local[:, 2] += local[:, 1] * ref[:, 1:]
-    return local
-
-
-def _value_planes(local_planes: np.ndarray, corner: np.ndarray):
-    """Barycentric interpolation as planes, as float32 rows.
-
-    ``local_planes (t, 3, 3)`` from :func:`_local_planes` and ``corner (t,
-    3, ch)`` give ``Q (t, 3 * ch) float32`` with, for channel ``c``,
-
-        value(i, j) = sum_v bc[v] corner[v, c]
-                    = Q[c + 2 ch] + Q[c] (i - i_ref) + Q[c + ch] (j - j_ref).
-
-    Working relative to a texel near the triangle keeps float32 precise; one
-    row per triangle makes the per-span gather a single row copy.
-    """
-    q = np.matmul(local_planes, corner)                               # (t, 3, ch) float64
-    return np.ascontiguousarray(q.reshape(len(q), 3 * corner.shape[2]), dtype=np.float32)
-
-
-def _reference_texels(rast: Rasterizer) -> np.ndarray:
-    """``(t, 2) int64``: a texel near each triangle, the lowest corner of its
-    clipped bounding box (0 for triangles that cover nothing)."""
-    ref = np.zeros((rast.n_triangles, 2), dtype=np.int64)
-    ref[rast.tri_index, 0] = rast.i0
-    ref[rast.tri_index, 1] = rast.j0
-    return ref
-
-
-def _tables(mesh: Mesh, mode: str, material, lights, viewer, normals_method, options) -> _Tables:
+def _corner_table(mesh: Mesh, code: int, world: pipelines.WorldGeometry, origin) -> np.ndarray | None:
+    """``(t, 3, ch) float64``: what each triangle's corners interpolate into
+    its surface samples (:mod:`lib_shading.surface`): PHONG the position
+    minus ``origin``, then the normal (``ch = 6``); GOURAUD the corner
+    weights, the identity (``ch = 3``); FLAT None."""
     tc = mesh.tri_corners
-    if mode == "FLAT":
-        face_rgb = pipelines.shade_flat(mesh, material, lights, viewer, options)
-        return _Tables(flat=np.asarray(face_rgb, dtype=np.float64)[mesh.tri_faces])
-    if mode == "GOURAUD":
-        corner_rgb = pipelines.shade_gouraud(mesh, material, lights, viewer, normals_method, options)
-        return _Tables(corner=np.asarray(corner_rgb, dtype=np.float64)[tc])
-    # PHONG
-    world = pipelines.world_geometry(mesh, normals_method, need_faces=False)
-    options = pipelines._with_origin(options, world.origin)   # relative to a point near the mesh
+    if code == surface.FLAT:
+        return None
+    if code == surface.GOURAUD:
+        return np.broadcast_to(np.eye(3), (len(tc), 3, 3))
     with np.errstate(invalid="ignore", over="ignore"):
         # np.take: several times faster than fancy indexing for these gathers.
         pos = np.take(world.positions, mesh.corner_verts[tc], axis=0)       # (t, 3, 3)
-        pos -= options.origin
+        pos -= origin
         nrm = np.take(world.corner_normals, tc, axis=0)                     # (t, 3, 3)
         # Non-finite (or float32-overflowing) corners get the ambient term
         # only. Checked on the whole table first, per corner only if needed.
@@ -287,8 +230,7 @@ def _tables(mesh: Mesh, mode: str, material, lights, viewer, normals_method, opt
     invalid = ~np.take(world.corner_valid, tc)
     if invalid.any():
         nrm[invalid] = 0.0
-    corner = np.concatenate([pos, nrm], axis=2)                              # (t, 3, 6)
-    return _Tables(corner=corner, options=options)
+    return np.concatenate([pos, nrm], axis=2)                                # (t, 3, 6)
 
 
 def _tri_modes(mesh: Mesh, face_modes) -> np.ndarray:
@@ -304,7 +246,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
                  normals_method: str = "BLENDER", options: ShadeOptions | None = None,
                  resolution: int = DEFAULT_RESOLUTION, margin: int = DEFAULT_MARGIN, *,
                  progress=None, threads: int | None = None, margin_filler=None,
-                 chunk_samples: int = CHUNK_SAMPLES, face_modes=None) -> BakeResult:
+                 chunk_samples: int = CHUNK_SAMPLES, face_modes=None, keep: bool = False) -> BakeResult:
     """Bake ``mesh`` shaded in ``mode`` into an ``(N, N, 4) float32`` texture.
 
     - ``mesh``: a :class:`Mesh` with ``uv (c, 2)`` per corner (the active
@@ -326,6 +268,11 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
       ``MIXED``; ``stats.mode`` is ``MIXED``); each texel is shaded exactly
       as the bake in its face's method would shade it, and
       ``stats.mode_texels`` counts the covered texels per method.
+    - ``keep``: also return the surface samples (``result.surface``, a
+      :class:`surface.SurfaceBuffer`), so that the texture can be relit
+      (``result.surface.relight(material, lights, viewer, options)`` gives a
+      new image) without rasterizing again. They take about 36 bytes per
+      covered texel (PHONG).
 
     Returns a :class:`BakeResult` ``(image, stats)``. Raises
     :class:`ShadingError` for a bad resolution, margin or mode, a mesh with no
@@ -342,36 +289,35 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     report(0.0)
 
     pixel_tris = uv_to_pixel(np.take(mesh.uv, mesh.tri_corners, axis=0), n, n)   # (t, 3, 2) float64
-    # The rasterizer's set-up and the corner shading are independent: run the
-    # first in a thread while this one does the second.
+    codes = np.unique(tri_modes).tolist() if tri_modes is not None else [MODES.index(mode)]
+    # The rasterizer's set-up and the normals are independent: run the first
+    # in a thread while this one does the second.
     with ThreadPoolExecutor(max_workers=1) as pool:
         pending = pool.submit(Rasterizer, pixel_tris, n, n, "tiles") if threads > 1 else None
-        if tri_modes is None:
-            tables = _tables(mesh, mode, material, lights, viewer, normals_method, options)
-        else:  # one table per method that some face uses
-            tables = {code: _tables(mesh, MODES[code], material, lights, viewer, normals_method, options)
-                      for code in np.unique(tri_modes).tolist()}
+        # Corner normals for PHONG (GOURAUD's corner shading finds its own).
+        world = pipelines.world_geometry(mesh, normals_method if surface.PHONG in codes else None,
+                                         need_faces=surface.FLAT in codes)
+        geometry = surface.SurfaceGeometry.build([mesh], normals_method, world.origin, [world])
+        corners = {c: _corner_table(mesh, c, world, world.origin) for c in codes}
         try:
             rast = pending.result() if pending is not None else Rasterizer(pixel_tris, n, n, "tiles")
         except ValueError as exc:
             raise ShadingError(f"the UV map cannot be baked: {exc}") from exc
-    reference = None
-    for table in (tables.values() if tri_modes is not None else (tables,)):
-        if table.corner is not None:
-            if reference is None:
-                reference = _reference_texels(rast)
-                local_planes = _local_planes(rast.barycentric_planes(), reference)
-                ref_x, ref_y = reference[:, 0].copy(), reference[:, 1].copy()   # read-only, shared
-            table.planes = _value_planes(local_planes, table.corner)
-            table.ref_x, table.ref_y = ref_x, ref_y
+    planes = {}
+    if any(c is not None for c in corners.values()):
+        reference = surface.reference_samples(rast)
+        local = surface.local_planes(rast.barycentric_planes(), reference)
+        planes = {c: surface.Planes.build(local, reference, corner) for c, corner in corners.items()
+                  if corner is not None}
+    lighting = surface.Lighting(material, list(lights), viewer, pipelines._with_origin(options, world.origin))
+    shader = surface.Shader(geometry, lighting, tri_modes)
     stats = BakeStats(resolution=n, mode=mode, triangles=mesh.n_triangles,
                       subpixel_bits=rast.subpixel_bits, threads=threads)
     t_setup = time.perf_counter()
 
     image = _zeros((n, n, 4), np.float32)
     covered = _zeros((n, n), bool)                                       # alpha == 1, set band by band
-    baker = _BandBaker(rast, mode, tables, material, lights, viewer, options, image, covered,
-                       max(int(chunk_samples), 1), tri_modes)
+    baker = _BandBaker(rast, mode, planes, shader, image, covered, max(int(chunk_samples), 1), tri_modes, keep)
     # Bands depend on the resolution only, so that the image does not depend
     # on the number of threads (column runs start at band edges).
     band_rows = min(n, max(MIN_BAND_ROWS, BAND_TEXELS // n))
@@ -384,6 +330,10 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
         per_mode = np.sum([r[2] for r in results], axis=0) if results else np.zeros(3, np.int64)
         stats.mode_texels = {name: int(c) for name, c in zip(MODES, per_mode)}
     t_shade = time.perf_counter()
+    kept = None
+    if keep:
+        kept = surface.SurfaceBuffer(geometry, n, n, [c for r in results for c in r[3]], tri_modes,
+                                     _resolve_texture, {"margin": margin, "threads": threads})
 
     report.check(0.9)
     if margin > 0:
@@ -400,7 +350,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     stats.seconds = {"setup": t_setup - t_start, "shade": t_shade - t_setup,
                      "margin": t_end - t_shade, "total": t_end - t_start}
     report(1.0)
-    return BakeResult(image, stats)
+    return BakeResult(image, stats, kept)
 
 
 def _zeros(shape: tuple, dtype) -> np.ndarray:
@@ -486,52 +436,50 @@ def _run(tasks, fn, threads, report: _Progress, fraction_of):
 
 
 class _BandBaker:
-    """Bakes one band of rows: shades every covered texel; where UV triangles
-    overlap, resolves the coverage and shades the owned texels again."""
+    """Bakes one band of rows: rasterizes it into surface samples, shades
+    them (:class:`surface.Shader`) and writes them into the image (the
+    texture's resolve, before the margin); where UV triangles overlap,
+    resolves the coverage and does the owned texels again."""
 
-    def __init__(self, rast: Rasterizer, mode, tables, material, lights, viewer,
-                 options: ShadeOptions, image, covered, chunk_samples, tri_modes=None):
+    def __init__(self, rast: Rasterizer, mode, planes, shader, image, covered, chunk_samples,
+                 tri_modes=None, keep=False):
         self.rast = rast
-        self.mode = mode
-        self.tables = tables      # a _Tables, or with tri_modes {method code: _Tables}
+        self.code = None if tri_modes is not None else MODES.index(mode)
+        self.planes = planes      # {method code: surface.Planes} for GOURAUD and PHONG
+        self.shader = shader
         self.tri_modes = tri_modes
-        self.material = material
-        self.lights = list(lights)
-        self.viewer = viewer
-        if tri_modes is None:
-            self.options = tables.options or options
-        else:
-            phong = tables.get(2)
-            self.options = (phong.options if phong is not None else None) or options
         self.image = image
         self.covered = covered
         self.chunk = chunk_samples
+        self.keep = keep
 
     def __call__(self, rows, cancelled: threading.Event):
         """Bake rows ``r0 <= j < r1``. Returns ``(samples, overlapping texels,
-        (3,) covered texels per method)`` (the last only counted with ``tri_modes``)."""
+        (3,) covered texels per method, kept chunks)`` (the per-method count
+        only with ``tri_modes``; the chunks only with ``keep``)."""
         r0, r1 = rows
         # One pass that shades every sample. Where UV triangles overlap, its
         # writes have no defined winner (tile order, duplicate indices);
         # overlaps show as fewer covered texels (alpha 1) than samples, and
         # send the band through a careful pass: the coverage resolved (later
         # triangle wins), then the owned texels shaded again.
-        samples, per_mode = self._pass(rows, cancelled)
+        samples, per_mode, kept = self._pass(rows, cancelled)
         if cancelled.is_set():
-            return samples, 0, per_mode
+            return samples, 0, per_mode, kept
         overlap = 0
         covered = np.equal(self.image[r0:r1, :, 3], 1.0, out=self.covered[r0:r1])
         if int(np.count_nonzero(covered)) != samples:
             owner = np.full((r1 - r0, self.rast.width), -1, dtype=np.int32)   # this band only
             cov = self.rast.coverage(rows, owner=owner, max_samples=self.chunk)
             overlap = cov.overlap
-            _, per_mode = self._pass(rows, cancelled, owner)
-        return samples, overlap, per_mode
+            _, per_mode, kept = self._pass(rows, cancelled, owner)
+        return samples, overlap, per_mode, kept
 
     def _pass(self, rows, cancelled, owner=None):
         """Shade the samples of rows ``rows``; only those of the triangle in
-        ``owner ((r1 - r0, W) int32)`` if given. Returns the number of samples
-        and ``(3,)`` the texels written per method (with ``tri_modes``)."""
+        ``owner ((r1 - r0, W) int32)`` if given. Returns the number of
+        samples, ``(3,)`` the texels written per method (with ``tri_modes``)
+        and the chunks of surface samples written (with ``keep``)."""
         n = self.rast.width
         base = rows[0] * n
         owner_flat = None if owner is None else owner.reshape(-1)
@@ -540,63 +488,70 @@ class _BandBaker:
         texels = self.image.reshape(-1).view(_TEXEL)
         samples = 0
         per_mode = np.zeros(3, dtype=np.int64)
+        kept = []
         for sp in self.rast.spans(rows, self.chunk):
             if cancelled.is_set():
                 break
             for code, part in self._parts(sp):
-                mode, tables = (self.mode, self.tables) if code is None else (MODES[code], self.tables[code])
                 sr = part.rows(n)
                 samples += sr.k
-                rgba = np.empty((sr.k, 4), dtype=np.float32)
-                self._shade(mode, tables, sr, rgba)
-                if owner_flat is None:
-                    texels[sr.pixel] = rgba.reshape(-1).view(_TEXEL)
-                    written = sr.k
-                else:
-                    keep = owner_flat[sr.pixel - base] == sr.spread(sr.tri)
-                    texels[sr.pixel[keep]] = rgba[keep].reshape(-1).view(_TEXEL)
-                    written = int(np.count_nonzero(keep))
-                if code is not None:
-                    per_mode[code] += written
-        return samples, per_mode
+                chunk = texture_samples(sr, code, self.planes.get(code))
+                if owner_flat is not None:
+                    keep = owner_flat[chunk.index - base] == chunk.tri
+                    chunk = _select(chunk, keep)
+                rgba = self.shader.shade(chunk)
+                texels[chunk.index] = rgba.reshape(-1).view(_TEXEL)
+                if self.tri_modes is not None:
+                    per_mode[code] += len(chunk)
+                if self.keep:
+                    kept.append(chunk)
+        return samples, per_mode, kept
 
     def _parts(self, sp):
-        """``(method code or None, Spans)``: the chunk as one part, or with
+        """``(method code, Spans)``: the chunk as one part, or with
         ``tri_modes`` one part per method (a run's triangle has one)."""
         if self.tri_modes is None:
-            return ((None, sp),)
+            return ((self.code, sp),)
         run_mode = self.tri_modes[sp.tri]
         codes = np.unique(run_mode).tolist()
         if len(codes) == 1:
             return ((codes[0], sp),)
         return [(code, sp.subset(run_mode == code)) for code in codes]
 
-    def _shade(self, mode, tables: _Tables, sr, rgba):
-        """Colours in ``mode`` (with its ``tables``) of the samples of ``sr``
-        (:class:`raster.SampleRows`), written to ``rgba`` (``(k, 4) float32``,
-        in the samples' order) with alpha 1."""
-        if mode == "FLAT":
-            rgba[:, :3] = sr.spread(tables.flat[sr.tri].astype(np.float32))   # (k, 3)
-            rgba[:, 3] = 1.0
-            return
-        # Values at each piece's first texel, and their step per texel along it.
-        ch = tables.planes.shape[1] // 3
-        q = np.take(tables.planes, sr.tri, axis=0).T.copy()             # (3 ch, p) float32
-        dx = (sr.i0 - tables.ref_x[sr.tri]).astype(np.float32)           # (p,) texels from the reference
-        dy = (sr.j0 - tables.ref_y[sr.tri]).astype(np.float32)
-        step = q[ch:2 * ch] if sr.vertical else q[:ch]                   # (ch, p) per texel in +y or +x
-        start = q[:ch] * dx
-        start += q[ch:2 * ch] * dy
-        start += q[2 * ch:]                                              # (ch, p) at each piece's first texel
-        values = sr.expand(start, step, np.empty((ch, sr.k), dtype=np.float32))   # (ch, k)
-        if mode == "PHONG":
-            points, normals = values[:3], values[3:]                    # (3, k) each
-            normalize_rows(normals, np.float32, MIN_NORMAL_LENGTH)     # zero length: 0, ambient only
-            shade_rows(points, normals, None, self.material, self.lights, self.viewer,
-                       self.options, finite=True, texels=rgba)         # RGBA, alpha 1
-            return
-        rgba[:, :3] = values.T
-        rgba[:, 3] = 1.0
+
+def texture_samples(sr, code: int, planes) -> surface.SurfaceSamples:
+    """The surface samples (texels) of ``sr`` (:class:`raster.SampleRows`)
+    in method ``code``, interpolated with ``planes`` (:class:`surface.Planes`;
+    None for FLAT)."""
+    tri = sr.spread(sr.tri)
+    if code == surface.FLAT:
+        return surface.SurfaceSamples(code, sr.pixel, tri)
+    values = surface.interpolate(sr, planes)
+    if code == surface.PHONG:
+        return surface.phong_samples(values, sr.pixel, tri)
+    return surface.SurfaceSamples(code, sr.pixel, tri, bc=values)
+
+
+def _select(chunk: surface.SurfaceSamples, keep: np.ndarray) -> surface.SurfaceSamples:
+    """The samples ``keep`` (a mask) of a chunk."""
+    def pick(a, axis=0):
+        return None if a is None else np.compress(keep, a, axis=axis)
+    return surface.SurfaceSamples(chunk.method, pick(chunk.index), pick(chunk.tri), pick(chunk.back),
+                                  pick(chunk.position, 1), pick(chunk.normal, 1), pick(chunk.bc, 1))
+
+
+def _resolve_texture(buffer: surface.SurfaceBuffer, shader: surface.Shader) -> np.ndarray:
+    """The texture's resolve for a kept buffer: every chunk shaded and written
+    into a new ``(N, N, 4) float32`` image, then the margin. Returns the image."""
+    n = buffer.width
+    image = _zeros((n, n, 4), np.float32)
+    texels = image.reshape(-1).view(_TEXEL)
+    for chunk in buffer.chunks:
+        texels[chunk.index] = shader.shade(chunk).reshape(-1).view(_TEXEL)
+    margin = buffer.extra.get("margin", 0)
+    if margin > 0:
+        fill_margin(image, image[..., 3] == 1.0, margin, threads=buffer.extra.get("threads", 1))
+    return image
 
 
 _TEXEL = np.dtype("V16")   # one RGBA float32 texel

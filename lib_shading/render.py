@@ -1,9 +1,16 @@
-"""The camera-view render target (spec 6, "Render"): a screen rasterizer.
+"""The camera-view render target (spec 6, "Render").
 
-    world triangles --camera--> camera space --near-plane clip--> pixel space
-        --rasterize (top-left rule, s x s samples per pixel)--> covered samples
-        --depth test (nearest wins)--> one (triangle, barycentrics) per sample
-        --shade (FLAT / GOURAUD / PHONG)--> box filter --> RGBA, row 0 at the bottom
+    world triangles --camera--> camera space
+        --clip: the near plane, then a guard band around the frame--> pixel space (s x s samples per pixel)
+        --raster.Rasterizer (exact, top-left rule, runs), band by band-->
+        --depth pass: 1/z along the runs, nearest sample kept per screen sample-->
+        --surface samples of the visible samples (lib_shading.surface)-->
+        --shade (surface.Shader: FLAT / GOURAUD / PHONG / MIXED)-->
+        --resolve: box filter and coverage--> RGBA, row 0 at the bottom
+
+The texture bake runs the same rasterizer, surface samples and shading
+stage; only the space (UV instead of screen), the depth pass and the resolve
+differ.
 
 Conventions
 -----------
@@ -14,21 +21,35 @@ Conventions
 - Colours are premultiplied by coverage (as Blender's transparent film):
   RGB = sum of the colours of the covered samples / s^2, alpha = the covered
   fraction of the samples.
-- Near plane: triangles are clipped against ``depth = clip_start`` in camera
-  space (a triangle that crosses it becomes one or two triangles); samples
-  deeper than ``clip_end`` are dropped. Nothing behind the camera is drawn.
+- Coverage is that of :mod:`lib_shading.raster` (exact in fixed point, the
+  top-left rule), so an edge shared by two triangles gives each of its
+  samples to exactly one of them.
+- Clipping: triangles are clipped against ``depth = clip_start`` in camera
+  space (a triangle that crosses it becomes one or two triangles), then
+  against the four side planes of a guard band :data:`GUARD_BAND` frames
+  wide around the image (planes through the eye for a perspective camera),
+  so that every coordinate the rasterizer sees stays within a few frame
+  sizes, where its fixed point is exact at full precision. Samples deeper
+  than ``clip_end`` are dropped. Nothing behind the camera is drawn.
 - Depth: the nearest surface wins (``1/z`` is interpolated linearly in
-  screen space for perspective cameras, ``z`` for orthographic ones); ties
-  go to the earlier object and triangle.
-- Interpolation: perspective-correct by default (barycentrics weighted by
-  ``1/z``), or ``AFFINE``, the lecture's screen-space interpolation.
+  screen space for perspective cameras, ``z`` for orthographic ones, in
+  float64). The depth test compares int64 keys: the depth's float64 bits
+  with the low ``b`` bits replaced by the triangle index (``b`` the bit
+  length of the band's triangle count), so depths that agree to about
+  ``2**(b - 52)`` relative (below 1e-8 up to 16 M triangles) are ties,
+  which go to the earlier object and triangle.
+- Interpolation: perspective-correct by default (attributes over ``z`` and
+  ``1/z`` interpolated linearly, then divided), or ``AFFINE``, the lecture's
+  screen-space interpolation.
 - Back faces (spec 6): a triangle whose geometric normal (in world space,
   with the sign of the object's handedness) points away from the viewer is
   shaded with its normals flipped, as Cycles and Eevee do; with
   ``cull_backfaces`` on its object it is not drawn.
 
-Memory is bounded: the image is processed in bands of rows, and each band's
-covered samples in chunks of :data:`CHUNK_SAMPLES`.
+Memory is bounded: the image is processed in bands of :data:`BAND_SAMPLES`
+samples; the rasterizer's and the interpolation's per-triangle set-up is made
+per band, for the triangles that reach the band; the band's samples go
+through in chunks of :data:`CHUNK_SAMPLES` candidate samples.
 """
 
 from __future__ import annotations
@@ -38,21 +59,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import pipelines
+from . import pipelines, surface
 from .camera import Camera
 from .geometry import Mesh
-from .lighting import Material, ShadeOptions, ShadingError, shade_points
-from .normals import normalize
+from .lighting import Material, ShadeOptions, ShadingError
+from .raster import Rasterizer
 
 MODES = ("FLAT", "GOURAUD", "PHONG")
 #: Each face in its own method (Auto): ``SceneObject.face_modes``.
 MIXED = "MIXED"
 INTERPOLATIONS = ("PERSPECTIVE", "AFFINE")
 
-#: Candidate samples (bounding-box samples of triangles) tested per chunk.
-CHUNK_SAMPLES = 1 << 21
+#: Candidate samples (bounding-box samples of triangles) per chunk.
+CHUNK_SAMPLES = 1 << 18
 #: Samples per band of rows (all per-sample buffers are band-sized).
 BAND_SAMPLES = 1 << 22
+#: The guard band: triangles are clipped to the frame widened by this many
+#: frame sizes (the larger of width and height) on every side.
+GUARD_BAND = 1.0
 
 
 @dataclass
@@ -97,6 +121,9 @@ class RenderResult:
       edge crosses the pixel's sampled footprint).
     - ``triangles``: triangles drawn after culling and clipping; ``pixels``:
       pixels with any coverage; ``samples``: covered samples.
+    - ``surface``: with ``keep=True``, the visible surface samples
+      (:class:`surface.SurfaceBuffer`; ``surface.relight(...)`` gives a new
+      ``rgba``), else None.
     """
 
     rgba: np.ndarray
@@ -107,32 +134,36 @@ class RenderResult:
     samples: int = 0
     seconds: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
+    surface: object = None
 
 
 # --------------------------------------------------------------------------- clipping
 
-def clip_near(cam_tris: np.ndarray, near: float):
-    """Clip camera-space triangles ``(t, 3, 3)`` against the plane depth = ``near``
-    (depth = -Z), keeping the part with depth >= near.
+def clip_plane(dist: np.ndarray):
+    """Clip triangles against a plane, keeping the side where the signed
+    distance is >= 0.
 
-    Returns ``(src (m,) int64, weights (m, 3, 3) float64)``: each output
-    triangle's source triangle and, for each of its three vertices, the
-    barycentric weights of that vertex on the source triangle. Winding is kept.
+    ``dist (t, 3) float64``: the distance of each vertex (any linear
+    function of position). Returns ``(src (m,) int64, weights (m, 3, 3)
+    float64)``: each output triangle's source triangle and, for each of its
+    three vertices, the barycentric weights of that vertex on the source
+    triangle. A triangle wholly inside gives itself (weights the identity),
+    one with one vertex inside one triangle, with two inside two. Winding
+    is kept; the output is ordered by source triangle.
     """
-    cam_tris = np.asarray(cam_tris, dtype=np.float64)
-    t = len(cam_tris)
-    z = -cam_tris[:, :, 2]
-    inside = z >= near
+    dist = np.asarray(dist, dtype=np.float64)
+    t = len(dist)
+    inside = dist >= 0
     n_in = inside.sum(axis=1)
     eye = np.eye(3)
     srcs = [np.nonzero(n_in == 3)[0]]
     weights = [np.broadcast_to(eye, (len(srcs[0]), 3, 3))]
 
     def cut(rows, a, b):
-        """Weights of the point on edge a->b at depth near (rows, a, b index arrays)."""
-        za, zb = z[rows, a], z[rows, b]
+        """Weights of the point on edge a->b where the distance is 0."""
+        da, db = dist[rows, a], dist[rows, b]
         with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.clip((near - za) / (zb - za), 0.0, 1.0)
+            u = np.clip(da / (da - db), 0.0, 1.0)
         u = np.where(np.isfinite(u), u, 0.0)
         return (1.0 - u)[:, None] * eye[a] + u[:, None] * eye[b]
 
@@ -150,201 +181,197 @@ def clip_near(cam_tris: np.ndarray, near: float):
         wbc, wca = cut(two, b, c), cut(two, a, c)
         srcs += [two, two]
         weights += [np.stack([eye[a], eye[b], wbc], axis=1), np.stack([eye[a], wbc, wca], axis=1)]
-    src = np.concatenate(srcs).astype(np.int64) if t else np.zeros(0, np.int64)
-    w = np.concatenate(weights, axis=0) if t else np.zeros((0, 3, 3))
-    return src, np.ascontiguousarray(w)
+    if not t:
+        return np.zeros(0, np.int64), np.zeros((0, 3, 3))
+    src = np.concatenate(srcs).astype(np.int64)
+    w = np.concatenate(weights, axis=0)
+    order = np.argsort(src, kind="stable")
+    return src[order], np.ascontiguousarray(w[order])
 
 
-# --------------------------------------------------------------------------- rasterizing
-
-def _edge(ax, ay, bx, by, px, py):
-    """Edge function of a->b at p, computed from the endpoint that sorts first
-    so that two triangles sharing an edge get exactly opposite values."""
-    swap = (ax > bx) | ((ax == bx) & (ay > by))
-    ox, oy = np.where(swap, bx, ax), np.where(swap, by, ay)
-    ex, ey = np.where(swap, ax - bx, bx - ax), np.where(swap, ay - by, by - ay)
-    e = ex * (py - oy) - ey * (px - ox)
-    return np.where(swap, -e, e)
+def clip_near(cam_tris: np.ndarray, near: float):
+    """Clip camera-space triangles ``(t, 3, 3)`` against the plane depth = ``near``
+    (depth = -Z), keeping the part with depth >= near. Returns ``(src, weights)``
+    as :func:`clip_plane` does."""
+    cam_tris = np.asarray(cam_tris, dtype=np.float64)
+    return clip_plane(-cam_tris[:, :, 2] - near)
 
 
-def raster_samples(tri_xy: np.ndarray, width: int, y_lo: int, y_hi: int, chunk: int = CHUNK_SAMPLES):
-    """Covered samples of pixel-space triangles, in chunks.
+def _frame_planes(camera: Camera, s: int):
+    """The guard band's four side planes in camera space, as ``(a (4, 3),
+    b (4,))`` with the kept side ``cam @ a + b >= 0``: sample x in
+    ``[-G, W s + G]`` and y in ``[-G, H s + G]``, ``G`` = :data:`GUARD_BAND`
+    times the larger frame side in samples."""
+    Ws, Hs = camera.width * s, camera.height * s
+    G = GUARD_BAND * max(Ws, Hs)
+    kx, ky = s * camera.scale, s * camera.scale / camera.ycor
+    cx, cy = s * camera.cx, s * camera.cy
+    if camera.orthographic:
+        a = np.array([[kx, 0, 0], [-kx, 0, 0], [0, ky, 0], [0, -ky, 0]], float)
+        b = np.array([cx + G, Ws + G - cx, cy + G, Hs + G - cy])
+    else:                                   # with depth z = -Z: kx X + (cx + G) z >= 0, ...
+        a = np.array([[kx, 0, -(cx + G)], [-kx, 0, -(Ws + G - cx)], [0, ky, -(cy + G)], [0, -ky, -(Hs + G - cy)]])
+        b = np.zeros(4)
+    return a, b
 
-    ``tri_xy (t, 3, 2)`` in sample units; samples have centres at
-    (i + 0.5, j + 0.5) for 0 <= i < width and y_lo <= j < y_hi. A sample is
-    covered if it is inside the triangle; on an edge, only if the edge is a
-    top or left edge (top-left rule), so a sample on an edge shared by two
-    triangles is covered once. Either winding is accepted; zero-area
-    triangles cover nothing.
 
-    Yields ``(sample (k,) int64 = (j - y_lo) * width + i, tri (k,) int64,
-    bary (k, 3) float64)`` with screen-space barycentrics.
-    """
-    tri_xy = np.asarray(tri_xy, dtype=np.float64)
-    if len(tri_xy) == 0:
-        return
-    x, y = tri_xy[:, :, 0], tri_xy[:, :, 1]
-    area = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
+def clip_frame(cam_tris: np.ndarray, camera: Camera, s: int = 1):
+    """Clip camera-space triangles ``(t, 3, 3) float64`` against the near
+    plane, then the guard band (:func:`_frame_planes`). Returns ``(src (m,)
+    int64, weights (m, 3, 3) float64)`` as :func:`clip_plane`, ordered by
+    source triangle; only the triangles that cross a plane are cut."""
+    cam_tris = np.asarray(cam_tris, dtype=np.float64)
+    a, b = _frame_planes(camera, s)
+    a = np.concatenate([[[0.0, 0.0, -1.0]], a])
+    b = np.concatenate([[-camera.clip_start], b])
     with np.errstate(invalid="ignore"):
-        x0 = np.ceil(np.nanmin(x, axis=1) - 0.5)
-        x1 = np.floor(np.nanmax(x, axis=1) - 0.5)
-        y0 = np.ceil(np.nanmin(y, axis=1) - 0.5)
-        y1 = np.floor(np.nanmax(y, axis=1) - 0.5)
-        ok = np.isfinite(area) & (area != 0) & np.all(np.isfinite(tri_xy), axis=(1, 2))
-    x0 = np.clip(np.where(ok, x0, 0), 0, width)
-    x1 = np.clip(np.where(ok, x1, -1), -1, width - 1)
-    y0 = np.clip(np.where(ok, y0, y_lo), y_lo, y_hi)
-    y1 = np.clip(np.where(ok, y1, y_lo - 1), y_lo - 1, y_hi - 1)
-    nx = np.maximum(x1 - x0 + 1, 0).astype(np.int64)
-    ny = np.maximum(y1 - y0 + 1, 0).astype(np.int64)
-    ny[nx == 0] = 0
-    tris = np.nonzero(ny)[0]
-    if len(tris) == 0:
-        return
-    # Work items: one row of one triangle's bounding box.
-    item_tri = np.repeat(tris, ny[tris])
-    starts = np.cumsum(ny[tris]) - ny[tris]
-    item_row = y0[item_tri].astype(np.int64) + (np.arange(len(item_tri)) - np.repeat(starts, ny[tris]))
-    item_n = nx[item_tri]
-    cum = np.cumsum(item_n)
-    sign = np.sign(area)
-    # Per-triangle orientation-normalised vertices (counter-clockwise, y up).
-    begin = 0
-    while begin < len(item_tri):
-        base = cum[begin] - item_n[begin]
-        end = int(np.searchsorted(cum, base + chunk, side="right"))
-        end = max(end, begin + 1)
-        it, ir, inn = item_tri[begin:end], item_row[begin:end], item_n[begin:end]
-        st = np.cumsum(inn) - inn
-        tri = np.repeat(it, inn)
-        local = np.arange(len(tri)) - np.repeat(st, inn)
-        px = x0[tri] + local + 0.5
-        py = np.repeat(ir, inn) + 0.5
-        tx, ty = x[tri], y[tri]
-        sg = sign[tri]
-        w0 = _edge(tx[:, 1], ty[:, 1], tx[:, 2], ty[:, 2], px, py) * sg
-        w1 = _edge(tx[:, 2], ty[:, 2], tx[:, 0], ty[:, 0], px, py) * sg
-        w2 = _edge(tx[:, 0], ty[:, 0], tx[:, 1], ty[:, 1], px, py) * sg
-        cov = np.ones(len(tri), dtype=bool)
-        for w, (a, b) in ((w0, (1, 2)), (w1, (2, 0)), (w2, (0, 1))):
-            dx = (tx[:, b] - tx[:, a]) * sg
-            dy = (ty[:, b] - ty[:, a]) * sg
-            top_left = (dy < 0) | ((dy == 0) & (dx < 0))
-            cov &= (w > 0) | ((w == 0) & top_left)
-        idx = np.nonzero(cov)[0]
-        if len(idx):
-            inv = 1.0 / (area[tri[idx]] * sg[idx])
-            bary = np.stack([w0[idx], w1[idx], w2[idx]], axis=1) * inv[:, None]
-            sample = (np.repeat(ir, inn)[idx] - y_lo) * width + (x0[tri[idx]].astype(np.int64) + local[idx])
-            yield sample.astype(np.int64), tri[idx], bary
-        begin = end
-
-
-def _shared_rasterizer(tri_xy, width, height):
-    """The exact fixed-point rasterizer of :mod:`lib_shading.raster` (shared
-    with the texture target), or None where it cannot take these triangles
-    (coordinates far outside the image), in which case the float64 core
-    :func:`raster_samples` is used."""
-    try:
-        from .raster import Rasterizer
-    except ImportError:  # pragma: no cover
-        return None
-    try:
-        return Rasterizer(tri_xy, width, height)
-    except ValueError:
-        return None
-
-
-def _fragments(rast, tri_xy, sel, width, height, lo, hi):
-    """Covered samples of sample rows [lo, hi): ``(band sample index, triangle, barycentrics)``."""
-    if rast is not None:
-        for fr in rast.fragments((lo, hi), CHUNK_SAMPLES, barycentrics=True):
-            yield fr.pixel - lo * width, fr.tri, fr.bc.astype(np.float64)
-        return
-    for sample, t_local, b in raster_samples(tri_xy[sel], width, lo, hi):
-        yield sample, sel[t_local], b
+        dist = cam_tris @ a.T + b                                     # (t, 3, 5)
+        inside = np.all(dist >= 0, axis=(1, 2))
+    easy = np.flatnonzero(inside)
+    hard = np.flatnonzero(~inside)
+    src = [easy]
+    weights = [np.broadcast_to(np.eye(3), (len(easy), 3, 3))]
+    if len(hard):
+        cur, w, at = cam_tris[hard], np.broadcast_to(np.eye(3), (len(hard), 3, 3)), hard
+        for p in range(len(b)):
+            sub, wp = clip_plane(cur @ a[p] + b[p])
+            cur = np.einsum("mkj,mjc->mkc", wp, cur[sub])
+            w = np.einsum("mkj,mjc->mkc", wp, w[sub])
+            at = at[sub]
+            if not len(at):
+                break
+        src.append(at)
+        weights.append(w)
+    src = np.concatenate(src).astype(np.int64)
+    w = np.concatenate(weights, axis=0) if len(src) else np.zeros((0, 3, 3))
+    order = np.argsort(src, kind="stable")
+    return src[order], np.ascontiguousarray(w[order])
 
 
 # --------------------------------------------------------------------------- the renderer
 
 @dataclass
-class _Prepared:
-    """Per-object shading data, built once."""
+class _Drawn:
+    """The drawn (culled, clipped, projected) triangles, ``m`` of them, in
+    source order:
 
-    mesh: Mesh
-    world: pipelines.WorldGeometry
-    tri_offset: int
-    face_offset: int
+    - ``xy`` ``(m, 3, 2) float64``: sample-space vertices (``s`` samples per pixel);
+    - ``z`` ``(m, 3) float64``: their depth;
+    - ``src`` ``(m,) int64``: the global source triangle;
+    - ``w`` ``(m, 3, 3) float64``: each vertex's weights on the source corners;
+    - ``back`` ``(m,) bool``: back-facing (shaded with flipped normals).
+    """
 
-
-def _prepare(objects, settings):
-    prepared, tri_off, face_off = [], 0, 0
-    for obj in objects:
-        method = None if settings.mode == "FLAT" else settings.normals
-        world = pipelines.world_geometry(obj.mesh, method)
-        prepared.append(_Prepared(obj.mesh, world, tri_off, face_off))
-        tri_off += obj.mesh.n_triangles
-        face_off += obj.mesh.n_faces
-    return prepared
+    xy: np.ndarray
+    z: np.ndarray
+    src: np.ndarray
+    w: np.ndarray
+    back: np.ndarray
 
 
-def _screen_triangles(objects, prepared, camera: Camera, s: int):
-    """Clip and project every object's triangles. Returns arrays over the
-    drawn (clipped) triangles: sample-space xy ``(m, 3, 2)``, depth ``(m, 3)``,
-    global source triangle ``(m,)``, weights ``(m, 3, 3)``, back-facing ``(m,)``."""
-    xy, zs, src_all, w_all, back_all = [], [], [], [], []
-    for obj, prep in zip(objects, prepared):
-        mesh, world = obj.mesh, prep.world
+def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera, s: int) -> _Drawn:
+    """Cull, clip and project every object's triangles."""
+    out = {k: [] for k in ("xy", "z", "src", "w", "back")}
+    for obj, sob in zip(objects, geometry.objects):
+        mesh, world = obj.mesh, sob.world
         if mesh.n_triangles == 0:
             continue
-        corners = mesh.tri_corners
-        pw = world.positions[mesh.corner_verts[corners]]                 # (t, 3, 3) world
-        finite = np.all(np.isfinite(pw), axis=(1, 2))
+        cam_v = _to_camera(camera, world.positions)                       # (v, 3) per vertex
+        cam = np.take(cam_v, mesh.corner_verts[mesh.tri_corners], axis=0)    # (t, 3, 3)
+        finite = np.all(np.isfinite(cam), axis=(1, 2))
         det = np.linalg.det(mesh.matrix_world[:3, :3])
         handed = 1.0 if not np.isfinite(det) or det >= 0 else -1.0
         with np.errstate(invalid="ignore", over="ignore"):
-            geo = np.cross(pw[:, 1] - pw[:, 0], pw[:, 2] - pw[:, 0]) * handed
+            e1, e2 = cam[:, 1] - cam[:, 0], cam[:, 2] - cam[:, 0]
+            # The geometric normal's component toward the viewer (camera space).
+            gz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
             if camera.orthographic:
-                facing = geo @ camera.rotation[:, 2]
+                facing = gz * handed
             else:
-                facing = np.einsum("ij,ij->i", geo, camera.location - pw[:, 0])
-        back = facing < 0
-        keep = finite & (~back if obj.cull_backfaces else True)
-        idx = np.nonzero(keep)[0]
-        cam = camera.to_camera(pw[idx].reshape(-1, 3)).reshape(-1, 3, 3)
-        # Quick reject: entirely beyond the far plane.
-        depth = -cam[:, :, 2]
-        near_ok = ~np.all(depth > camera.clip_end, axis=1)
-        idx, cam = idx[near_ok], cam[near_ok]
-        sub, w = clip_near(cam, camera.clip_start)
-        cpos = np.einsum("mkj,mjc->mkc", w, cam[sub])                      # (m, 3, 3) camera space
+                gx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
+                gy = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
+                facing = -(gx * cam[:, 0, 0] + gy * cam[:, 0, 1] + gz * cam[:, 0, 2]) * handed
+            back = facing < 0
+            keep = finite & ~np.all(-cam[:, :, 2] > camera.clip_end, axis=1)   # not wholly beyond the far plane
+        if obj.cull_backfaces:
+            keep &= ~back
+        idx = np.flatnonzero(keep)
+        sub, w = clip_frame(cam[idx], camera, s)
+        cpos = np.einsum("mkj,mjc->mkc", w, cam[idx][sub])                  # (m, 3, 3) camera space
         proj = camera.project_camera(cpos.reshape(-1, 3)).reshape(-1, 3, 3)
-        xy.append(proj[:, :, :2] * s)
-        zs.append(np.maximum(proj[:, :, 2], camera.clip_start if not camera.orthographic else -np.inf))
-        src_all.append(idx[sub] + prep.tri_offset)
-        w_all.append(w)
-        back_all.append(back[idx[sub]])
-    if not xy:
-        return np.zeros((0, 3, 2)), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 3, 3)), np.zeros(0, bool)
-    return (np.concatenate(xy), np.concatenate(zs), np.concatenate(src_all), np.concatenate(w_all),
-            np.concatenate(back_all))
+        out["xy"].append(proj[:, :, :2] * s)
+        out["z"].append(np.maximum(proj[:, :, 2], camera.clip_start) if not camera.orthographic else proj[:, :, 2])
+        out["src"].append(idx[sub] + sob.tri_offset)
+        out["w"].append(w)
+        out["back"].append(back[idx[sub]])
+    if not out["xy"]:
+        return _Drawn(np.zeros((0, 3, 2)), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 3, 3)),
+                      np.zeros(0, bool))
+    return _Drawn(*(np.concatenate(out[k]) for k in ("xy", "z", "src", "w", "back")))
+
+
+def _to_camera(camera: Camera, points: np.ndarray) -> np.ndarray:
+    """World ``(n, 3)`` -> camera space ``(n, 3) float64``, as
+    :meth:`Camera.to_camera`, one coordinate at a time (no BLAS call for a
+    product with a 3 x 3 matrix)."""
+    p = np.asarray(points, dtype=np.float64) - camera.location
+    r = camera.rotation
+    out = np.empty_like(p)
+    for c in range(3):
+        np.multiply(p[:, 0], r[0, c], out=out[:, c])
+        out[:, c] += p[:, 1] * r[1, c]
+        out[:, c] += p[:, 2] * r[2, c]
+    return out
+
+
+class _Corners:
+    """Per source triangle corner values that the PHONG samples interpolate:
+    ``(n, 3, 6) float64`` (world position minus the origin, then the normal)
+    for any global triangles, gathered from the objects' world geometry on
+    demand (per band, for the triangles that reach it)."""
+
+    def __init__(self, geometry: surface.SurfaceGeometry):
+        self.geometry = geometry
+        self.offsets = np.array([o.tri_offset for o in geometry.objects] + [geometry.n_triangles])
+
+    def phong(self, src: np.ndarray) -> np.ndarray:
+        out = np.zeros((len(src), 3, 6))
+        obj = np.searchsorted(self.offsets, src, side="right") - 1
+        for k in np.unique(obj).tolist():
+            sel = np.flatnonzero(obj == k)
+            sob = self.geometry.objects[k]
+            mesh, world = sob.mesh, sob.world
+            tc = mesh.tri_corners[src[sel] - sob.tri_offset]                 # (n, 3) corners
+            with np.errstate(invalid="ignore", over="ignore"):
+                pos = np.take(world.positions, mesh.corner_verts[tc], axis=0) - self.geometry.origin
+                nrm = np.take(world.corner_normals, tc, axis=0)
+            ok = np.take(world.corner_valid, tc) & np.all(np.isfinite(pos) & (np.abs(pos) < 1e37), axis=2) \
+                & np.all(np.isfinite(nrm), axis=2)
+            pos[~ok] = 0.0
+            nrm[~ok] = 0.0
+            out[sel, :, :3] = pos
+            out[sel, :, 3:] = nrm
+        return out
+
+    def object_of(self, src: np.ndarray) -> np.ndarray:
+        return np.searchsorted(self.offsets, src, side="right") - 1
 
 
 def render(objects, camera: Camera, material: Material, lights, options: ShadeOptions | None = None,
-           settings: RenderSettings | None = None, progress=None) -> RenderResult:
+           settings: RenderSettings | None = None, progress=None, *, keep: bool = False) -> RenderResult:
     """Render ``objects`` (a sequence of :class:`SceneObject`) seen by ``camera``.
 
     The viewer of the lighting model is the camera (spec 3). ``progress``, if
     given, is called with a fraction in [0, 1]; returning False cancels
-    (raises :class:`ShadingError`).
+    (raises :class:`ShadingError`). ``keep``: also return the visible surface
+    samples (``result.surface``) for relighting.
     """
     settings = (settings or RenderSettings()).validate()
     material.validate()
-    options = options or ShadeOptions()
     t0 = time.perf_counter()
     s = settings.supersample
     W, H = camera.width, camera.height
-    Ws, Hs = W * s, H * s
+    Ws = W * s
     objects = list(objects)
     if settings.mode == MIXED:
         for obj in objects:
@@ -355,160 +382,237 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
             except ShadingError as exc:
                 raise ShadingError(f"mode MIXED needs face_modes on every object: one 0, 1 or 2 per face "
                                    f"({obj.name or 'an object'}: {exc})") from None
-    prepared = _prepare(objects, settings)
-    if not np.any(options.origin):
-        origins = [p.world.origin for p in prepared if p.world.origin is not None]
-        options = pipelines._with_origin(options, np.mean(origins, axis=0) if origins else None)
-    viewer = camera.viewer()
-    tri_xy, tri_z, tri_src, tri_w, tri_back = _screen_triangles(objects, prepared, camera, s)
+    normals = None if settings.mode == "FLAT" else settings.normals
+    geometry = surface.SurfaceGeometry.build([o.mesh for o in objects], normals)
+    options = pipelines._with_origin(options, geometry.origin)
+    geometry.origin = options.origin
+    lighting = surface.Lighting(material, list(lights), camera.viewer(), options)
+    tri_methods = None
+    if settings.mode == MIXED:
+        tri_methods = np.concatenate([pipelines.face_methods(o.face_modes, o.mesh.n_faces)[o.mesh.tri_faces]
+                                      for o in objects]) if objects else np.zeros(0, np.int8)
+    shader = surface.Shader(geometry, lighting, tri_methods)
+    drawn = _screen_triangles(objects, geometry, camera, s)
     t1 = time.perf_counter()
 
-    # Global lookup tables over all objects' triangles.
-    n_tris_total = sum(o.mesh.n_triangles for o in objects)
-    tri_obj = np.zeros(n_tris_total, np.int64)
-    tri_face = np.zeros(n_tris_total, np.int64)
-    for k, (o, p) in enumerate(zip(objects, prepared)):
-        tri_obj[p.tri_offset:p.tri_offset + o.mesh.n_triangles] = k
-        tri_face[p.tri_offset:p.tri_offset + o.mesh.n_triangles] = o.mesh.tri_faces + p.face_offset
-    shader = _Shader(objects, prepared, settings, material, lights, viewer, options)
-
+    band_rows = max(1, min(H, BAND_SAMPLES // max(Ws * s, 1)))      # pixel rows per band
+    with np.errstate(invalid="ignore"):
+        ymin = drawn.xy[:, :, 1].min(axis=1) if len(drawn.src) else np.zeros(0)
+        ymax = drawn.xy[:, :, 1].max(axis=1) if len(drawn.src) else np.zeros(0)
+    band = _Band(drawn, camera, settings, geometry, tri_methods)
     rgba = np.zeros((H, W, 4), np.float32)
     int_obj = np.zeros((H, W), bool)
     int_face = np.zeros((H, W), bool)
-    band_rows = max(1, min(H, BAND_SAMPLES // max(Ws * s, 1)))      # pixel rows per band
-    # Triangles' sample-space y range, to bucket them into bands.
-    with np.errstate(invalid="ignore"):
-        ymin = np.nanmin(tri_xy[:, :, 1], axis=1) if len(tri_xy) else np.zeros(0)
-        ymax = np.nanmax(tri_xy[:, :, 1], axis=1) if len(tri_xy) else np.zeros(0)
-    persp = not camera.orthographic
-    affine = settings.interpolation == "AFFINE"
+    kept = surface.SurfaceBuffer(geometry, Ws, H * s, [], tri_methods, _resolve_render,
+                                 {"s": s, "bands": [], "size": (W, H)}) if keep else None
     covered_total = 0
-    rast = _shared_rasterizer(tri_xy, Ws, Hs)
     for r0 in range(0, H, band_rows):
         r1 = min(H, r0 + band_rows)
         lo, hi = r0 * s, r1 * s
-        sel = np.nonzero((ymax >= lo - 0.5) & (ymin <= hi + 0.5))[0]
-        n_band = (hi - lo) * Ws
-        depth = np.full(n_band, np.inf)
-        win = np.full(n_band, -1, np.int64)
-        bary = np.zeros((n_band, 3))
-        for sample, t, b in _fragments(rast, tri_xy, sel, Ws, Hs, lo, hi):
-            z = tri_z[t]
-            if persp:
-                inv_z = b[:, 0] / z[:, 0] + b[:, 1] / z[:, 1] + b[:, 2] / z[:, 2]
-                d = 1.0 / inv_z
-                bc = b if affine else b / z * d[:, None]
-            else:
-                d = np.einsum("ij,ij->i", b, z)
-                bc = b
-            keep = d <= camera.clip_end
-            if not keep.all():
-                sample, t, bc, d = sample[keep], t[keep], bc[keep], d[keep]
-            # Nearest per sample inside the chunk, then against the band buffer.
-            order = np.lexsort((d, sample))
-            first = np.ones(len(order), bool)
-            first[1:] = sample[order][1:] != sample[order][:-1]
-            o = order[first]
-            better = d[o] < depth[sample[o]]
-            o = o[better]
-            depth[sample[o]] = d[o]
-            win[sample[o]] = t[o]
-            # Weights on the source triangle.
-            bary[sample[o]] = np.einsum("ik,ikj->ij", bc[o], tri_w[t[o]])
-        hit = np.nonzero(win >= 0)[0]
-        covered_total += len(hit)
-        colors = np.zeros((n_band, 3), np.float32)
-        if len(hit):
-            colors[hit] = shader.shade(tri_src[win[hit]], bary[hit], tri_back[win[hit]])
-        # Box filter s x s -> pixels.
-        cov = (win >= 0).astype(np.float32)
+        sel = np.flatnonzero((ymax >= lo - 1.0) & (ymin <= hi + 1.0))
+        chunks, win = band.visible(sel, lo, hi)
+        covered_total += sum(len(c) for c in chunks)
+        rgba[r0:r1] = _box_filter(chunks, shader, lo, hi, Ws, s)
+        if keep:
+            kept.extra["bands"].append((r0, r1, len(kept.chunks), len(kept.chunks) + len(chunks)))
+            kept.chunks.extend(chunks)
+        # Interior masks: the object and the face of every sample.
+        src = np.where(win >= 0, drawn.src[sel][np.maximum(win, 0)] if len(sel) else 0, -1)
+        obj_key = np.where(src >= 0, band.corners.object_of(np.maximum(src, 0)), -1)
+        face_key = np.where(src >= 0, geometry.tri_face[np.maximum(src, 0)] if geometry.n_triangles else 0, -1)
         shape = (r1 - r0, s, W, s)
-        band = np.empty((r1 - r0, W, 4), np.float32)
-        band[..., :3] = colors.reshape(*shape, 3).mean(axis=(1, 3))
-        band[..., 3] = cov.reshape(shape).mean(axis=(1, 3))
-        rgba[r0:r1] = band
-        src = np.where(win >= 0, tri_src[np.maximum(win, 0)], -1) if len(tri_src) else np.full(n_band, -1)
-        obj_key = np.where(src >= 0, tri_obj[np.maximum(src, 0)], -1) if n_tris_total else src
-        face_key = np.where(src >= 0, tri_face[np.maximum(src, 0)], -1) if n_tris_total else src
         for key, out in ((obj_key, int_obj), (face_key, int_face)):
             k = key.reshape(shape)
             ref = k[:, :1, :, :1]
             out[r0:r1] = np.all(k == ref, axis=(1, 3)) & (ref[:, 0, :, 0] >= 0)
         if progress is not None and progress(r1 / H) is False:
             raise ShadingError("the render was cancelled")
-    rgba[~np.isfinite(rgba)] = 0.0
     t2 = time.perf_counter()
-    return RenderResult(rgba, int_obj, int_face, triangles=len(tri_src), pixels=int(np.count_nonzero(rgba[..., 3])),
-                        samples=covered_total, seconds={"setup": t1 - t0, "raster_shade": t2 - t1, "total": t2 - t0})
+    return RenderResult(rgba, int_obj, int_face, triangles=len(drawn.src),
+                        pixels=int(np.count_nonzero(rgba[..., 3])), samples=covered_total,
+                        seconds={"setup": t1 - t0, "raster_shade": t2 - t1, "total": t2 - t0}, surface=kept)
 
 
-class _Shader:
-    """Shades samples given (global source triangle, weights, back-facing)."""
+_SAMPLE = np.dtype("V16")          # one RGBA float32 sample
+_EMPTY = np.iinfo(np.int64).max    # the depth key of a sample nothing covers
+_INF_BITS = np.array(np.inf).view(np.int64)[()]
 
-    def __init__(self, objects, prepared, settings, material, lights, viewer, options):
-        self.objects, self.prepared, self.settings = objects, prepared, settings
-        self.material, self.lights, self.viewer, self.options = material, lights, viewer, options
-        self.offsets = np.array([p.tri_offset for p in prepared] + [sum(o.mesh.n_triangles for o in objects)])
-        self._cache = {}
 
-    def _per_object(self, k, back: bool, mode: str):
-        """FLAT: face colours; GOURAUD: corner colours (normals flipped for back faces)."""
-        key = (k, back, mode)
-        if key not in self._cache:
-            w = self.prepared[k].world
-            sign = -1.0 if back else 1.0
-            if mode == "FLAT":
-                c = shade_points(w.face_centers, sign * w.face_normals, w.face_valid, self.material,
-                                 self.lights, self.viewer, self.options)
-            else:
-                mesh = self.objects[k].mesh
-                c = shade_points(w.positions[mesh.corner_verts], sign * w.corner_normals, w.corner_valid,
-                                 self.material, self.lights, self.viewer, self.options)
-            self._cache[key] = c
-        return self._cache[key]
+def _box_filter(chunks, shader, lo, hi, Ws, s) -> np.ndarray:
+    """The render's resolve for one band (sample rows ``lo .. hi``): the
+    chunks shaded and written into the band's samples, then averaged over
+    ``s x s`` samples per pixel. Returns ``((hi - lo) / s, Ws / s, 4) float32``
+    premultiplied RGBA, alpha the coverage."""
+    n_band = (hi - lo) * Ws
+    samples = np.zeros((n_band, 4), np.float32)
+    flat = samples.reshape(-1).view(_SAMPLE)
+    base = lo * Ws
+    for chunk in chunks:
+        flat[chunk.index - base] = shader.shade(chunk).reshape(-1).view(_SAMPLE)
+    if s == 1:
+        out = samples.reshape(hi - lo, Ws, 4)
+    else:
+        out = samples.reshape((hi - lo) // s, s, Ws // s, s, 4).mean(axis=(1, 3), dtype=np.float32)
+    out[~np.isfinite(out)] = 0.0
+    return out
 
-    def shade(self, src, bary, back):
-        out = np.zeros((len(src), 3), np.float32)
-        obj = np.searchsorted(self.offsets, src, side="right") - 1
-        for k in np.unique(obj):
-            sel = np.nonzero(obj == k)[0]
-            mesh = self.objects[k].mesh
-            t = src[sel] - self.prepared[k].tri_offset
-            if self.settings.mode != MIXED:
-                self._shade_part(self.settings.mode, k, sel, t, bary[sel], back[sel], out)
-                continue
-            method = np.asarray(self.objects[k].face_modes)[mesh.tri_faces[t]]
-            for code in np.unique(method).tolist():
-                m = np.nonzero(method == code)[0]
-                self._shade_part(MODES[code], k, sel[m], t[m], bary[sel[m]], back[sel[m]], out)
-        return out
 
-    def _shade_part(self, mode, k, sel, t, b, bk, out):
-        """Samples ``sel`` of object ``k`` (triangles ``t``, weights ``b``,
-        back-facing ``bk``) in ``mode``, written to ``out[sel]``."""
-        mesh, prep = self.objects[k].mesh, self.prepared[k]
-        if mode == "FLAT":
-            face = mesh.tri_faces[t]
-            for flag in (False, True):
-                m = bk == flag
-                if m.any():
-                    out[sel[m]] = self._per_object(k, flag, mode)[face[m]]
-        elif mode == "GOURAUD":
-            corners = mesh.tri_corners[t]
-            for flag in (False, True):
-                m = bk == flag
-                if m.any():
-                    c = self._per_object(k, flag, mode)[corners[m]]           # (n, 3, 3)
-                    out[sel[m]] = np.einsum("ik,ikc->ic", b[m], c)
+def _resolve_render(buffer: surface.SurfaceBuffer, shader: surface.Shader) -> np.ndarray:
+    """The render's resolve for a kept buffer: ``(h, w, 4) float32`` RGBA."""
+    W, H = buffer.extra["size"]
+    s = buffer.extra["s"]
+    rgba = np.zeros((H, W, 4), np.float32)
+    for r0, r1, c0, c1 in buffer.extra["bands"]:
+        rgba[r0:r1] = _box_filter(buffer.chunks[c0:c1], shader, r0 * s, r1 * s, W * s, s)
+    return rgba
+
+
+class _Band:
+    """Rasterizes the drawn triangles that reach one band of sample rows and
+    returns its visible surface samples: a depth pass along the runs, then
+    the samples of the nearest triangle interpolated and made into
+    :class:`surface.SurfaceSamples` chunks."""
+
+    def __init__(self, drawn: _Drawn, camera: Camera, settings: RenderSettings, geometry, tri_methods):
+        self.drawn = drawn
+        self.camera = camera
+        self.persp = not camera.orthographic
+        self.affine = settings.interpolation == "AFFINE" or not self.persp
+        self.code = None if settings.mode == MIXED else MODES.index(settings.mode)
+        self.tri_methods = tri_methods
+        self.corners = _Corners(geometry)
+        self.Ws, self.Hs = camera.width * settings.supersample, camera.height * settings.supersample
+
+    def _methods(self, src):
+        return np.full(len(src), self.code, np.int8) if self.tri_methods is None else self.tri_methods[src]
+
+    def visible(self, sel: np.ndarray, lo: int, hi: int):
+        """``(chunks, win)``: the band's visible surface samples (list of
+        :class:`surface.SurfaceSamples`) and ``win ((hi - lo) * Ws,) int64``
+        the winning drawn triangle of each sample (an index into ``sel``; -1
+        where none)."""
+        Ws = self.Ws
+        n_band = (hi - lo) * Ws
+        base = lo * Ws
+        if not len(sel):
+            return [], np.full(n_band, -1, np.int64)
+        d = self.drawn
+        rast = Rasterizer(d.xy[sel], Ws, self.Hs)
+        src = d.src[sel]
+        methods = self._methods(src)
+        z = d.z[sel]
+        bc_planes = rast.barycentric_planes()                                # (m, 3, 3) rows A, B, C
+        if self.persp:
+            depth = np.einsum("mrv,mv->mr", bc_planes, 1.0 / z)              # 1/z in sample indices
         else:
-            w = prep.world
-            corners = mesh.tri_corners[t]
-            p = np.einsum("ik,ikc->ic", b, w.positions[mesh.corner_verts[corners]])
-            n, valid = normalize(np.einsum("ik,ikc->ic", b, w.corner_normals[corners]))
-            valid &= np.all(w.corner_valid[corners], axis=1)
-            n[bk] *= -1.0
-            out[sel] = shade_points(p, n, valid, self.material, self.lights, self.viewer, self.options)
+            depth = np.einsum("mrv,mv->mr", bc_planes, z)
+        depth = np.ascontiguousarray(depth.T)                                # (3, m)
+        tb = int(len(sel)).bit_length()
+        keys = np.full(n_band, _EMPTY, np.int64)
+        parts = []
+        for sp in rast.spans((lo, hi), CHUNK_SAMPLES):
+            run_method = methods[sp.tri]
+            codes = np.unique(run_method).tolist()
+            for code in codes:
+                part = sp if len(codes) == 1 else sp.subset(run_method == code)
+                sr = part.rows(Ws)
+                tri = sr.spread(sr.tri)
+                start = depth[0:1, sr.tri] * sr.i0
+                start += depth[1:2, sr.tri] * sr.j0
+                start += depth[2:3, sr.tri]
+                step = depth[1:2 if sr.vertical else 0:1][:, sr.tri] if False else                     (depth[1:2, sr.tri] if sr.vertical else depth[0:1, sr.tri])
+                dv = sr.expand(start, step, np.empty((1, sr.k)))[0]
+                key = self._keys(dv, tri, tb)
+                pix = sr.pixel - base
+                _scatter_min(keys, pix, key)
+                parts.append((code, sr, tri, pix))
+        covered = keys != _EMPTY
+        mask = (1 << tb) - 1
+        win = np.where(covered, keys & mask, -1)
+        # Samples of the nearest triangle only, interpolated and shaded.
+        planes = self._planes(rast, sel, z)
+        back_any = bool(d.back[sel].any())
+        chunks = []
+        for code, sr, tri, pix in parts:
+            vis = np.take(win, pix) == tri
+            idx = np.flatnonzero(vis)
+            if not len(idx):
+                continue
+            index = sr.pixel[idx]
+            t_local = tri[idx]
+            t_src = src[t_local]
+            back = d.back[sel][t_local] if back_any and code != surface.PHONG else None
+            if code == surface.FLAT:
+                chunks.append(surface.SurfaceSamples(code, index, t_src, back))
+                continue
+            values = surface.interpolate(sr, planes[code])
+            values = np.take(values, idx, axis=1)
+            ch = surface.CHANNELS[code]
+            if not self.affine:
+                values = values[:ch] / values[ch]
+            if code == surface.PHONG:
+                chunks.append(surface.phong_samples(values, index, t_src))
+            else:
+                chunks.append(surface.SurfaceSamples(code, index, t_src, back, bc=values))
+        return chunks, win
+
+    def _keys(self, dv: np.ndarray, tri: np.ndarray, tb: int) -> np.ndarray:
+        """``(k,) int64`` depth-test keys, smaller nearer: the depth's float64
+        bits above the low ``tb``, then the triangle (earlier wins a tie).
+        Samples beyond the far plane get :data:`_EMPTY`."""
+        cam = self.camera
+        if self.persp:
+            far = dv < 1.0 / cam.clip_end
+            key = _INF_BITS - dv.view(np.int64)                  # larger 1/z is nearer
+        else:
+            far = dv > cam.clip_end
+            dd = np.maximum(dv - cam.clip_start, 0.0)
+            dd += 0.0                                            # no negative zero
+            key = dd.view(np.int64).copy()
+        key >>= tb
+        key <<= tb
+        key |= tri
+        if far.any():
+            key[far] = _EMPTY
+        return key
+
+    def _planes(self, rast, sel, z):
+        """``{code: surface.Planes}`` for GOURAUD and PHONG in this band (what
+        the drawn triangles' corners interpolate; over ``z`` and with a
+        ``1/z`` channel when perspective-correct)."""
+        d = self.drawn
+        methods = set(np.unique(self._methods(d.src[sel])).tolist()) - {surface.FLAT}
+        if not methods:
+            return {}
+        reference = surface.reference_samples(rast)
+        local = surface.local_planes(rast.barycentric_planes(), reference)
+        w = d.w[sel]
+        out = {}
+        for code in methods:
+            if code == surface.GOURAUD:
+                corner = w                                                   # (m, 3, 3) weights on the source
+            else:
+                src_c = self.corners.phong(d.src[sel])                        # (m, 3, 6)
+                corner = np.einsum("mkj,mjc->mkc", w, src_c)
+                flip = d.back[sel]
+                corner[flip, :, 3:] *= -1.0                                   # back faces: normals flipped
+            if not self.affine:
+                inv = 1.0 / z
+                corner = np.concatenate([corner * inv[:, :, None], inv[:, :, None]], axis=2)
+            out[code] = surface.Planes.build(local, reference, corner)
         return out
+
+
+def _scatter_min(keys: np.ndarray, at: np.ndarray, key: np.ndarray) -> None:
+    """``keys[at] = min(keys[at], key)`` with repeated indices in ``at``:
+    plain gathers and scatters, then ``np.minimum.at`` for the few samples
+    whose write a duplicate in the chunk overwrote."""
+    cur = np.take(keys, at)
+    np.minimum(cur, key, out=cur)
+    keys[at] = cur
+    lost = np.take(keys, at) > cur
+    if lost.any():
+        np.minimum.at(keys, at[lost], cur[lost])
 
 
 def rows_top_first(rgba: np.ndarray) -> np.ndarray:

@@ -229,13 +229,77 @@ def test_edge_mask_marks_silhouettes_not_smooth_interiors():
     assert not edge_mask([SceneObject(sq)], cam, "FLAT")[20, 20]
 
 
-def test_fallback_core_agrees_with_the_shared_rasterizer(monkeypatch):
-    """Far-out coordinates use the float64 core; on ordinary input it gives the same image."""
-    import lib_shading.render as R
+def test_far_outside_triangles_are_clipped_to_the_guard_band_and_stay_exact():
+    """A floor reaching 1e7 units to every side, seen from 0.5 above it: after
+    the near-plane clip its vertices land beyond 2**28 px, where the exact
+    rasterizer cannot take them; the guard band brings them in. Every pixel
+    sees the floor (full coverage, each sample once) and the shading matches
+    the ray-plane truth."""
+    from lib_shading import raster
+    from lib_shading.render import clip_frame
 
+    big = 1e7
+    floor = quad([[-big, -big, 0], [big, -big, 0], [big, big, 0], [-big, big, 0]], normal=(0, 0, 1))
+    cam = Camera(matrix_world=look((0, 0, 0.5), (0, 0.5, 0)), width=48, height=40, lens=18, clip_start=0.1)
+    light = Light("POINT", position=(0.2, 1.0, 0.4))
+    cam_tris = cam.to_camera(floor.positions[floor.corner_verts[floor.tri_corners]].reshape(-1, 3)).reshape(-1, 3, 3)
+    src, w = clip_near(cam_tris, cam.clip_start)
+    near_only = cam.project_camera(np.einsum("mkj,mjc->mkc", w, cam_tris[src]).reshape(-1, 3))[:, :2]
+    with pytest.raises(ValueError):
+        raster.subpixel_bits(near_only.reshape(-1, 3, 2), cam.width, cam.height)
+    src, w = clip_frame(cam_tris, cam)
+    framed = cam.project_camera(np.einsum("mkj,mjc->mkc", w, cam_tris[src]).reshape(-1, 3))[:, :2]
+    assert np.abs(framed).max() <= 3 * max(cam.width, cam.height)
+    for s in (1, 2):
+        res = render([SceneObject(floor)], cam, DIFFUSE, [light], settings=RenderSettings("PHONG", supersample=s))
+        assert res.samples == cam.width * cam.height * s * s
+        assert (res.rgba[..., 3] == 1).all()
+    truth, _ = lambert_truth(cam, (0, 0, 0), (0, 0, 1), light.position)
+    res = render([SceneObject(floor)], cam, DIFFUSE, [light])
+    assert np.abs(res.rgba[..., 0] - truth).max() < 1e-3
+
+
+def test_a_huge_triangle_covers_exactly_the_samples_inside_it():
+    """Orthographic, a triangle with vertices 1e9 units (4e9 px) away whose
+    one edge crosses the frame: coverage equals the analytic point-in-triangle
+    test of every pixel centre (float64, in the plane's own coordinates)."""
+    A, B, C = np.array([-1e9, -2.9e8]), np.array([1e9, 2.9e8 + 1.234]), np.array([0.3e9, 1e9])
+    tri = Mesh.from_faces(np.array([[*A, 0], [*B, 0], [*C, 0]]), [[0, 1, 2]])
+    tri.corner_normals = np.tile([0, 0, 1.0], (3, 1))
+    cam = Camera(matrix_world=look((0, 0, 5), (0, 0, 0), up=(0, 1, 0)), kind="ORTHO", ortho_scale=8.0,
+                 width=32, height=32)
+    res = render([SceneObject(tri)], cam, DIFFUSE, [], settings=RenderSettings("FLAT"))
+    jj, ii = np.mgrid[0:32, 0:32]
+    o, _ = cam.pixel_ray((ii + 0.5).ravel(), (jj + 0.5).ravel())
+    p = o[:, :2]
+
+    def side(a, b):
+        return (b[0] - a[0]) * (p[:, 1] - a[1]) - (b[1] - a[1]) * (p[:, 0] - a[0])
+
+    sides = np.stack([side(A, B), side(B, C), side(C, A)])
+    inside = np.all(sides > 0, axis=0).reshape(32, 32)
+    # The edge A-B crosses the frame, and no pixel centre lies near it.
+    dist_px = np.abs(sides[0]) / np.linalg.norm(B - A) * 4.0
+    assert 0 < inside.sum() < 32 * 32 and dist_px.min() > 1e-3
+    np.testing.assert_array_equal(res.rgba[..., 3] == 1, inside)
+    assert res.samples == inside.sum()
+
+
+def test_relighting_the_kept_samples_is_a_new_render():
+    """keep=True: the visible surface samples, shaded again under other
+    lights and materials, give the image that a new render gives."""
     floor, cam, light = grazing_scene()
-    a = render([SceneObject(floor)], cam, DIFFUSE, [light], settings=RenderSettings("PHONG", supersample=2))
-    monkeypatch.setattr(R, "_shared_rasterizer", lambda *args: None)
-    b = render([SceneObject(floor)], cam, DIFFUSE, [light], settings=RenderSettings("PHONG", supersample=2))
-    assert abs(a.samples - b.samples) <= 2
-    assert np.abs(a.rgba - b.rgba).max() < 0.02
+    c = cube(0.5)
+    c.matrix_world = np.eye(4)
+    c.matrix_world[:3, 3] = (0.3, 3.0, 0.5)
+    objs = [SceneObject(floor), SceneObject(c)]
+    other = [Light("POINT", position=(-0.5, 3.0, 1.0)), Light("SUN", axis=(0.3, 0.2, -1.0))]
+    shiny = Material(ka=0.2, kd=0.5, ks=0.4, shininess=20.0, base_color=(0.9, 0.6, 0.3))
+    for mode in ("FLAT", "GOURAUD", "PHONG"):
+        settings = RenderSettings(mode, supersample=2)
+        first = render(objs, cam, DIFFUSE, [light], settings=settings, keep=True)
+        assert first.surface.n_samples == first.samples
+        again = first.surface.relight(shiny, other, cam.viewer())
+        fresh = render(objs, cam, shiny, other, settings=settings)
+        np.testing.assert_allclose(again, fresh.rgba, rtol=0, atol=1e-6)
+        assert np.abs(again - first.rgba).max() > 0.05

@@ -1,0 +1,357 @@
+"""Surface samples: the one buffer between rasterizing and shading, for the
+texture and the camera render alike.
+
+    rasterize (raster.Rasterizer, UV or screen space; runs as raster.SampleRows)
+        -> surface samples (:func:`interpolate`, :class:`SurfaceSamples`)
+        -> shade (:class:`Shader`, one lighting stage for FLAT, GOURAUD, PHONG and MIXED)
+        -> resolve (the texture: scatter into the image, then the margin;
+                    the render: scatter into the band's samples, then the box
+                    filter and the coverage)
+
+A *sample* is a texel of the texture, or one screen sample of the render
+(``s x s`` per pixel with supersampling). Samples come in chunks, each chunk
+in one shading method.
+
+Layout of one chunk (:class:`SurfaceSamples`, ``k`` samples)
+------------------------------------------------------------
+- ``method`` ``int``: 0 FLAT, 1 GOURAUD, 2 PHONG (:data:`METHODS`).
+- ``index`` ``(k,) int64``: the sample's flat index in its target's sample
+  grid, ``j * width + i`` (texel ``(i, j)``, or screen sample ``(i, j)`` of
+  the supersampled grid), row 0 at the bottom.
+- ``tri`` ``(k,) int64``: the source triangle, numbered over all objects
+  (:class:`SurfaceGeometry`: object ``o``'s triangle ``t`` is
+  ``tri_offset[o] + t``, ``t`` in ``mesh.tri_corners`` order).
+- ``back`` ``(k,) bool`` or None: the sample shows the back of its triangle
+  (the render; it is shaded with the normals flipped). None: every sample
+  is a front.
+- PHONG: ``position`` ``(3, k) float32``, the world position minus
+  :attr:`SurfaceGeometry.origin`, and ``normal`` ``(3, k) float32``, the
+  interpolated world normal, renormalised (flipped on back faces); a zero
+  column means "no normal" (ambient only).
+- GOURAUD: ``bc`` ``(3, k) float32``, the weights of the source triangle's
+  three corners (perspective-correct in the render unless AFFINE), which
+  interpolate the corner colours.
+- FLAT: nothing more: the colour is the face's (``SurfaceGeometry.tri_face``).
+
+All arrays are structure-of-arrays (one contiguous row per coordinate), as
+the lighting kernel (:func:`lighting.shade_rows`) takes them.
+
+The shading stage and the relight contract
+------------------------------------------
+:meth:`Shader.shade` turns one chunk into RGBA ``(k, 4) float32`` (alpha 1)
+from the chunk and the lighting (:class:`Lighting`: material, lights,
+viewer, options) alone:
+
+- FLAT: one evaluation of the model per face (at its centre, with its face
+  normal), gathered per sample;
+- GOURAUD: one per corner of the triangles, interpolated per sample with ``bc``;
+- PHONG: one per sample, at ``position`` with ``normal``.
+
+Per-face and per-corner colours are computed once per :class:`Shader` (per
+orientation, the back ones only when a chunk has back samples). So a kept
+buffer (:class:`SurfaceBuffer`, what ``keep=True`` gives back from
+``bake.bake_texture`` and ``render.render``) is relit by building a new
+:class:`Shader` for the new lighting, shading every kept chunk and resolving
+again (:meth:`SurfaceBuffer.relight`); nothing is rasterized or
+interpolated again. The samples depend on the geometry, the camera (render),
+the image size and the normals method only: a change of any of those needs
+a new buffer. The viewer is part of the lighting, but in the render the
+camera is also the viewer, so moving the camera needs a new buffer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import pipelines
+from .lighting import Material, ShadeOptions, Viewer, normalize_rows, shade_points, shade_rows
+from .tolerances import MIN_NORMAL_LENGTH
+
+METHODS = ("FLAT", "GOURAUD", "PHONG")
+FLAT, GOURAUD, PHONG = 0, 1, 2
+
+#: Channels interpolated per sample, by method: PHONG position and normal,
+#: GOURAUD the three corner weights, FLAT none.
+CHANNELS = (0, 3, 6)
+
+
+@dataclass
+class SurfaceSamples:
+    """One chunk of surface samples in one method (see the module docstring)."""
+
+    method: int
+    index: np.ndarray
+    tri: np.ndarray
+    back: np.ndarray = None
+    position: np.ndarray = None
+    normal: np.ndarray = None
+    bc: np.ndarray = None
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+
+@dataclass
+class Lighting:
+    """What the shading stage needs besides the samples: a valid
+    :class:`Material`, the lights, the viewer (None without specular) and
+    the :class:`ShadeOptions` (their ``origin`` is the geometry's)."""
+
+    material: Material
+    lights: list
+    viewer: Viewer | None
+    options: ShadeOptions
+
+
+@dataclass
+class SurfaceObject:
+    """One mesh of a :class:`SurfaceGeometry`: its world geometry
+    (:func:`pipelines.world_geometry`) and where its triangles and faces
+    start in the global numbering."""
+
+    mesh: object
+    world: pipelines.WorldGeometry
+    tri_offset: int
+    face_offset: int
+
+
+@dataclass
+class SurfaceGeometry:
+    """The meshes that samples refer to, and the per-face and per-corner data
+    the FLAT and GOURAUD lighting needs.
+
+    - ``objects``: :class:`SurfaceObject` list; ``n_triangles``, ``n_faces`` in all.
+    - ``tri_face`` ``(T,) int64``: the global face of each global triangle.
+    - ``origin`` ``(3,) float64``: PHONG positions are relative to it.
+    - ``normals``: the corner-normal method (``pipelines.world_geometry``).
+    """
+
+    objects: list
+    origin: np.ndarray
+    normals: str = "BLENDER"
+    tri_face: np.ndarray = None
+    n_triangles: int = 0
+    n_faces: int = 0
+
+    @classmethod
+    def build(cls, meshes, normals: str | None, origin=None, worlds=None) -> "SurfaceGeometry":
+        """From meshes (with their ``matrix_world``); ``normals`` None skips
+        the corner normals (FLAT only). ``origin`` defaults to the mean of
+        the meshes' working origins."""
+        objects, tri_off, face_off = [], 0, 0
+        for k, mesh in enumerate(meshes):
+            world = worlds[k] if worlds is not None else pipelines.world_geometry(mesh, normals)
+            objects.append(SurfaceObject(mesh, world, tri_off, face_off))
+            tri_off += mesh.n_triangles
+            face_off += mesh.n_faces
+        if origin is None:
+            origins = [o.world.origin for o in objects if o.world.origin is not None]
+            origin = np.mean(origins, axis=0) if origins else np.zeros(3)
+        tri_face = np.concatenate([o.mesh.tri_faces + o.face_offset for o in objects]) if objects \
+            else np.zeros(0, np.int64)
+        return cls(objects, np.asarray(origin, np.float64), normals or "BLENDER", tri_face.astype(np.int64),
+                   tri_off, face_off)
+
+
+class Shader:
+    """The shading stage: :meth:`shade` gives the RGBA of a chunk of
+    :class:`SurfaceSamples` under one :class:`Lighting`.
+
+    The FLAT face colours ``(F, 3)`` and GOURAUD corner colours ``(T, 9)``
+    (triangle, corner, RGB) are evaluated on first use, once per orientation,
+    for all faces (triangles) of the method given by ``methods_of`` (a
+    ``(T,) int8`` method per global triangle, or None: all)."""
+
+    def __init__(self, geometry: SurfaceGeometry, lighting: Lighting, tri_methods=None):
+        self.geometry = geometry
+        self.lighting = lighting
+        self.tri_methods = tri_methods
+        self._tables = {}
+
+    # ------------------------------------------------------------ per face / corner
+    def _table(self, method: int, back: bool) -> np.ndarray:
+        key = (method, back)
+        table = self._tables.get(key)
+        if table is None:
+            parts = [self._object_table(o, method, back) for o in self.geometry.objects]
+            width = 3 if method == FLAT else 9
+            table = np.concatenate(parts) if parts else np.zeros((0, width), np.float32)
+            self._tables[key] = table
+        return table
+
+    def _object_table(self, obj: SurfaceObject, method: int, back: bool) -> np.ndarray:
+        """FLAT: ``(f, 3) float32`` face colours; GOURAUD: ``(t, 9) float32``
+        the colours at each triangle's three corners."""
+        L = self.lighting
+        mesh, world = obj.mesh, obj.world
+        if method == FLAT:
+            if not back:
+                return pipelines.shade_flat(mesh, L.material, L.lights, L.viewer, L.options, world)
+            return shade_points(world.face_centers, -world.face_normals, world.face_valid, L.material,
+                                L.lights, L.viewer, pipelines._with_origin(L.options, world.origin))
+        tc = mesh.tri_corners
+        if not back:
+            values, index = pipelines.shade_gouraud_indexed(mesh, L.material, L.lights, L.viewer,
+                                                            self.geometry.normals, L.options, world)
+            at = tc if index is None else index[tc]
+        else:
+            values = shade_points(world.positions[mesh.corner_verts], -world.corner_normals, world.corner_valid,
+                                  L.material, L.lights, L.viewer, pipelines._with_origin(L.options, world.origin))
+            at = tc
+        return np.ascontiguousarray(np.take(values, at, axis=0).reshape(len(tc), 9), dtype=np.float32)
+
+    # ------------------------------------------------------------ samples
+    def shade(self, samples: SurfaceSamples, out: np.ndarray | None = None) -> np.ndarray:
+        """``(k, 4) float32`` RGBA of the chunk (alpha 1), in ``out`` if given."""
+        k = len(samples)
+        rgba = np.empty((k, 4), np.float32) if out is None else out
+        if k == 0:
+            return rgba
+        L = self.lighting
+        if samples.method == PHONG:
+            shade_rows(samples.position, samples.normal, None, L.material, L.lights, L.viewer, L.options,
+                       finite=True, texels=rgba)
+            return rgba
+        rows = samples.tri
+        if samples.method == FLAT:
+            rows = np.take(self.geometry.tri_face, rows)
+        if samples.back is not None and samples.back.any():
+            front = self._table(samples.method, False)
+            table = np.concatenate([front, self._table(samples.method, True)])
+            rows = rows + samples.back * len(front)
+        else:
+            table = self._table(samples.method, False)
+        if samples.method == FLAT:
+            rgba[:, :3] = np.take(table, rows, axis=0)
+        else:
+            corner = np.take(table, rows, axis=0)                      # (k, 9): corner v, channel c at 3 v + c
+            bc = samples.bc
+            for c in range(3):
+                value = corner[:, c] * bc[0]
+                value += corner[:, 3 + c] * bc[1]
+                value += corner[:, 6 + c] * bc[2]
+                rgba[:, c] = value
+        rgba[:, 3] = 1.0
+        return rgba
+
+
+# --------------------------------------------------------------------------
+# Interpolation along runs: rasterizer -> surface samples
+
+
+def local_planes(bc_planes: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """``bc_planes (t, 3, 3)`` from :meth:`Rasterizer.barycentric_planes`
+    (``bc[v] = P[0, v] i + P[1, v] j + P[2, v]``) rewritten relative to a
+    reference sample ``reference (t, 2) int64`` near each triangle:
+    ``bc[v] = P[0, v] (i - i_ref) + P[1, v] (j - j_ref) + P'[2, v]``."""
+    local = bc_planes.copy()
+    ref = reference.astype(np.float64)
+    local[:, 2] += local[:, 0] * ref[:, :1]
+    local[:, 2] += local[:, 1] * ref[:, 1:]
+    return local
+
+
+def value_planes(local: np.ndarray, corner: np.ndarray) -> np.ndarray:
+    """Barycentric interpolation as planes, as float32 rows.
+
+    ``local (t, 3, 3)`` from :func:`local_planes` and ``corner (t, 3, ch)``
+    give ``Q (t, 3 * ch) float32`` with, for channel ``c``,
+
+        value(i, j) = sum_v bc[v] corner[v, c]
+                    = Q[c + 2 ch] + Q[c] (i - i_ref) + Q[c + ch] (j - j_ref).
+
+    Working relative to a sample near the triangle keeps float32 precise; one
+    row per triangle makes the per-piece gather a single row copy.
+    """
+    q = np.matmul(local, corner)                                      # (t, 3, ch) float64
+    return np.ascontiguousarray(q.reshape(len(q), 3 * corner.shape[2]), dtype=np.float32)
+
+
+def reference_samples(rast) -> np.ndarray:
+    """``(t, 2) int64``: a sample near each triangle of ``rast`` (a
+    :class:`raster.Rasterizer`), the lowest corner of its clipped bounding
+    box (0 for triangles that cover nothing)."""
+    ref = np.zeros((rast.n_triangles, 2), dtype=np.int64)
+    ref[rast.tri_index, 0] = rast.i0
+    ref[rast.tri_index, 1] = rast.j0
+    return ref
+
+
+@dataclass
+class Planes:
+    """Per-triangle interpolation planes of one rasterizer's triangles:
+    ``q (t, 3 ch) float32`` (:func:`value_planes`), ``ref_x``, ``ref_y``
+    ``(t,) int64`` the reference samples, ``ch`` the channels."""
+
+    q: np.ndarray
+    ref_x: np.ndarray
+    ref_y: np.ndarray
+    ch: int
+
+    @classmethod
+    def build(cls, local: np.ndarray, reference: np.ndarray, corner: np.ndarray) -> "Planes":
+        return cls(value_planes(local, corner), reference[:, 0].copy(), reference[:, 1].copy(), corner.shape[2])
+
+
+def interpolate(sr, planes: Planes, out: np.ndarray | None = None) -> np.ndarray:
+    """``(ch, k) float32``: the planes' values at the samples of ``sr``
+    (:class:`raster.SampleRows`), filled along the runs as the lecture's
+    scanline does (the value at each piece's first sample, then one step per
+    sample)."""
+    ch = planes.ch
+    q = np.take(planes.q, sr.tri, axis=0).T.copy()                   # (3 ch, p) float32
+    dx = (sr.i0 - planes.ref_x[sr.tri]).astype(np.float32)            # (p,) samples from the reference
+    dy = (sr.j0 - planes.ref_y[sr.tri]).astype(np.float32)
+    step = q[ch:2 * ch] if sr.vertical else q[:ch]                    # (ch, p) per sample in +y or +x
+    start = q[:ch] * dx
+    start += q[ch:2 * ch] * dy
+    start += q[2 * ch:]                                               # (ch, p) at each piece's first sample
+    return sr.expand(start, step, np.empty((ch, sr.k), dtype=np.float32) if out is None else out)
+
+
+def phong_samples(values: np.ndarray, index, tri, back=None) -> SurfaceSamples:
+    """PHONG samples from interpolated ``values (6, k) float32`` (position
+    minus origin, then normal): the normal is renormalised in place (zero
+    length: 0, ambient only)."""
+    normal = values[3:]
+    normalize_rows(normal, np.float32, MIN_NORMAL_LENGTH)
+    return SurfaceSamples(PHONG, index, tri, back, position=values[:3], normal=normal)
+
+
+@dataclass
+class SurfaceBuffer:
+    """Surface samples kept between shades.
+
+    - ``geometry``: the :class:`SurfaceGeometry` the samples refer to;
+      ``tri_methods`` ``(T,) int8`` or None, the method per triangle (MIXED).
+    - ``width``, ``height``: the sample grid (texels, or screen samples).
+    - ``chunks``: :class:`SurfaceSamples` list, in the order they were
+      written (a later chunk wins where two write the same index; the
+      texture's overlaps are already resolved, so no two chunks do).
+    - ``resolve``: the target's resolve, called as ``resolve(buffer, shader)``
+      and returning what the target returns (an image).
+    """
+
+    geometry: SurfaceGeometry
+    width: int
+    height: int
+    chunks: list = field(default_factory=list)
+    tri_methods: np.ndarray = None
+    resolve: object = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def n_samples(self) -> int:
+        return int(sum(len(c) for c in self.chunks))
+
+    def shader(self, lighting: Lighting) -> Shader:
+        return Shader(self.geometry, lighting, self.tri_methods)
+
+    def relight(self, material: Material, lights, viewer: Viewer | None, options: ShadeOptions | None = None):
+        """Shade the kept samples under new lighting and resolve them again;
+        returns what the target's resolve returns."""
+        material.validate()
+        options = pipelines._with_origin(options, self.geometry.origin)
+        return self.resolve(self, self.shader(Lighting(material, list(lights), viewer, options)))

@@ -1,28 +1,30 @@
 """Live relighting: keep what a shade built, and re-run only the lighting
 when nothing it was built from has changed.
 
-After a live shade of a vertex-colour or texture target (FLAT, GOURAUD or
-PHONG; not Auto, whose per-face choice depends on the lights) one
-:class:`Kept` record holds:
+After a live shade in FLAT, GOURAUD or PHONG (not Auto, whose per-face
+choice depends on the lights) one :class:`Kept` record holds:
 
 - the key: everything the kept data depends on (:func:`rebuild_key`): the
-  evaluated mesh of the object (positions, Blender's normals, topology, the
-  UV map for a texture, the object's transform; so modifiers and edits show
-  through the evaluated mesh), the target, its size and name, the mode and
-  the normals method. The mesh's arrays are kept and compared whole (a
+  evaluated mesh of the object, or for a render of every visible mesh
+  (positions, Blender's normals, topology, the UV map for a texture, the
+  object's transform; so modifiers and edits show through the evaluated
+  mesh), the target, its size and name, the mode, the normals method, and
+  for a render the camera, the supersampling, the interpolation and each
+  object's backface culling. The mesh arrays are kept and compared whole (a
   digest of them cost more than reading them);
 - the data: for vertex colours the points where the model is evaluated
   (:class:`lib_shading.pipelines.ShadingPoints`: faces for FLAT, vertices
-  or corners for GOURAUD); for a texture the bake's surface samples
-  (:class:`lib_shading.relight.TextureSamples`: the covered texels, what
-  shading needs at each, the margin's sources and the image buffer).
+  or corners for GOURAUD); for a texture the bake's surface buffer with the
+  image and the margin map (:class:`lib_shading.relight.LiveTexture`); for
+  a render its surface buffer (:class:`lib_shading.surface.SurfaceBuffer`).
 
-A later live shade reads the evaluated mesh again (a bulk ``foreach_get``,
-a few milliseconds for 50k triangles) and compares keys:
+A later live shade reads the evaluated meshes again (a bulk
+``foreach_get``, a few milliseconds for 50k triangles) and compares keys:
 
 - the same key: a **relight**. The lights and the viewer are read again, the
-  lighting model runs over the kept samples (PHONG per texel, GOURAUD at the
-  corners then interpolated, FLAT per face), and the result is written in
+  lighting stage runs over the kept samples (PHONG per sample, GOURAUD at the
+  corners then interpolated, FLAT per face), the target's resolve runs (the
+  texture's margin, the render's box filter), and the result is written in
   bulk (``foreach_set``). The image is not packed (only a save packs it,
   :mod:`addon.packing`). Everything the lighting model takes is a relight:
   Ka, Kd, Ks, the shininess, the colours, the specular model, attenuation,
@@ -33,14 +35,13 @@ a few milliseconds for 50k triangles) and compares keys:
 The record is freed (:func:`free`) when live update turns off, when another
 object becomes active, on file load and on undo or redo (``addon.live``'s
 handlers); a stale result never shows, because every live shade checks the
-key first. The render target is not kept: each of its live shades is a full
-one.
+key first.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from types import SimpleNamespace
 
 import numpy as np
@@ -54,7 +55,9 @@ from . import blender_io, shade
 #: Shade modes whose live shades can be kept and relit.
 RELIT_MODES = ("FLAT", "GOURAUD", "PHONG")
 #: Targets whose live shades can be kept and relit.
-RELIT_TARGETS = ("VERTEX_COLORS", "TEXTURE")
+RELIT_TARGETS = ("VERTEX_COLORS", "TEXTURE", "RENDER")
+#: The arrays of an evaluated mesh that kept data depends on (and, for a texture, "uv").
+MESH_ARRAYS = ("positions", "corner_verts", "face_starts", "vertex_normals", "corner_normals", "matrix_world")
 
 
 @dataclass
@@ -67,12 +70,14 @@ class Kept:
     output: str               # the image name, or the name of the mesh holding the attribute
     vertices: int
     triangles: int
-    data: object              # ShadingPoints (vertex colours) or TextureSamples (texture)
+    data: object              # ShadingPoints, LiveTexture or SurfaceBuffer (vertex colours, texture, render)
+    settings: dict = None     # the target's own part of ShadeResult.settings (the render's objects and size)
 
     @property
     def nbytes(self) -> int:
         """Bytes held: the kept data, and the mesh arrays of the key."""
-        return int(self.data.nbytes + sum(a.nbytes for a in self.key[1].values()))
+        data = self.data.nbytes if self.target == "VERTEX_COLORS" else lib_relight.nbytes(self.data)
+        return int(data + sum(a.nbytes for a in self.key[1].values()))
 
     def matches(self, key) -> bool:
         settings, arrays = key
@@ -114,18 +119,36 @@ def read_mesh(obj, depsgraph, params):
         return mesh
 
 
-def rebuild_key(obj, mesh, params) -> tuple:
-    """What kept data depends on: ``(settings, {name: array})``, the settings
-    that decide what is sampled and where it is written, and the arrays of
-    the evaluated ``mesh`` (read by :func:`read_mesh`) of ``obj`` (the UV
-    map for a texture only)."""
-    settings = (obj.name, params.target, params.mode, params.normals, params.attribute_name)
-    names = ["positions", "corner_verts", "face_starts", "vertex_normals", "corner_normals", "matrix_world"]
+def _mesh_arrays(mesh, uv: bool, prefix: str = "") -> dict:
+    names = MESH_ARRAYS + (("uv",) if uv else ())
+    return {prefix + name: np.asarray(getattr(mesh, name)) for name in names if getattr(mesh, name) is not None}
+
+
+def rebuild_key(context, obj, params) -> tuple:
+    """What kept data depends on, read now: ``((settings), {name: array})``,
+    the settings that decide what is sampled and where it is written, and
+    the arrays of the evaluated mesh of ``obj`` (for a render, of every
+    visible mesh and the camera's numbers). Also returns the mesh of ``obj``
+    as read (vertex colours shade it)."""
+    depsgraph = context.evaluated_depsgraph_get()
+    settings = (obj.name, params.target, params.mode, params.normals)
+    if params.target == "VERTEX_COLORS":
+        mesh = read_mesh(obj, depsgraph, params)
+        return (settings + (params.attribute_name,), _mesh_arrays(mesh, uv=False)), mesh
     if params.target == "TEXTURE":
-        settings += (params.resolution, params.margin, params.image_name)
-        names.append("uv")
-    arrays = {name: np.asarray(getattr(mesh, name)) for name in names if getattr(mesh, name) is not None}
-    return settings, arrays
+        mesh = read_mesh(obj, depsgraph, params)
+        return (settings + (params.resolution, params.margin, params.image_name),
+                _mesh_arrays(mesh, uv=True)), mesh
+    from .render import _cull, camera_from_scene, visible_meshes
+
+    camera = camera_from_scene(context.scene, depsgraph)
+    arrays = {f"camera.{f.name}": np.asarray(getattr(camera, f.name)) for f in fields(camera)}
+    objects = []
+    for o in visible_meshes(context.scene, context.view_layer):
+        arrays.update(_mesh_arrays(read_mesh(o, depsgraph, params), uv=False, prefix=f"{o.name}."))
+        objects.append((o.name, _cull(o)))
+    settings += (params.supersample, params.interpolation, params.image_name, tuple(objects))
+    return (settings, arrays), None
 
 
 def live_shade(context, obj, params):
@@ -137,10 +160,8 @@ def live_shade(context, obj, params):
         free()
         return shade.shade_object(context, obj, params), "full"
     shade.check_can_shade(obj, context.scene, params)
-    depsgraph = context.evaluated_depsgraph_get()
     t0 = time.perf_counter()
-    mesh = read_mesh(obj, depsgraph, params)
-    key = rebuild_key(obj, mesh, params)
+    key, mesh = rebuild_key(context, obj, params)
     kept = state.kept
     if kept is not None and kept.matches(key) and _output_intact(kept, params):
         return _relight(context, obj, params, kept, t0), "relight"
@@ -151,24 +172,26 @@ def live_shade(context, obj, params):
         result = shade.shade_object(context, obj, params)
     finally:
         params.extra.pop("keep", None)
-    if params.target == "TEXTURE":
-        if sink and sink[0] is not None:
-            state.kept = Kept(key, obj.name, params.target, result.output, mesh.n_vertices, result.triangles,
-                              sink[0])
-    else:
+    own = {k: v for k, v in result.settings.items() if k in ("objects", "size")}
+    if params.target == "VERTEX_COLORS":
         points = pipelines.corner_points(mesh, params.mode, params.normals, params.options())
-        state.kept = Kept(key, obj.name, params.target, result.output.rsplit(":", 1)[0], mesh.n_vertices,
+        state.kept = Kept(key, obj.name, params.target, result.output.rsplit(":", 1)[0], result.vertices,
                           result.triangles, points)
+    elif sink and sink[0].surface is not None:
+        data = (lib_relight.LiveTexture.from_bake(sink[0], params.margin) if params.target == "TEXTURE"
+                else sink[0].surface)
+        state.kept = Kept(key, obj.name, params.target, result.output, result.vertices, result.triangles, data,
+                          own)
     return result, "rebuild"
 
 
 def _output_intact(kept: Kept, params) -> bool:
     """The target that the kept record writes still exists as it left it
     (undo, or a script, may have removed or resized it)."""
-    if kept.target == "TEXTURE":
+    if kept.target != "VERTEX_COLORS":
         img = bpy.data.images.get(kept.output)
-        n = kept.data.resolution
-        return img is not None and tuple(img.size) == (n, n) and blender_io.is_owned(img)
+        size = (kept.data.resolution,) * 2 if kept.target == "TEXTURE" else tuple(kept.data.extra["size"])
+        return img is not None and tuple(img.size) == size and blender_io.is_owned(img)
     me = bpy.data.meshes.get(kept.output)
     n_corners = len(kept.key[1]["corner_verts"])
     return me is not None and len(me.loops) == n_corners
@@ -185,12 +208,20 @@ def _relight(context, obj, params, kept: Kept, t0: float):
     counts = SimpleNamespace(n_vertices=kept.vertices, n_triangles=kept.triangles)   # what scene_inputs reports
     lights, viewer = shade.scene_inputs(scene, depsgraph, params, counts, result)
     t1 = time.perf_counter()
-    if kept.target == "TEXTURE":
-        image = lib_relight.relight_texture(kept.data, params.material(), lights, viewer, params.options())
+    if kept.target != "VERTEX_COLORS":
+        if kept.target == "TEXTURE":
+            image = lib_relight.relight_texture(kept.data, params.material(), lights, viewer, params.options())
+            result.pixels = kept.data.n_samples
+        else:
+            from .render import camera_from_scene
+
+            camera = camera_from_scene(scene, depsgraph)          # the kept one (it is in the key)
+            image = lib_relight.relight_render(kept.data, params.material(), lights, params.options(),
+                                               camera.viewer())
+            result.pixels = int(camera.width * camera.height)
         t2 = time.perf_counter()
         img = store_image(kept.output, image, params.overwrite)
         show_in_image_editor(bpy.context, img)
-        result.pixels = kept.data.n_samples
     else:
         points = kept.data.with_options(params.options())
         rgb = pipelines.shade_at(points, params.material(), lights, viewer)
@@ -198,8 +229,8 @@ def _relight(context, obj, params, kept: Kept, t0: float):
         blender_io.write_corner_colors(bpy.data.meshes[kept.output], params.attribute_name, rgb, params.overwrite,
                                        points.index)
     t3 = time.perf_counter()
-    result.output = kept.output if kept.target == "TEXTURE" else f"{kept.output}:{params.attribute_name}"
+    result.output = kept.output if kept.target != "VERTEX_COLORS" else f"{kept.output}:{params.attribute_name}"
     result.seconds = {"read": t1 - t0, "shade": t2 - t1, "write": t3 - t2, "total": t3 - t0}
-    result.settings = shade._settings_dict(params)
+    result.settings = {**shade._settings_dict(params), **(kept.settings or {})}
     shade.record_last_run(scene, result)
     return result

@@ -138,6 +138,8 @@ def render_arrays_steps(context, params, progress=None):
             scene_objects.append(render_mod.SceneObject(mesh, o.name, _cull(o)))
     lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
     t1 = time.perf_counter()
+    # Live relighting (addon.relight) asks for the render's surface samples: it gets the RenderResult.
+    keep = params.extra.get("keep") if params.mode != "AUTO" else None
 
     def work():
         mode, auto_report = params.mode, None
@@ -146,10 +148,12 @@ def render_arrays_steps(context, params, progress=None):
             mode = render_mod.MIXED
         settings = render_mod.RenderSettings(mode, params.normals, params.interpolation, params.supersample)
         res = render_mod.render(scene_objects, camera, params.material(), lights, params.options(), settings,
-                                progress)
+                                progress, keep=keep is not None)
         return res, auto_report
 
     res, auto_report = yield Heavy(work)
+    if keep is not None:
+        keep(res)
     return res, camera, scene_objects, lights, t1 - t0, auto_report
 
 

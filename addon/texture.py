@@ -32,7 +32,7 @@ def bake_texture_steps(context, obj, params, result, progress=None):
     with blender_io.EvaluatedMesh(obj, depsgraph, need_uv=True) as (mesh, _me_eval):
         lights, viewer = scene_inputs(scene, depsgraph, params, mesh, result)
     t1 = time.perf_counter()
-    # Live relighting (addon.relight) asks for the bake's surface samples with a callable here.
+    # Live relighting (addon.relight) asks for the bake's surface samples: it gets the BakeResult.
     keep = params.extra.get("keep")
 
     def work():
@@ -71,7 +71,7 @@ def bake_texture_steps(context, obj, params, result, progress=None):
         result.warnings.append("no texel centre lies inside a UV triangle: the UVs are degenerate or outside [0, 1]")
     img = store_image(name, baked.image, params.overwrite)
     if keep is not None:
-        keep(baked.kept)
+        keep(baked)
     # bpy.context, not the context the steps began with: they may resume in a later modal call.
     show_in_image_editor(bpy.context, img)
     t3 = time.perf_counter()

@@ -2,8 +2,9 @@
 
 A relight re-runs only the lighting over what the last live shade kept; it
 must give what a shade from scratch gives with the same settings (the Shade
-operator, with nothing kept), within float32 rounding. Every cause of a
-rebuild must rebuild, and undo must leave no stale buffer behind.
+operator, with nothing kept). It runs the same lighting stage on the same
+samples, so the result is the same bits, which the tests assert. Every
+cause of a rebuild must rebuild, and undo must leave no stale buffer behind.
 """
 
 import importlib
@@ -19,17 +20,18 @@ from scenes import sphere_scene
 TEXTURE_SIZE = 32
 #: (target, mode) pairs that relight.
 TARGETS = [("VERTEX_COLORS", "FLAT"), ("VERTEX_COLORS", "GOURAUD"),
-           ("TEXTURE", "FLAT"), ("TEXTURE", "GOURAUD"), ("TEXTURE", "PHONG")]
+           ("TEXTURE", "FLAT"), ("TEXTURE", "GOURAUD"), ("TEXTURE", "PHONG"),
+           ("RENDER", "FLAT"), ("RENDER", "GOURAUD"), ("RENDER", "PHONG")]
+RENDER_SIZE = (40, 30)
 
 
 @pytest.fixture
 def mods(extension):
     live = importlib.import_module(EXTENSION_MODULE + ".addon.live")
     relight = importlib.import_module(EXTENSION_MODULE + ".addon.relight")
-    tol = importlib.import_module(EXTENSION_MODULE + ".lib_shading.tolerances")
     live.cancel()
     live.free()
-    yield live, relight, tol
+    yield live, relight
     live.cancel()
     live.free()
 
@@ -39,6 +41,8 @@ def scene(empty_scene, mods):
     sphere_scene(segments=12, rings=6)
     s = empty_scene.shading_lab
     s.resolution, s.margin = TEXTURE_SIZE, 2
+    r = empty_scene.render
+    (r.resolution_x, r.resolution_y), r.resolution_percentage = RENDER_SIZE, 100
     s.ks, s.shininess = 0.5, 12.0
     s.live_update = True            # (with it off, a setting change frees what is kept)
     mods[0].cancel()
@@ -52,6 +56,8 @@ def sphere():
 def result(target):
     if target == "TEXTURE":
         return image_pixels("ShadingLab Sphere").copy()
+    if target == "RENDER":
+        return image_pixels("ShadingLab Render").copy()
     return read_attribute(sphere().data).copy()
 
 
@@ -74,8 +80,8 @@ def from_scratch(scene, mods, target):
     return result(target)
 
 
-def assert_same(relit, fresh, tol):
-    np.testing.assert_allclose(relit, fresh, rtol=tol.RELIGHT_RTOL, atol=tol.RELIGHT_ATOL)
+def assert_same(relit, fresh):
+    np.testing.assert_array_equal(relit, fresh)
 
 
 def set_target(scene, target, mode):
@@ -109,7 +115,7 @@ CHANGES = {
 
 @pytest.mark.parametrize("change", sorted(CHANGES))
 def test_every_change_relights_and_equals_a_shade_from_scratch(scene, mods, change):
-    live, relight, tol = mods
+    live, relight = mods
     for target, mode in TARGETS:
         if change == "camera_texture" and target != "TEXTURE":
             continue
@@ -123,7 +129,7 @@ def test_every_change_relights_and_equals_a_shade_from_scratch(scene, mods, chan
         relit = result(target)
         fresh = from_scratch(scene, mods, target)
         assert not np.allclose(relit, before), (target, mode, "the change does not show")
-        assert_same(relit, fresh, tol)
+        assert_same(relit, fresh)
         # Back to the start for the next target (undo the change by re-reading the defaults).
         _reset(scene)
 
@@ -143,7 +149,7 @@ def _reset(scene):
 
 
 def test_a_relight_writes_in_place_and_does_not_pack(scene, mods):
-    live, relight, _ = mods
+    live, relight = mods
     set_target(scene, "TEXTURE", "PHONG")
     assert live_shade(scene, mods) == "rebuild"
     img = bpy.data.images["ShadingLab Sphere"]
@@ -198,7 +204,7 @@ REBUILDS = {"mesh_edit": _edit_mesh, "modifier": _add_modifier, "uv_map": _chang
 
 @pytest.mark.parametrize("cause", sorted(REBUILDS))
 def test_each_rebuild_cause_rebuilds_and_the_result_is_right(scene, mods, cause):
-    live, relight, tol = mods
+    live, relight = mods
     target = "TEXTURE"
     set_target(scene, target, "PHONG" if cause != "mode" else "FLAT")
     assert live_shade(scene, mods) == "rebuild"
@@ -211,44 +217,61 @@ def test_each_rebuild_cause_rebuilds_and_the_result_is_right(scene, mods, cause)
     assert relight.state.kept is not old and not old.matches(relight.state.kept.key)
     rebuilt = result(target)
     assert live_shade(scene, mods) == "relight"           # kept again
-    assert_same(result(target), rebuilt, tol)
-    assert_same(rebuilt, from_scratch(scene, mods, target), tol)
+    assert_same(result(target), rebuilt)
+    assert_same(rebuilt, from_scratch(scene, mods, target))
 
 
 def test_vertex_colours_rebuild_on_a_mesh_edit(scene, mods):
-    live, relight, tol = mods
+    live, relight = mods
     set_target(scene, "VERTEX_COLORS", "GOURAUD")
     assert live_shade(scene, mods) == "rebuild"
     assert live_shade(scene, mods) == "relight"
     _edit_mesh(scene)
     bpy.context.view_layer.update()
     assert live_shade(scene, mods) == "rebuild"
-    assert_same(result("VERTEX_COLORS"), from_scratch(scene, mods, "VERTEX_COLORS"), tol)
+    assert_same(result("VERTEX_COLORS"), from_scratch(scene, mods, "VERTEX_COLORS"))
 
 
-def test_a_render_follows_a_camera_move(scene, mods):
-    live, relight, tol = mods
-    r = scene.render
-    r.resolution_x, r.resolution_y, r.resolution_percentage = 40, 30, 100
-    set_target(scene, "RENDER", "PHONG")
-    live_shade(scene, mods)
-    before = image_pixels("ShadingLab Render").copy()
+def _move_camera(scene):
     scene.camera.location = (1.5, -5.5, 2.5)
+
+
+def _render_size(scene):
+    scene.render.resolution_percentage = 50
+
+
+def _supersample(scene):
+    scene.shading_lab.supersample = 2
+
+
+def _move_other_object(scene):
+    bpy.data.objects["Cube"].location.x += 0.5
+
+
+@pytest.mark.parametrize("cause", ["camera", "size", "supersample", "occluder"])
+def test_a_render_rebuilds_when_what_it_sees_changes(scene, mods, cause):
+    live, relight = mods
+    bpy.ops.mesh.primitive_cube_add(size=0.6, location=(0.8, -1.5, 0.3))    # partly in front of the sphere
+    bpy.context.view_layer.objects.active = sphere()
+    set_target(scene, "RENDER", "PHONG")
+    assert live_shade(scene, mods) == "rebuild"
+    scene.shading_lab.ks = 0.2
+    assert live_shade(scene, mods) == "relight"
+    before = result("RENDER")
+    {"camera": _move_camera, "size": _render_size, "supersample": _supersample,
+     "occluder": _move_other_object}[cause](scene)
     bpy.context.view_layer.update()
-    assert live_shade(scene, mods) in ("rebuild", "full")
-    moved = image_pixels("ShadingLab Render").copy()
-    assert not np.allclose(moved, before)
-    mods[0].free()
-    scene.shading_lab.live_update = False
-    assert bpy.ops.shading_lab.shade() == {"FINISHED"}
-    assert_same(moved, image_pixels("ShadingLab Render"), tol)
+    assert live_shade(scene, mods) == "rebuild"
+    after = result("RENDER")
+    assert after.shape != before.shape or not np.allclose(after, before)
+    assert_same(after, from_scratch(scene, mods, "RENDER"))
 
 
 # --------------------------------------------------------------------------- freeing
 
 
 def test_freed_when_live_turns_off_another_object_is_active_or_a_file_loads(scene, mods):
-    live, relight, _ = mods
+    live, relight = mods
     s = scene.shading_lab
     set_target(scene, "TEXTURE", "PHONG")
     s.live_update = True
@@ -272,7 +295,7 @@ def test_freed_when_live_turns_off_another_object_is_active_or_a_file_loads(scen
 def test_the_panel_reports_the_kept_memory(scene, mods):
     from layout_recorder import draw
 
-    live, relight, _ = mods
+    live, relight = mods
     set_target(scene, "TEXTURE", "PHONG")
     live_shade(scene, mods)
     kept = relight.kept_bytes()
@@ -289,7 +312,7 @@ def test_the_panel_reports_the_kept_memory(scene, mods):
 
 @pytest.mark.parametrize("target,mode", [("VERTEX_COLORS", "GOURAUD"), ("TEXTURE", "PHONG")])
 def test_undo_after_a_relight_gives_back_the_earlier_result(scene, mods, target, mode):
-    live, relight, tol = mods
+    live, relight = mods
     s = scene.shading_lab
     set_target(scene, target, mode)
     s.live_update = True
@@ -307,4 +330,4 @@ def test_undo_after_a_relight_gives_back_the_earlier_result(scene, mods, target,
     assert relight.kept_bytes() == 0             # nothing stale is kept
     if live.pending() is not None:               # undo asks for a re-shade of what it restored
         assert live.process_pending() and live.state.last_kind == "rebuild"
-    assert_same(result(target), earlier, tol)
+    assert_same(result(target), earlier)

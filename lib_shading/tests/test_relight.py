@@ -1,5 +1,5 @@
-"""Relighting a bake's kept surface samples (lib_shading.relight) equals a
-bake from scratch with the new lights, viewer and coefficients."""
+"""Live relighting of kept surface buffers (lib_shading.relight) equals a
+bake or a render from scratch with the new lights, viewer and coefficients."""
 
 import dataclasses
 
@@ -8,8 +8,10 @@ import pytest
 
 from lib_shading import bake, relight
 from lib_shading.lighting import Light, Material, ShadeOptions, ShadingError, Viewer
-from lib_shading.tolerances import RELIGHT_ATOL, RELIGHT_RTOL
+from lib_shading.render import RenderSettings, SceneObject, render
 from lib_shading.tests.test_bake import LIGHTS, MATERIAL, VIEWER, two_faces, uv_sphere
+from lib_shading.tests.test_camera import look
+from lib_shading.camera import Camera
 
 OTHER_MATERIAL = Material(ka=0.3, kd=0.4, ks=0.8, shininess=7.0, base_color=(0.2, 0.7, 0.4),
                           specular_color=(0.5, 0.5, 1.0), ambient_color=(0.2, 0.2, 0.2), specular_model="BLINN")
@@ -33,23 +35,20 @@ def baked(mesh, mode, material=MATERIAL, lights=LIGHTS, viewer=VIEWER, options=N
 
 @pytest.mark.parametrize("mode", ["FLAT", "GOURAUD", "PHONG"])
 @pytest.mark.parametrize("change", sorted(CHANGES))
-def test_a_relight_equals_a_bake_from_scratch(mode, change):
+def test_a_texture_relight_equals_a_bake_from_scratch(mode, change):
     mesh = uv_sphere(16, 8)
     first = baked(mesh, mode, keep=True)
-    kept = first.kept
-    assert kept is not None and kept.n_samples == first.stats.covered
+    live = relight.LiveTexture.from_bake(first, margin=3, threads=2)
+    assert live.n_samples == first.stats.covered and len(live.margin_dst) == first.stats.margin_filled > 0
+    before = first.image.copy()
     new = dict(material=MATERIAL, lights=LIGHTS, viewer=VIEWER, options=None) | CHANGES[change]
     fresh = baked(mesh, mode, **new).image
-    assert not np.allclose(fresh, first.image.copy())                  # the change shows
-    relit = relight.relight_texture(kept, new["material"], new["lights"], new["viewer"], new["options"])
-    assert relit is first.image                                         # the kept buffer, rewritten
-    if mode == "GOURAUD":
-        np.testing.assert_allclose(relit, fresh, rtol=RELIGHT_RTOL, atol=RELIGHT_ATOL)
-    else:
-        np.testing.assert_array_equal(relit, fresh)                     # the same kernel on the same samples
-    # ... and back again.
-    back = relight.relight_texture(kept, MATERIAL, LIGHTS, VIEWER)
-    np.testing.assert_allclose(back, baked(mesh, mode).image, rtol=RELIGHT_RTOL, atol=RELIGHT_ATOL)
+    assert not np.allclose(fresh, before)                                # the change shows
+    relit = relight.relight_texture(live, new["material"], new["lights"], new["viewer"], new["options"])
+    assert relit is first.image                                          # the kept image, rewritten
+    np.testing.assert_array_equal(relit, fresh)                          # the same stage on the same samples
+    back = relight.relight_texture(live, MATERIAL, LIGHTS, VIEWER)
+    np.testing.assert_array_equal(back, before)
 
 
 def test_overlapping_uvs_keep_the_winning_triangle():
@@ -58,34 +57,32 @@ def test_overlapping_uvs_keep_the_winning_triangle():
     b = [(2 * s, 2 * s), (8 * s, 2 * s), (2 * s, 8 * s)]
     mesh = two_faces(a, b)
     first = baked(mesh, "FLAT", keep=True, n=12, margin=1)
-    assert first.stats.overlapping == 6 and first.kept.n_samples == first.stats.covered == 24
-    assert len(np.unique(first.kept.pixel)) == 24
-    relit = relight.relight_texture(first.kept, OTHER_MATERIAL, OTHER_LIGHTS, VIEWER)
+    live = relight.LiveTexture.from_bake(first, margin=1)
+    assert first.stats.overlapping == 6 and live.n_samples == first.stats.covered == 24
+    relit = relight.relight_texture(live, OTHER_MATERIAL, OTHER_LIGHTS, VIEWER)
     np.testing.assert_array_equal(relit, baked(mesh, "FLAT", OTHER_MATERIAL, OTHER_LIGHTS, n=12, margin=1).image)
 
 
-def test_the_margin_is_resolved_again_and_uncovered_texels_stay_empty():
-    mesh = uv_sphere(12, 6)
-    first = baked(mesh, "PHONG", keep=True, n=32, margin=2)
-    assert len(first.kept.margin_dst) == first.stats.margin_filled > 0
-    relit = relight.relight_texture(first.kept, OTHER_MATERIAL, LIGHTS, VIEWER)
-    fresh = baked(mesh, "PHONG", OTHER_MATERIAL, n=32, margin=2).image
-    np.testing.assert_array_equal(relit, fresh)
-
-
-def test_memory_is_reported_and_what_cannot_be_kept_is_not():
-    mesh = uv_sphere(12, 6)
-    kept = baked(mesh, "PHONG", keep=True, n=32).kept
-    assert kept.nbytes >= 32 * 32 * 16 + kept.n_samples * 28
-    assert baked(mesh, "PHONG").kept is None
-    faces = np.zeros(mesh.n_faces, np.int64)
-    mixed = bake.bake_texture(mesh, bake.MIXED, MATERIAL, LIGHTS, VIEWER, face_modes=faces, resolution=16, keep=True)
-    assert mixed.kept is None
-
-
-def test_a_relight_checks_its_inputs():
-    kept = baked(uv_sphere(8, 4), "PHONG", keep=True, n=16).kept
+def test_memory_is_counted_and_inputs_are_checked():
+    first = baked(uv_sphere(8, 4), "PHONG", keep=True, n=16)
+    live = relight.LiveTexture.from_bake(first, margin=3)
+    assert relight.nbytes(live) >= 16 * 16 * 16 + live.n_samples * 36
+    with pytest.raises(ValueError, match="keep=True"):
+        relight.LiveTexture.from_bake(baked(uv_sphere(8, 4), "PHONG", n=16), margin=3)
     with pytest.raises(ShadingError, match="viewer"):
-        relight.relight_texture(kept, MATERIAL, LIGHTS, None)
+        relight.relight_texture(live, MATERIAL, LIGHTS, None)
     with pytest.raises(ShadingError):
-        relight.relight_texture(kept, dataclasses.replace(MATERIAL, kd=2.0), LIGHTS, VIEWER)
+        relight.relight_texture(live, dataclasses.replace(MATERIAL, kd=2.0), LIGHTS, VIEWER)
+
+
+@pytest.mark.parametrize("mode", ["FLAT", "GOURAUD", "PHONG"])
+def test_a_render_relight_on_threads_equals_a_render_from_scratch(mode):
+    mesh = uv_sphere(16, 8)
+    cam = Camera(matrix_world=look((0.5, -5.0, 1.5), (0, 0, 0)), width=40, height=30)
+    settings = RenderSettings(mode, supersample=2)
+    first = render([SceneObject(mesh)], cam, MATERIAL, LIGHTS, settings=settings, keep=True)
+    for material, lights in ((OTHER_MATERIAL, LIGHTS), (MATERIAL, OTHER_LIGHTS)):
+        fresh = render([SceneObject(mesh)], cam, material, lights, settings=settings).rgba
+        relit = relight.relight_render(first.surface, material, lights, viewer=cam.viewer(), threads=2)
+        assert np.abs(relit - first.rgba).max() > 0.01
+        np.testing.assert_array_equal(relit, fresh)

@@ -27,12 +27,12 @@ Rules:
   (:mod:`addon.relight`); the kept record is freed when live update turns
   off, when another object becomes active, on file load and on undo or redo
   (after which the next live shade rebuilds);
-- backs off: two relights in a row slower than their budget
-  (:func:`budget`) turn live update off, with the budget and what to lower
-  in ``last_error``. A rebuild (the first shade after a change of the mesh,
+- backs off: when three of the last five relights were slower than their
+  budget (:func:`budget`), live update turns off, with the budget and what
+  to lower in ``last_error``. A rebuild (the first shade after a change of the mesh,
   the UV map, the resolution, the mode ...) may be slow and does not count;
-  a shade that can never be relit (Auto, the render target) counts as a
-  relight, since every change costs one.
+  a shade that can never be relit (Auto, whose choice per face depends on
+  the lights) counts as a relight, since every change costs one.
 """
 
 from __future__ import annotations
@@ -52,9 +52,11 @@ DEBOUNCE = 0.1
 #: last two scaled by their samples, up to MAX_BUDGET.
 BUDGETS = {"VERTEX_COLORS": 0.05, "TEXTURE_1K": 0.10, "TEXTURE_2K": 0.30, "RENDER": 0.15}
 MAX_BUDGET = 0.5
-#: Relights in a row over budget that turn live update off (one slow
-#: relight, the machine busy for a moment, does not).
-OVER_BUDGET_RUNS = 2
+#: Live update turns off when OVER_BUDGET_OF of the last BUDGET_WINDOW
+#: relights were over budget, that is when their median is (a relight or
+#: two slowed by the machine being busy for a moment do not).
+BUDGET_WINDOW = 5
+OVER_BUDGET_OF = 3
 
 
 class _State:
@@ -64,7 +66,7 @@ class _State:
     ignore = frozenset()   # ID names whose next update is our own write
     last_result = None     # the last live ShadeResult (for tests and the UI)
     last_kind = None       # "relight", "rebuild" or "full" (for tests and the benchmark)
-    over_budget = 0        # relights in a row over budget
+    over_budget = ()       # over budget or not, for the last BUDGET_WINDOW relights
 
 
 state = _State()
@@ -117,7 +119,7 @@ def free() -> None:
     from . import relight
 
     relight.free()
-    state.over_budget = 0
+    state.over_budget = ()
 
 
 def on_setting_changed(context):
@@ -235,21 +237,18 @@ def budget(params, scene) -> tuple[float, str]:
 
 
 def _back_off(scene, settings, params, obj, kind: str, elapsed: float) -> None:
-    """Count a relight over budget; turn live update off after OVER_BUDGET_RUNS in a row."""
+    """Record whether a relight was over budget; turn live update off when
+    OVER_BUDGET_OF of the last BUDGET_WINDOW were."""
     if kind == "rebuild":
         return                              # the first shade after a rebuild may be slow
     seconds, lower = budget(params, scene)
-    if elapsed <= seconds:
-        state.over_budget = 0
-        return
-    state.over_budget += 1
-    if state.over_budget < OVER_BUDGET_RUNS:
+    state.over_budget = (state.over_budget + (elapsed > seconds,))[-BUDGET_WINDOW:]
+    if sum(state.over_budget) < OVER_BUDGET_OF:
         return
     what = "relighting" if kind == "relight" else "re-shading"
     why = ""
     if kind == "full":
-        why = (" (Auto chooses per face anew with every change and cannot relight: choose Flat, Gouraud "
-               "or Phong)" if params.mode == "AUTO" else " (the render target is shaded in full each time)")
+        why = " (Auto chooses per face anew with every change and cannot relight: choose Flat, Gouraud or Phong)"
     settings.live_update = False            # frees the kept buffers (on_setting_changed)
     free()
     settings.last_error = (

@@ -147,10 +147,11 @@ def test_backs_off_when_relights_are_over_budget(scene, live):
     live.BUDGETS["VERTEX_COLORS"] = 0.0        # any relight is now too slow
     assert live.process_pending() is True      # the first shade builds what is kept: it may be slow
     assert live.state.last_kind == "rebuild" and s.live_update
-    bpy.data.objects["Point"].location.x += 1
-    bpy.context.view_layer.update()
-    assert live.process_pending() is True
-    assert live.state.last_kind == "relight" and s.live_update   # one slow relight is forgiven
+    for _ in range(live.OVER_BUDGET_OF - 1):   # a slow relight or two are forgiven
+        bpy.data.objects["Point"].location.x += 1
+        bpy.context.view_layer.update()
+        assert live.process_pending() is True
+        assert live.state.last_kind == "relight" and s.live_update
     bpy.data.objects["Point"].location.x += 1
     bpy.context.view_layer.update()
     assert live.process_pending() is True

@@ -20,6 +20,12 @@ interpolate, PHONG evaluates every sample.
 
 The texture's resolve, kept too (:class:`LiveTexture`):
 
+- the samples in texel order, cut into chunks of at most
+  :data:`RELIGHT_CHUNK`: a chunk that is one run of consecutive texels (at
+  least :data:`LONG_RUN` long) is shaded straight into the image, the others
+  are shaded and scattered; so a well-packed UV map costs next to no
+  scatter (on the 50k-triangle sphere at 1024^2 the scatter in the bake's
+  order took about a quarter of a relight);
 - the image ``(N, N, 4) float32`` of the bake, rewritten in place (its
   uncovered texels stay as they are: zero, or the margin's copies, which are
   written again);
@@ -34,6 +40,7 @@ texel) and 16 bytes per margin texel; :func:`nbytes` counts it.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -44,6 +51,11 @@ from . import pipelines, surface
 from .bake import _TEXEL, fill_margin
 from .lighting import Material, ShadeOptions, ShadingError, Viewer, needs_viewer
 from .render import _box_filter
+
+#: Samples per chunk of a kept texture (the unit of parallel work).
+RELIGHT_CHUNK = 1 << 17
+#: Runs of consecutive covered texels at least this long are shaded in place.
+LONG_RUN = 512
 
 
 def nbytes(obj) -> int:
@@ -64,6 +76,8 @@ class LiveTexture:
     margin_dst: np.ndarray
     margin_src: np.ndarray
     threads: int = 1
+    #: Per chunk of ``buffer.chunks``: its first texel if it is one run shaded in place, else -1.
+    starts: list = None
 
     @property
     def resolution(self) -> int:
@@ -93,7 +107,62 @@ class LiveTexture:
             fill_margin(marks, covered.reshape(n, n), margin, threads=threads or 1)
             dst = np.flatnonzero(~covered & (ids[:, 0] >= 0))
             src = ids[dst, 0].astype(np.int64)
-        return cls(buffer, baked.image, dst, src, _threads(threads))
+        chunks, starts = _in_texel_order(buffer.chunks)
+        buffer = dataclasses.replace(buffer, chunks=chunks)
+        return cls(buffer, baked.image, dst, src, _threads(threads), starts)
+
+
+def _in_texel_order(chunks):
+    """The samples of ``chunks`` (one method each) sorted by texel, cut
+    into runs shaded in place and groups of short runs (:func:`_blocks`):
+    ``(chunks, starts)``."""
+    by_method = {}
+    for c in chunks:
+        by_method.setdefault(c.method, []).append(c)
+    out, starts = [], []
+    for method, group in sorted(by_method.items()):
+        index = np.concatenate([c.index for c in group])
+        order = np.argsort(index, kind="stable")
+        index = index[order]
+
+        def gather(name, axis):
+            parts = [getattr(c, name) for c in group]
+            if any(p is None for p in parts):
+                return None
+            return np.take(np.concatenate(parts, axis=axis), order, axis=axis)
+
+        tri, back = gather("tri", 0), gather("back", 0)
+        position, normal, bc = gather("position", 1), gather("normal", 1), gather("bc", 1)
+        cut = (lambda a, lo, hi: None if a is None else a[..., lo:hi])
+        for a, z, start in _blocks(index):
+            out.append(surface.SurfaceSamples(method, index[a:z], tri[a:z], cut(back, a, z), cut(position, a, z),
+                                              cut(normal, a, z), cut(bc, a, z)))
+            starts.append(start)
+    return out, starts
+
+
+def _blocks(index: np.ndarray) -> list:
+    """``[(a, z, start)]`` over sorted texel indices ``index (k,)``: runs of
+    consecutive texels at least LONG_RUN long, cut at RELIGHT_CHUNK, shaded
+    in place from texel ``start``; the short runs between them grouped into
+    blocks of about RELIGHT_CHUNK samples (``start`` -1: scattered)."""
+    k = len(index)
+    cuts = (np.flatnonzero(np.diff(index) != 1) + 1).tolist()
+    blocks, group = [], None
+    for a, z in zip([0] + cuts, cuts + [k]):
+        if z - a >= LONG_RUN:
+            if group is not None:
+                blocks.append((group, a, -1))
+                group = None
+            blocks.extend((b, min(b + RELIGHT_CHUNK, z), int(index[b])) for b in range(a, z, RELIGHT_CHUNK))
+        else:
+            group = a if group is None else group
+            if z - group >= RELIGHT_CHUNK:
+                blocks.append((group, z, -1))
+                group = None
+    if group is not None and group < k:
+        blocks.append((group, k, -1))
+    return blocks
 
 
 def _threads(threads) -> int:
@@ -140,10 +209,14 @@ def relight_texture(live: LiveTexture, material: Material, lights, viewer: Viewe
     buffer = live.buffer
     shader = _shader(buffer, _lighting(buffer, material, lights, viewer, options))
     texels = live.image.reshape(-1).view(_TEXEL)
+    flat = live.image.reshape(-1, 4)
 
     def chunk(k):
-        c = buffer.chunks[k]
-        texels[c.index] = shader.shade(c).reshape(-1).view(_TEXEL)
+        c, start = buffer.chunks[k], live.starts[k]
+        if start >= 0:
+            shader.shade(c, out=flat[start:start + len(c)])
+        else:
+            texels[c.index] = shader.shade(c).reshape(-1).view(_TEXEL)
 
     _map(chunk, len(buffer.chunks), live.threads)
     if len(live.margin_dst):

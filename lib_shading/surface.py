@@ -226,12 +226,17 @@ class Shader:
         if samples.method == FLAT:
             rgba[:, :3] = np.take(table, rows, axis=0)
         else:
-            corner = np.take(table, rows, axis=0)                      # (k, 9): corner v, channel c at 3 v + c
+            # (9, T) rows, corner v and channel c at 3 v + c: nine 1-D gathers
+            # cost less than one of (k, 9) rows and its strided columns.
+            key = ("columns", samples.back is not None and bool(samples.back.any()))
+            cols = self._tables.get(key)
+            if cols is None or cols.shape[1] != len(table):
+                cols = self._tables[key] = np.ascontiguousarray(table.T)
             bc = samples.bc
             for c in range(3):
-                value = corner[:, c] * bc[0]
-                value += corner[:, 3 + c] * bc[1]
-                value += corner[:, 6 + c] * bc[2]
+                value = np.take(cols[c], rows) * bc[0]
+                value += np.take(cols[3 + c], rows) * bc[1]
+                value += np.take(cols[6 + c], rows) * bc[2]
                 rgba[:, c] = value
         rgba[:, 3] = 1.0
         return rgba

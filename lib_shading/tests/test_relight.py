@@ -40,6 +40,7 @@ def test_a_texture_relight_equals_a_bake_from_scratch(mode, change):
     first = baked(mesh, mode, keep=True)
     live = relight.LiveTexture.from_bake(first, margin=3, threads=2)
     assert live.n_samples == first.stats.covered and len(live.margin_dst) == first.stats.margin_filled > 0
+    assert max(live.starts) >= 0 and min(live.starts) == -1          # runs shaded in place, and scattered ones
     before = first.image.copy()
     new = dict(material=MATERIAL, lights=LIGHTS, viewer=VIEWER, options=None) | CHANGES[change]
     fresh = baked(mesh, mode, **new).image

@@ -35,7 +35,7 @@ def analyse(context, obj, tolerance: float) -> dict:
         lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
         viewer = blender_io.scene_viewer(scene, depsgraph)
         choice = auto.choose(mesh, params.material(), lights, viewer, tolerance, params.normals, params.options(),
-                             texels=texels)
+                             texels=texels, target="RENDER" if params.target == "RENDER" else "TEXTURE")
     report = choice.report.to_dict()
     report["object"] = obj.name
     report["target"] = params.target

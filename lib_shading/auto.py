@@ -28,10 +28,15 @@ worst point in between). A face is FLAT if its flat estimate is within
 ``tol``, else GOURAUD if its Gouraud estimate is, else PHONG. The report
 counts faces (and texels, for a texture) per method and says why.
 
-Cost: the estimate shades about 4 points per triangle. For a texture whose
-triangles cover fewer than :data:`MIN_TEXELS_PER_TRIANGLE` texels each on
-average, that costs about as much as Phong itself, so Auto then takes Phong
-everywhere and says so. bpy-free.
+Cost: the estimate shades about 4 to 6 points per triangle, and with its
+interpolation and comparisons costs about :data:`ESTIMATE_COST` shaded
+samples of the target per triangle (measured against the PHONG render and
+bake of a 101,888-triangle sphere). Auto may add at most :data:`AUTO_BUDGET`
+of the PHONG cost (an Auto result never costs more than 1.15x PHONG even
+where every face needs Phong), so it estimates only where the triangles
+cover at least ``ESTIMATE_COST[target] / AUTO_BUDGET`` texels or pixels each
+on average (:func:`min_texels_per_triangle`); below that it takes Phong
+everywhere at no cost and says so. bpy-free.
 """
 
 from __future__ import annotations
@@ -43,15 +48,33 @@ import numpy as np
 
 from . import pipelines
 from .geometry import Mesh
-from .lighting import Material, ShadeOptions, Viewer, shade_points
+from .lighting import Material, ShadeOptions, Viewer, normalize_rows, shade_rows
 from .normals import normalize
+from .tolerances import MIN_NORMAL_LENGTH
 
 METHODS = ("FLAT", "GOURAUD", "PHONG")
 FLAT, GOURAUD, PHONG = 0, 1, 2
 #: Estimates are multiplied by this before they are compared with the tolerance.
 SAFETY = 2.0
-#: Below this many texels per triangle, per-face estimation costs as much as Phong.
-MIN_TEXELS_PER_TRIANGLE = 8.0
+#: The estimate's cost per triangle, in shaded samples of the target (one
+#: PHONG texel of the bake, one PHONG screen sample of the render): measured
+#: on a 101,888-triangle sphere, 2 point lights, 2 cores (choose 6.5 us per
+#: triangle; the PHONG render 0.63 us per sample, the 2048^2 bake 0.115 us
+#: per texel).
+ESTIMATE_COST = {"TEXTURE": 57.0, "RENDER": 10.0}
+#: The share of the PHONG cost that Auto may add for its estimate.
+AUTO_BUDGET = 0.15
+
+
+def min_texels_per_triangle(target: str = "TEXTURE") -> float:
+    """Texels (or pixels, for ``target="RENDER"``) per triangle from which
+    Auto estimates per face; below, it takes Phong everywhere (see the module
+    docstring)."""
+    return ESTIMATE_COST[str(target).upper()] / AUTO_BUDGET
+
+
+#: Below this many texels per triangle Auto takes Phong everywhere (the texture's gate).
+MIN_TEXELS_PER_TRIANGLE = min_texels_per_triangle("TEXTURE")
 DEFAULT_TOLERANCE = 0.02
 #: A highlight peak this far outside a triangle (in barycentrics) is still sampled, clamped to it.
 PEAK_SLACK = 0.25
@@ -137,18 +160,38 @@ def highlight_half_width(material: Material) -> float:
     return half / 2.0 if material.specular_model == "PHONG" else half
 
 
-def _interp(values, tc, bary):
-    """``values (c, k)`` at corners ``tc (t, 3)`` with ``bary (t, s, 3)`` -> ``(t, s, k)``."""
-    v = values[tc]  # (t, 3, k)
-    return np.einsum("tsc,tck->tsk", bary, v)
+def _interp_rows(values, tc, bary):
+    """``values (c, k)`` at corners ``tc (t, 3)`` with ``bary (3, s, t)`` ->
+    ``(k, s, t) float64``."""
+    corners = [np.ascontiguousarray(tc[:, k]) for k in range(3)]
+    out = np.empty((values.shape[1], bary.shape[1], len(tc)))
+    for c in range(values.shape[1]):
+        column = np.ascontiguousarray(values[:, c])
+        row = out[c]
+        np.multiply(bary[0], np.take(column, corners[0]), out=row)
+        row += bary[1] * np.take(column, corners[1])
+        row += bary[2] * np.take(column, corners[2])
+    return out
+
+
+def _max_rows(a: np.ndarray) -> np.ndarray:
+    """``a (3, ...)`` -> ``(...)`` the maximum over the first axis."""
+    return np.maximum(np.maximum(a[0], a[1]), a[2])
+
+
+def _max3(a: np.ndarray) -> np.ndarray:
+    """``a (..., 3)`` -> ``(...)`` the maximum over the last axis (faster than
+    a reduction over an axis of length 3)."""
+    return np.maximum(np.maximum(a[..., 0], a[..., 1]), a[..., 2])
 
 
 def choose(mesh: Mesh, material: Material, lights, viewer: Viewer | None, tolerance: float = DEFAULT_TOLERANCE,
            normals_method: str = "BLENDER", options: ShadeOptions | None = None,
-           texels: int | None = None) -> AutoChoice:
+           texels: int | None = None, target: str = "TEXTURE") -> AutoChoice:
     """Pick a method per face (see the module docstring). ``texels``: the number
     of texels or pixels the result will have (None for vertex colours, where
-    PHONG is not possible and the choice is FLAT or GOURAUD)."""
+    PHONG is not possible and the choice is FLAT or GOURAUD); ``target``:
+    ``TEXTURE`` or ``RENDER``, whose cost sets the gate."""
     import time
 
     t0 = time.perf_counter()
@@ -156,22 +199,23 @@ def choose(mesh: Mesh, material: Material, lights, viewer: Viewer | None, tolera
     if not (math.isfinite(tolerance) and tolerance > 0):
         raise ValueError(f"the tolerance must be a positive number, got {tolerance!r}")
     material.validate()
-    world = pipelines.world_geometry(mesh, normals_method)
-    options = pipelines._with_origin(options, world.origin)
     n_faces, n_tris = mesh.n_faces, mesh.n_triangles
     half_width = highlight_half_width(material)
     tc = mesh.tri_corners
-    if texels is not None and n_tris and texels / n_tris < MIN_TEXELS_PER_TRIANGLE:
+    gate = min_texels_per_triangle(target)
+    if texels is not None and n_tris and texels / n_tris < gate:
         method = np.full(n_faces, PHONG, dtype=np.int8)
         inf = np.full(n_faces, np.inf)
         report = AutoReport(
             tolerance, n_faces, {"FLAT": 0, "GOURAUD": 0, "PHONG": n_faces},
             highlight_half_width_deg=math.degrees(half_width), object_method="PHONG",
             reason=(f"the triangles cover {texels / n_tris:.1f} texels each on average, fewer than "
-                    f"{MIN_TEXELS_PER_TRIANGLE:g}: estimating per face would cost as much as Phong, so Phong everywhere"),
-            reasons={"PHONG": "estimation would cost as much as Phong itself"})
+                    f"{gate:g}: estimating per face would cost more than Auto could save, so Phong everywhere"),
+            reasons={"PHONG": "estimation would cost more than Auto could save"})
         report.seconds = time.perf_counter() - t0
-        return AutoChoice(method, inf, inf, report, None, None, world)
+        return AutoChoice(method, inf, inf, report, None, None, None)
+    world = pipelines.world_geometry(mesh, normals_method)
+    options = pipelines._with_origin(options, world.origin)
     face_colors = pipelines.shade_flat(mesh, material, lights, viewer, options, world)
     corner_colors = pipelines.shade_gouraud(mesh, material, lights, viewer, normals_method, options, world)
     cpos = world.positions[mesh.corner_verts]
@@ -182,23 +226,29 @@ def choose(mesh: Mesh, material: Material, lights, viewer: Viewer | None, tolera
     samples = lattice(level)
 
     # Fixed samples plus, per light, the highlight's peak where it lies inside.
-    bary = np.broadcast_to(samples, (n_tris, len(samples), 3))
+    # Structure of arrays throughout: (3, s, t), one contiguous row per
+    # coordinate and sample, so every operation runs along the triangles.
     peak_b, peak_ok = _highlight_peaks(cpos[tc].mean(axis=1), cn, lights, viewer, material)
-    bary = np.concatenate([bary, peak_b], axis=1) if peak_b is not None else np.array(bary)
+    bary = np.broadcast_to(samples.T[:, :, None], (3, len(samples), n_tris))
+    if peak_b is not None:
+        bary = np.concatenate([bary, np.transpose(peak_b, (2, 1, 0))], axis=1)
     s = bary.shape[1]
-    pts = _interp(cpos, tc, bary).reshape(-1, 3)
-    nrm, nvalid = normalize(_interp(cnrm, tc, bary).reshape(-1, 3))
-    cvalid = world.corner_valid[tc].all(axis=1)
-    nvalid &= np.repeat(cvalid, s)
-    phong = shade_points(pts, nrm, nvalid, material, lights, viewer, options).reshape(n_tris, s, 3)
-    gour = _interp(corner_colors.astype(np.float64), tc, bary)
-    use = np.ones((n_tris, s), dtype=bool)
+    dt = options.dtype
+    pts = _interp_rows(cpos - options.origin, tc, bary).reshape(3, -1).astype(dt)
+    nrm = _interp_rows(cnrm, tc, bary).reshape(3, -1).astype(dt)
+    _, _, zero = normalize_rows(nrm, dt, MIN_NORMAL_LENGTH)
+    nvalid = np.broadcast_to(world.corner_valid[tc].all(axis=1), (s, n_tris)).reshape(-1).copy()
+    if zero is not None:
+        nvalid &= ~zero
+    phong = shade_rows(pts, nrm, nvalid, material, lights, viewer, options).reshape(3, s, n_tris)
+    gour = _interp_rows(corner_colors.astype(np.float64), tc, bary)
+    use = np.ones((s, n_tris), dtype=bool)
     if peak_ok is not None:
-        use[:, len(samples):] = peak_ok
-    g_err = np.where(use, np.abs(phong - gour).max(axis=2), 0.0).max(axis=1)
-    tri_flat = face_colors[mesh.tri_faces].astype(np.float64)  # (t, 3)
-    f_err = np.where(use, np.abs(phong - tri_flat[:, None, :]).max(axis=2), 0.0).max(axis=1)
-    corner_dev = np.abs(corner_colors[tc].astype(np.float64) - tri_flat[:, None, :]).max(axis=2).max(axis=1)
+        use[len(samples):] = peak_ok.T
+    g_err = np.where(use, _max_rows(np.abs(phong - gour)), 0.0).max(axis=0)
+    tri_flat = face_colors[mesh.tri_faces].astype(np.float64).T[:, None, :]  # (3, 1, t)
+    f_err = np.where(use, _max_rows(np.abs(phong - tri_flat)), 0.0).max(axis=0)
+    corner_dev = _max3(_max3(np.abs(corner_colors[tc].astype(np.float64) - tri_flat[:, 0].T[:, None, :])))
     f_err = np.maximum(f_err, corner_dev)
 
     flat_error = np.zeros(n_faces)
@@ -244,10 +294,13 @@ def _highlight_peaks(centroids, cn, lights, viewer, material):
         v, _ = normalize(viewer.position - centroids)
     else:
         v = np.broadcast_to(viewer.direction, centroids.shape)
-    m = np.transpose(cn, (0, 2, 1))  # columns = corner normals
-    det = np.linalg.det(m)
+    # Columns of M are the corner normals: M w = h by Cramer's rule, with the
+    # cofactors (cross products of the corner normals) computed once.
+    n0, n1, n2 = cn[:, 0], cn[:, 1], cn[:, 2]
+    c12, c20, c01 = np.cross(n1, n2), np.cross(n2, n0), np.cross(n0, n1)
+    det = np.einsum("ij,ij->i", n0, c12)
     solvable = np.abs(det) > 1e-12
-    m_safe = np.where(solvable[:, None, None], m, np.eye(3))
+    inv_det = 1.0 / np.where(solvable, det, 1.0)
     peaks, inside = [], []
     for light in lights:
         if light.kind == "SUN":
@@ -255,7 +308,8 @@ def _highlight_peaks(centroids, cn, lights, viewer, material):
         else:
             l, _ = normalize(light.position - centroids)
         h, hv = normalize(l + v)
-        w = np.linalg.solve(m_safe, h[..., None])[..., 0]
+        w = np.stack([np.einsum("ij,ij->i", h, c) for c in (c12, c20, c01)], axis=1) * inv_det[:, None]
+        w[~solvable] = h[~solvable]                  # not used (not ok below); finite
         total = w.sum(axis=1)
         ok = solvable & hv & (total > 0)
         b = w / np.where(ok, total, 1.0)[:, None]

@@ -54,7 +54,9 @@ through in chunks of :data:`CHUNK_SAMPLES` candidate samples.
 
 from __future__ import annotations
 
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -72,8 +74,14 @@ INTERPOLATIONS = ("PERSPECTIVE", "AFFINE")
 
 #: Candidate samples (bounding-box samples of triangles) per chunk.
 CHUNK_SAMPLES = 1 << 18
-#: Samples per band of rows (all per-sample buffers are band-sized).
-BAND_SAMPLES = 1 << 22
+#: Samples per band of rows (all per-sample buffers are band-sized; bands
+#: are the unit of parallel work), for bands of at least MIN_BAND_ROWS
+#: sample rows.
+BAND_SAMPLES = 1 << 19
+MIN_BAND_ROWS = 32
+#: In the shading pass, the runs of a chunk are cut again to those of the
+#: triangles with a visible sample when fewer than this share of them has one.
+PASS_AGAIN = 0.9
 #: The guard band: triangles are clipped to the frame widened by this many
 #: frame sizes (the larger of width and height) on every side.
 GUARD_BAND = 1.0
@@ -90,6 +98,10 @@ class SceneObject:
     #: face (0 FLAT, 1 GOURAUD, 2 PHONG, as Auto chooses); a sample gets
     #: exactly what a render in its face's method gives it.
     face_modes: np.ndarray = None
+    #: Optional: the mesh's world geometry already computed with the same
+    #: normals method and its face geometry (``auto.choose`` gives one), so
+    #: that the render does not compute it again.
+    world: object = None
 
 
 @dataclass
@@ -215,37 +227,43 @@ def _frame_planes(camera: Camera, s: int):
     return a, b
 
 
-def clip_frame(cam_tris: np.ndarray, camera: Camera, s: int = 1):
-    """Clip camera-space triangles ``(t, 3, 3) float64`` against the near
-    plane, then the guard band (:func:`_frame_planes`). Returns ``(src (m,)
-    int64, weights (m, 3, 3) float64)`` as :func:`clip_plane`, ordered by
-    source triangle; only the triangles that cross a plane are cut."""
-    cam_tris = np.asarray(cam_tris, dtype=np.float64)
+def _frame_distances(points: np.ndarray, camera: Camera, s: int) -> np.ndarray:
+    """``(n, 5) float64``: the signed distances of camera-space ``points (n, 3)``
+    to the near plane and the four guard-band planes (kept side >= 0)."""
     a, b = _frame_planes(camera, s)
     a = np.concatenate([[[0.0, 0.0, -1.0]], a])
     b = np.concatenate([[-camera.clip_start], b])
+    out = np.empty((len(points), len(b)))
+    for p in range(len(b)):                     # no BLAS call for a product with 3 columns
+        col = out[:, p]
+        np.multiply(points[:, 0], a[p, 0], out=col)
+        col += points[:, 1] * a[p, 1]
+        col += points[:, 2] * a[p, 2]
+        col += b[p]
+    return out
+
+
+def clip_frame(cam_tris: np.ndarray, camera: Camera, s: int = 1):
+    """Clip camera-space triangles ``(t, 3, 3) float64`` against the near
+    plane, then the four planes of the guard band (:func:`_frame_planes`).
+    Returns ``(src (m,) int64, weights (m, 3, 3) float64)`` as
+    :func:`clip_plane`, ordered by source triangle."""
+    cam_tris = np.asarray(cam_tris, dtype=np.float64)
+    cur, at = cam_tris, np.arange(len(cam_tris))
+    w = np.broadcast_to(np.eye(3), (len(cam_tris), 3, 3))
     with np.errstate(invalid="ignore"):
-        dist = cam_tris @ a.T + b                                     # (t, 3, 5)
-        inside = np.all(dist >= 0, axis=(1, 2))
-    easy = np.flatnonzero(inside)
-    hard = np.flatnonzero(~inside)
-    src = [easy]
-    weights = [np.broadcast_to(np.eye(3), (len(easy), 3, 3))]
-    if len(hard):
-        cur, w, at = cam_tris[hard], np.broadcast_to(np.eye(3), (len(hard), 3, 3)), hard
-        for p in range(len(b)):
-            sub, wp = clip_plane(cur @ a[p] + b[p])
-            cur = np.einsum("mkj,mjc->mkc", wp, cur[sub])
-            w = np.einsum("mkj,mjc->mkc", wp, w[sub])
-            at = at[sub]
-            if not len(at):
-                break
-        src.append(at)
-        weights.append(w)
-    src = np.concatenate(src).astype(np.int64)
-    w = np.concatenate(weights, axis=0) if len(src) else np.zeros((0, 3, 3))
-    order = np.argsort(src, kind="stable")
-    return src[order], np.ascontiguousarray(w[order])
+        dist = _frame_distances(cam_tris.reshape(-1, 3), camera, s).reshape(len(cam_tris), 3, -1)
+    for p in range(dist.shape[2]):
+        sub, wp = clip_plane(dist[:, :, p])
+        if p + 1 < dist.shape[2] and len(sub):
+            nxt = np.einsum("mkj,mjc->mkc", wp, cur[sub])
+            dist = _frame_distances(nxt.reshape(-1, 3), camera, s).reshape(len(sub), 3, -1)
+            cur = nxt
+        w = np.einsum("mkj,mjc->mkc", wp, w[sub])
+        at = at[sub]
+        if not len(at):
+            break
+    return at.astype(np.int64), np.ascontiguousarray(w)
 
 
 # --------------------------------------------------------------------------- the renderer
@@ -259,7 +277,8 @@ class _Drawn:
     - ``z`` ``(m, 3) float64``: their depth;
     - ``src`` ``(m,) int64``: the global source triangle;
     - ``w`` ``(m, 3, 3) float64``: each vertex's weights on the source corners;
-    - ``back`` ``(m,) bool``: back-facing (shaded with flipped normals).
+    - ``back`` ``(m,) bool``: back-facing (shaded with flipped normals);
+    - ``cut`` ``(m,) bool``: made by clipping (else ``w`` is the identity).
     """
 
     xy: np.ndarray
@@ -267,47 +286,73 @@ class _Drawn:
     src: np.ndarray
     w: np.ndarray
     back: np.ndarray
+    cut: np.ndarray
 
 
 def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera, s: int) -> _Drawn:
-    """Cull, clip and project every object's triangles."""
-    out = {k: [] for k in ("xy", "z", "src", "w", "back")}
+    """Cull, clip and project every object's triangles. Vertices are carried
+    to camera space and projected once each; only the triangles with a
+    vertex outside the near plane or the guard band are clipped."""
+    out = {k: [] for k in ("xy", "z", "src", "w", "back", "cut")}
     for obj, sob in zip(objects, geometry.objects):
         mesh, world = obj.mesh, sob.world
         if mesh.n_triangles == 0:
             continue
         cam_v = _to_camera(camera, world.positions)                       # (v, 3) per vertex
-        cam = np.take(cam_v, mesh.corner_verts[mesh.tri_corners], axis=0)    # (t, 3, 3)
-        finite = np.all(np.isfinite(cam), axis=(1, 2))
+        with np.errstate(invalid="ignore", over="ignore"):
+            inside_v = np.all(_frame_distances(cam_v, camera, s) >= 0, axis=1)
+            proj_v = camera.project_camera(cam_v)                         # (v, 3) x, y, depth
+        tv = mesh.corner_verts[mesh.tri_corners]                          # (t, 3)
+        cam = [np.take(cam_v[:, c], tv) for c in range(3)]                 # X, Y, Z: (t, 3) each
         det = np.linalg.det(mesh.matrix_world[:3, :3])
         handed = 1.0 if not np.isfinite(det) or det >= 0 else -1.0
         with np.errstate(invalid="ignore", over="ignore"):
-            e1, e2 = cam[:, 1] - cam[:, 0], cam[:, 2] - cam[:, 0]
+            finite = np.isfinite(cam[0]).all(axis=1) & np.isfinite(cam[1]).all(axis=1) \
+                & np.isfinite(cam[2]).all(axis=1)
+            e1 = [c[:, 1] - c[:, 0] for c in cam]
+            e2 = [c[:, 2] - c[:, 0] for c in cam]
             # The geometric normal's component toward the viewer (camera space).
-            gz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+            gz = e1[0] * e2[1] - e1[1] * e2[0]
             if camera.orthographic:
                 facing = gz * handed
             else:
-                gx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
-                gy = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
-                facing = -(gx * cam[:, 0, 0] + gy * cam[:, 0, 1] + gz * cam[:, 0, 2]) * handed
+                gx = e1[1] * e2[2] - e1[2] * e2[1]
+                gy = e1[2] * e2[0] - e1[0] * e2[2]
+                facing = -(gx * cam[0][:, 0] + gy * cam[1][:, 0] + gz * cam[2][:, 0]) * handed
             back = facing < 0
-            keep = finite & ~np.all(-cam[:, :, 2] > camera.clip_end, axis=1)   # not wholly beyond the far plane
+            keep = finite & ~np.all(-cam[2] > camera.clip_end, axis=1)     # not wholly beyond the far plane
         if obj.cull_backfaces:
             keep &= ~back
         idx = np.flatnonzero(keep)
-        sub, w = clip_frame(cam[idx], camera, s)
-        cpos = np.einsum("mkj,mjc->mkc", w, cam[idx][sub])                  # (m, 3, 3) camera space
-        proj = camera.project_camera(cpos.reshape(-1, 3)).reshape(-1, 3, 3)
-        out["xy"].append(proj[:, :, :2] * s)
-        out["z"].append(np.maximum(proj[:, :, 2], camera.clip_start) if not camera.orthographic else proj[:, :, 2])
-        out["src"].append(idx[sub] + sob.tri_offset)
-        out["w"].append(w)
-        out["back"].append(back[idx[sub]])
+        whole = np.take(inside_v, tv[idx]).all(axis=1)
+        easy, hard = idx[whole], idx[~whole]
+        xy = [np.take(proj_v[:, :2], tv[easy], axis=0) * s]
+        z = [np.take(proj_v[:, 2], tv[easy])]
+        src = [easy]
+        w = [np.broadcast_to(np.eye(3), (len(easy), 3, 3))]
+        if len(hard):
+            cam_h = np.stack([c[hard] for c in cam], axis=2)               # (h, 3, 3)
+            sub, wh = clip_frame(cam_h, camera, s)
+            cpos = np.einsum("mkj,mjc->mkc", wh, cam_h[sub])
+            proj = camera.project_camera(cpos.reshape(-1, 3)).reshape(-1, 3, 3)
+            xy.append(proj[:, :, :2] * s)
+            z.append(proj[:, :, 2])
+            src.append(hard[sub])
+            w.append(wh)
+        src = np.concatenate(src)
+        order = np.argsort(src, kind="stable")
+        src = src[order]
+        z = np.concatenate(z)[order]
+        out["xy"].append(np.concatenate(xy)[order])
+        out["z"].append(np.maximum(z, camera.clip_start) if not camera.orthographic else z)
+        out["src"].append(src + sob.tri_offset)
+        out["w"].append(np.concatenate(w)[order])
+        out["back"].append(back[src])
+        out["cut"].append((order >= len(easy)))
     if not out["xy"]:
         return _Drawn(np.zeros((0, 3, 2)), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 3, 3)),
-                      np.zeros(0, bool))
-    return _Drawn(*(np.concatenate(out[k]) for k in ("xy", "z", "src", "w", "back")))
+                      np.zeros(0, bool), np.zeros(0, bool))
+    return _Drawn(*(np.concatenate(out[k]) for k in ("xy", "z", "src", "w", "back", "cut")))
 
 
 def _to_camera(camera: Camera, points: np.ndarray) -> np.ndarray:
@@ -358,13 +403,16 @@ class _Corners:
 
 
 def render(objects, camera: Camera, material: Material, lights, options: ShadeOptions | None = None,
-           settings: RenderSettings | None = None, progress=None, *, keep: bool = False) -> RenderResult:
+           settings: RenderSettings | None = None, progress=None, *, keep: bool = False,
+           threads: int | None = None) -> RenderResult:
     """Render ``objects`` (a sequence of :class:`SceneObject`) seen by ``camera``.
 
     The viewer of the lighting model is the camera (spec 3). ``progress``, if
     given, is called with a fraction in [0, 1]; returning False cancels
     (raises :class:`ShadingError`). ``keep``: also return the visible surface
-    samples (``result.surface``) for relighting.
+    samples (``result.surface``) for relighting. ``threads``: bands rendered
+    in parallel (default: the number of CPUs, at most 8); the image does not
+    depend on it.
     """
     settings = (settings or RenderSettings()).validate()
     material.validate()
@@ -383,7 +431,11 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
                 raise ShadingError(f"mode MIXED needs face_modes on every object: one 0, 1 or 2 per face "
                                    f"({obj.name or 'an object'}: {exc})") from None
     normals = None if settings.mode == "FLAT" else settings.normals
-    geometry = surface.SurfaceGeometry.build([o.mesh for o in objects], normals)
+    flat_faces = settings.mode == "FLAT" or (settings.mode == MIXED and any(
+        np.any(np.asarray(o.face_modes) == surface.FLAT) for o in objects))
+    worlds = [o.world if o.world is not None and (normals is None or o.world.corner_normals is not None)
+              else pipelines.world_geometry(o.mesh, normals, need_faces=flat_faces) for o in objects]
+    geometry = surface.SurfaceGeometry.build([o.mesh for o in objects], normals, worlds=worlds)
     options = pipelines._with_origin(options, geometry.origin)
     geometry.origin = options.origin
     lighting = surface.Lighting(material, list(lights), camera.viewer(), options)
@@ -395,7 +447,8 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     drawn = _screen_triangles(objects, geometry, camera, s)
     t1 = time.perf_counter()
 
-    band_rows = max(1, min(H, BAND_SAMPLES // max(Ws * s, 1)))      # pixel rows per band
+    band_rows = max(1, min(H, max(BAND_SAMPLES // max(Ws * s, 1), MIN_BAND_ROWS // s)))   # pixel rows per band
+    threads = max(1, min(int(threads if threads is not None else (os.cpu_count() or 1)), 8))
     with np.errstate(invalid="ignore"):
         ymin = drawn.xy[:, :, 1].min(axis=1) if len(drawn.src) else np.zeros(0)
         ymax = drawn.xy[:, :, 1].max(axis=1) if len(drawn.src) else np.zeros(0)
@@ -405,32 +458,71 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     int_face = np.zeros((H, W), bool)
     kept = surface.SurfaceBuffer(geometry, Ws, H * s, [], tri_methods, _resolve_render,
                                  {"s": s, "bands": [], "size": (W, H)}) if keep else None
-    covered_total = 0
-    for r0 in range(0, H, band_rows):
-        r1 = min(H, r0 + band_rows)
+    def do_band(rows):
+        r0, r1 = rows
         lo, hi = r0 * s, r1 * s
         sel = np.flatnonzero((ymax >= lo - 1.0) & (ymin <= hi + 1.0))
         chunks, win = band.visible(sel, lo, hi)
-        covered_total += sum(len(c) for c in chunks)
         rgba[r0:r1] = _box_filter(chunks, shader, lo, hi, Ws, s)
+        # Interior masks: every sample of the pixel on the same object / face.
+        if s == 1:
+            int_obj[r0:r1] = int_face[r0:r1] = (win >= 0).reshape(r1 - r0, W)
+        else:
+            src = np.where(win >= 0, drawn.src[sel][np.maximum(win, 0)] if len(sel) else 0, -1)
+            obj_key = np.where(src >= 0, band.corners.object_of(np.maximum(src, 0)), -1)
+            face_key = np.where(src >= 0, geometry.tri_face[np.maximum(src, 0)] if geometry.n_triangles else 0, -1)
+            shape = (r1 - r0, s, W, s)
+            for key, out in ((obj_key, int_obj), (face_key, int_face)):
+                k = key.reshape(shape)
+                ref = k[:, :1, :, :1]
+                out[r0:r1] = np.all(k == ref, axis=(1, 3)) & (ref[:, 0, :, 0] >= 0)
+        return chunks
+
+    # Bands depend on the image size alone, so the image does not depend on
+    # the number of threads.
+    bands = [(r, min(H, r + band_rows)) for r in range(0, H, band_rows)]
+    results = _map_bands(do_band, bands, threads, progress, H)
+    covered_total = 0
+    for (r0, r1), chunks in zip(bands, results):
+        covered_total += sum(len(c) for c in chunks)
         if keep:
             kept.extra["bands"].append((r0, r1, len(kept.chunks), len(kept.chunks) + len(chunks)))
             kept.chunks.extend(chunks)
-        # Interior masks: the object and the face of every sample.
-        src = np.where(win >= 0, drawn.src[sel][np.maximum(win, 0)] if len(sel) else 0, -1)
-        obj_key = np.where(src >= 0, band.corners.object_of(np.maximum(src, 0)), -1)
-        face_key = np.where(src >= 0, geometry.tri_face[np.maximum(src, 0)] if geometry.n_triangles else 0, -1)
-        shape = (r1 - r0, s, W, s)
-        for key, out in ((obj_key, int_obj), (face_key, int_face)):
-            k = key.reshape(shape)
-            ref = k[:, :1, :, :1]
-            out[r0:r1] = np.all(k == ref, axis=(1, 3)) & (ref[:, 0, :, 0] >= 0)
-        if progress is not None and progress(r1 / H) is False:
-            raise ShadingError("the render was cancelled")
     t2 = time.perf_counter()
     return RenderResult(rgba, int_obj, int_face, triangles=len(drawn.src),
                         pixels=int(np.count_nonzero(rgba[..., 3])), samples=covered_total,
                         seconds={"setup": t1 - t0, "raster_shade": t2 - t1, "total": t2 - t0}, surface=kept)
+
+
+def _map_bands(fn, bands, threads, progress, height):
+    """``[fn(band) for band in bands]`` on ``threads`` threads, reporting
+    ``progress(rows done / height)`` from this thread; a False from it
+    cancels (:class:`ShadingError`)."""
+    def report(done):
+        if progress is not None and progress(done / height) is False:
+            raise ShadingError("the render was cancelled")
+
+    results = [None] * len(bands)
+    done = 0
+    if threads == 1 or len(bands) == 1:
+        for k, rows in enumerate(bands):
+            results[k] = fn(rows)
+            done += rows[1] - rows[0]
+            report(done)
+        return results
+    with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="shading_lab_render") as pool:
+        futures = {pool.submit(fn, rows): k for k, rows in enumerate(bands)}
+        try:
+            for f in as_completed(futures):
+                k = futures[f]
+                results[k] = f.result()
+                done += bands[k][1] - bands[k][0]
+                report(done)
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+    return results
 
 
 _SAMPLE = np.dtype("V16")          # one RGBA float32 sample
@@ -453,7 +545,8 @@ def _box_filter(chunks, shader, lo, hi, Ws, s) -> np.ndarray:
         out = samples.reshape(hi - lo, Ws, 4)
     else:
         out = samples.reshape((hi - lo) // s, s, Ws // s, s, 4).mean(axis=(1, 3), dtype=np.float32)
-    out[~np.isfinite(out)] = 0.0
+    if out.size and not np.isfinite(out.max()):          # the shading stage gives finite colours; a guard
+        out[~np.isfinite(out)] = 0.0
     return out
 
 
@@ -525,35 +618,49 @@ class _Band:
                 key = self._keys(dv, tri, tb)
                 pix = sr.pixel - base
                 _scatter_min(keys, pix, key)
-                parts.append((code, sr, tri, pix))
+                parts.append((code, part, sr, tri, pix))
         covered = keys != _EMPTY
         mask = (1 << tb) - 1
         win = np.where(covered, keys & mask, -1)
-        # Samples of the nearest triangle only, interpolated and shaded.
-        planes = self._planes(rast, sel, z)
-        back_any = bool(d.back[sel].any())
+        # Samples of the nearest triangle only, interpolated and shaded;
+        # triangles with no visible sample are dropped first (by runs).
+        alive = np.zeros(len(sel) + 1, bool)
+        alive[win] = True                                                   # win = -1 marks the spare last
+        alive = alive[:-1]
+        planes = self._planes(rast, sel, z, alive)
+        back = d.back[sel]
+        back_any = bool(back.any())
         chunks = []
-        for code, sr, tri, pix in parts:
+        for code, part, sr, tri, pix in parts:
+            keep = alive[part.tri]
+            if not keep.any():
+                continue
+            if not keep.all() and np.count_nonzero(keep) < PASS_AGAIN * len(keep):
+                sr = part.subset(keep).rows(Ws)
+                tri = sr.spread(sr.tri)
+                pix = sr.pixel - base
             vis = np.take(win, pix) == tri
             idx = np.flatnonzero(vis)
             if not len(idx):
                 continue
-            index = sr.pixel[idx]
-            t_local = tri[idx]
-            t_src = src[t_local]
-            back = d.back[sel][t_local] if back_any and code != surface.PHONG else None
+            whole = len(idx) == sr.k
+            index = sr.pixel if whole else sr.pixel[idx]
+            t_local = tri if whole else tri[idx]
+            t_src = np.take(src, t_local)
+            b = np.take(back, t_local) if back_any and code != surface.PHONG else None
             if code == surface.FLAT:
-                chunks.append(surface.SurfaceSamples(code, index, t_src, back))
+                chunks.append(surface.SurfaceSamples(code, index, t_src, b))
                 continue
             values = surface.interpolate(sr, planes[code])
-            values = np.take(values, idx, axis=1)
+            if not whole:
+                values = np.take(values, idx, axis=1)
             ch = surface.CHANNELS[code]
             if not self.affine:
-                values = values[:ch] / values[ch]
+                values = np.divide(values[:ch], values[ch], out=values[:ch])
             if code == surface.PHONG:
                 chunks.append(surface.phong_samples(values, index, t_src))
             else:
-                chunks.append(surface.SurfaceSamples(code, index, t_src, back, bc=values))
+                chunks.append(surface.SurfaceSamples(code, index, t_src, b, bc=values))
         return chunks, win
 
     def _keys(self, dv: np.ndarray, tri: np.ndarray, tb: int) -> np.ndarray:
@@ -576,10 +683,11 @@ class _Band:
             key[far] = _EMPTY
         return key
 
-    def _planes(self, rast, sel, z):
+    def _planes(self, rast, sel, z, alive):
         """``{code: surface.Planes}`` for GOURAUD and PHONG in this band (what
         the drawn triangles' corners interpolate; over ``z`` and with a
-        ``1/z`` channel when perspective-correct)."""
+        ``1/z`` channel when perspective-correct), for the triangles
+        ``alive ((m,) bool)`` (zero for the others)."""
         d = self.drawn
         methods = set(np.unique(self._methods(d.src[sel])).tolist()) - {surface.FLAT}
         if not methods:
@@ -592,10 +700,14 @@ class _Band:
             if code == surface.GOURAUD:
                 corner = w                                                   # (m, 3, 3) weights on the source
             else:
-                src_c = self.corners.phong(d.src[sel])                        # (m, 3, 6)
-                corner = np.einsum("mkj,mjc->mkc", w, src_c)
-                flip = d.back[sel]
-                corner[flip, :, 3:] *= -1.0                                   # back faces: normals flipped
+                live = np.flatnonzero(alive)
+                corner = np.zeros((len(sel), 3, 6))
+                src_c = self.corners.phong(d.src[sel[live]])                 # (n, 3, 6)
+                cut = np.flatnonzero(d.cut[sel[live]])                       # clipped: new corners
+                if len(cut):
+                    src_c[cut] = np.einsum("mkj,mjc->mkc", w[live[cut]], src_c[cut])
+                src_c[np.take(d.back[sel], live), :, 3:] *= -1.0              # back faces: normals flipped
+                corner[live] = src_c
             if not self.affine:
                 inv = 1.0 / z
                 corner = np.concatenate([corner * inv[:, :, None], inv[:, :, None]], axis=2)

@@ -61,6 +61,7 @@ camera is also the viewer, so moving the camera needs a new buffer.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -136,13 +137,16 @@ class SurfaceGeometry:
     n_faces: int = 0
 
     @classmethod
-    def build(cls, meshes, normals: str | None, origin=None, worlds=None) -> "SurfaceGeometry":
+    def build(cls, meshes, normals: str | None, origin=None, worlds=None,
+              need_faces: bool = True) -> "SurfaceGeometry":
         """From meshes (with their ``matrix_world``); ``normals`` None skips
-        the corner normals (FLAT only). ``origin`` defaults to the mean of
-        the meshes' working origins."""
+        the corner normals (FLAT only), ``need_faces=False`` the face
+        geometry where it is not needed (computed later if FLAT needs it).
+        ``origin`` defaults to the mean of the meshes' working origins."""
         objects, tri_off, face_off = [], 0, 0
         for k, mesh in enumerate(meshes):
-            world = worlds[k] if worlds is not None else pipelines.world_geometry(mesh, normals)
+            world = worlds[k] if worlds is not None else \
+                pipelines.world_geometry(mesh, normals, need_faces=need_faces)
             objects.append(SurfaceObject(mesh, world, tri_off, face_off))
             tri_off += mesh.n_triangles
             face_off += mesh.n_faces
@@ -169,16 +173,20 @@ class Shader:
         self.lighting = lighting
         self.tri_methods = tri_methods
         self._tables = {}
+        self._lock = threading.Lock()
 
     # ------------------------------------------------------------ per face / corner
     def _table(self, method: int, back: bool) -> np.ndarray:
         key = (method, back)
         table = self._tables.get(key)
         if table is None:
-            parts = [self._object_table(o, method, back) for o in self.geometry.objects]
-            width = 3 if method == FLAT else 9
-            table = np.concatenate(parts) if parts else np.zeros((0, width), np.float32)
-            self._tables[key] = table
+            with self._lock:                       # threads shading bands share the tables
+                table = self._tables.get(key)
+                if table is None:
+                    parts = [self._object_table(o, method, back) for o in self.geometry.objects]
+                    width = 3 if method == FLAT else 9
+                    table = np.concatenate(parts) if parts else np.zeros((0, width), np.float32)
+                    self._tables[key] = table
         return table
 
     def _object_table(self, obj: SurfaceObject, method: int, back: bool) -> np.ndarray:
@@ -186,6 +194,9 @@ class Shader:
         the colours at each triangle's three corners."""
         L = self.lighting
         mesh, world = obj.mesh, obj.world
+        if method == FLAT and world.face_normals is None:
+            world = obj.world = pipelines.world_geometry(mesh, self.geometry.normals if world.corner_normals
+                                                         is not None else None)
         if method == FLAT:
             if not back:
                 return pipelines.shade_flat(mesh, L.material, L.lights, L.viewer, L.options, world)

@@ -79,7 +79,9 @@ def _best_time(fn, repeat=3):
     return best
 
 
-@pytest.mark.parametrize("name,seg", [("cube", 32), ("plane", 64), ("sphere", 64)])
+# Meshes coarse enough (>= 512 texels per triangle at 1024^2) that Auto's
+# estimate fits its budget (auto.min_texels_per_triangle).
+@pytest.mark.parametrize("name,seg", [("cube", 32), ("plane", 32), ("sphere", 48)])
 def test_auto_is_faster_than_phong_where_phong_is_not_needed(name, seg):
     sc = analytic.make_scene(name, seg)
     cover = texels.cover_uv(sc.mesh, 1024)

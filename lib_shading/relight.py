@@ -176,23 +176,6 @@ def _lighting(buffer, material: Material, lights, viewer, options) -> surface.Li
     return surface.Lighting(material, list(lights), viewer, pipelines._with_origin(options, buffer.geometry.origin))
 
 
-def _shader(buffer, lighting) -> surface.Shader:
-    """A shader with its per-face and per-corner tables made here, before
-    threads share it."""
-    shader = buffer.shader(lighting)
-    seen = set()
-    for c in buffer.chunks:
-        for back in (False, True):
-            if (c.method, back) in seen or not len(c) or (back and (c.back is None or not c.back.any())):
-                continue
-            seen.add((c.method, back))
-            k = int(np.argmax(c.back)) if back else 0
-            one = (lambda a: None if a is None else a[..., k:k + 1])
-            shader.shade(surface.SurfaceSamples(c.method, c.index[k:k + 1], c.tri[k:k + 1], one(c.back),
-                                                one(c.position), one(c.normal), one(c.bc)))
-    return shader
-
-
 def _map(fn, n: int, threads: int) -> list:
     if threads > 1 and n > 1:
         with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="shading_lab_relight") as pool:
@@ -207,7 +190,7 @@ def relight_texture(live: LiveTexture, material: Material, lights, viewer: Viewe
     bottom-up). Raises :class:`ShadingError` for bad coefficients or a
     missing viewer."""
     buffer = live.buffer
-    shader = _shader(buffer, _lighting(buffer, material, lights, viewer, options))
+    shader = buffer.shader(_lighting(buffer, material, lights, viewer, options))   # (its tables: thread-safe)
     texels = live.image.reshape(-1).view(_TEXEL)
     flat = live.image.reshape(-1, 4)
 
@@ -230,7 +213,7 @@ def relight_render(buffer: surface.SurfaceBuffer, material: Material, lights, op
     render's camera, which the buffer was made for) and resolve them (box
     filter, coverage), band by band on ``threads`` threads: ``(h, w, 4)
     float32`` premultiplied RGBA, row 0 at the bottom, as ``render`` gives."""
-    shader = _shader(buffer, _lighting(buffer, material, lights, viewer, options))
+    shader = buffer.shader(_lighting(buffer, material, lights, viewer, options))   # (its tables: thread-safe)
     W, H = buffer.extra["size"]
     s = buffer.extra["s"]
     rgba = np.zeros((H, W, 4), np.float32)

@@ -331,3 +331,21 @@ def test_undo_after_a_relight_gives_back_the_earlier_result(scene, mods, target,
     if live.pending() is not None:               # undo asks for a re-shade of what it restored
         assert live.process_pending() and live.state.last_kind == "rebuild"
     assert_same(result(target), earlier)
+
+
+def test_vertex_colours_on_a_companion_object_relight(scene, mods):
+    """A modifier that changes the topology puts vertex colours on a
+    companion object; a relight writes there too."""
+    live, relight = mods
+    sphere().modifiers.new("Subdivision", "SUBSURF").levels = 1
+    bpy.context.view_layer.update()
+    set_target(scene, "VERTEX_COLORS", "GOURAUD")
+    assert live_shade(scene, mods) == "rebuild"
+    scene.shading_lab.kd = 0.25
+    assert live_shade(scene, mods) == "relight"
+    companion = bpy.data.objects["ShadingLab Sphere"]
+    relit = read_attribute(companion.data).copy()
+    live.free()
+    scene.shading_lab.live_update = False
+    assert bpy.ops.shading_lab.shade() == {"FINISHED"}
+    np.testing.assert_array_equal(relit, read_attribute(bpy.data.objects["ShadingLab Sphere"].data))

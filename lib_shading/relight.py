@@ -60,11 +60,20 @@ LONG_RUN = 512
 
 def nbytes(obj) -> int:
     """Bytes held by the NumPy arrays of a kept buffer (``LiveTexture`` or
-    ``SurfaceBuffer``): samples, image, margin map (not the meshes)."""
+    ``SurfaceBuffer``): the samples, the image and margin map, and the
+    geometry they refer to (meshes, world positions and normals)."""
     if isinstance(obj, LiveTexture):
         return nbytes(obj.buffer) + int(obj.image.nbytes + obj.margin_dst.nbytes + obj.margin_src.nbytes)
-    fields = ("index", "tri", "back", "position", "normal", "bc")
-    return int(sum(getattr(c, f).nbytes for c in obj.chunks for f in fields if getattr(c, f) is not None))
+    arrays = [getattr(c, f) for c in obj.chunks for f in ("index", "tri", "back", "position", "normal", "bc")]
+    arrays.append(obj.geometry.tri_face)
+    for o in obj.geometry.objects:
+        arrays += list(vars(o.mesh).values()) + list(vars(o.world).values())
+    seen, total = set(), 0
+    for a in arrays:
+        if isinstance(a, np.ndarray) and id(a) not in seen:
+            seen.add(id(a))
+            total += a.nbytes
+    return int(total)
 
 
 @dataclass

@@ -1,35 +1,58 @@
-"""Render-target benchmark (issue 5): ~100k triangles at 1920x1080.
+"""Render-target benchmark: ~100k triangles at 1920x1080, against Cycles.
 
-Prints our PHONG render's pixels per second and seconds, and, in the same
-run, Cycles (reference material, 1 sample) and Eevee (1 sample), with the
-ratios. Run with a venv's python (bpy):
+The scene: a smooth UV sphere of 101,888 triangles (256 segments x 200
+rings), two point lights, a perspective camera. In one run it prints
 
-    .venv/blender-5.3/bin/python benchmarks/bench_render.py [--size 1920x1080] [--no-eevee]
+- the full command-line path, ``blender --command shading_lab shade
+  SCENE.blend --target render`` (the ``blender_tests/blender`` stand-in),
+  for PHONG at 1x1 and 4x4 supersampling and for AUTO: the report's
+  ``seconds`` (read, shade, write, total), median of ``--repeat`` runs, and
+  the child process's peak RSS;
+- Cycles at 1 sample (CPU, reference material, no denoising) of the same
+  scene, in this process, median of ``--repeat`` runs;
+- in this process, bpy-free: the render's shaded samples per second
+  (``lib_shading.render.render``) against the bake's shaded texels per
+  second (``lib_shading.bake.bake_texture``, PHONG, 2048^2) on the same
+  mesh, and the render's peak extra memory (tracemalloc);
+
+and the goals' ratios: Cycles / ours (goal >= 5), 4x4 / 1x1 (goal <= 16),
+bake texels/s / render samples/s (goal <= 1.5), Auto / PHONG (goal <= 1.15).
+Not a test: it measures. Run with a venv's python (bpy):
+
+    .venv/blender-5.3/bin/python benchmarks/bench_render.py [--size 1920x1080] [--repeat 3] [--eevee]
 """
 
 import argparse
-import glob
 import importlib
+import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
 import time
+import tracemalloc
+
+import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="shading_lab_bench_"))
+sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+sys.path.insert(0, os.path.join(ROOT, "tools"))
 
 import bpy  # noqa: E402
+import install_extension  # noqa: E402
+
+STANDIN = os.path.join(ROOT, "blender_tests", "blender")
+GOALS = {"cycles_over_ours": 5.0, "ss4_over_ss1": 16.0, "bake_over_render_rate": 1.5, "auto_over_phong": 1.15}
 
 
 def install():
-    tool = os.path.join(bpy.utils.system_resource("SCRIPTS"), "addons_core", "bl_pkg", "cli", "blender_ext.py")
-    out = tempfile.mkdtemp(prefix="shading_lab_dist_")
-    subprocess.run([sys.executable, tool, "build", "--source-dir", ROOT, "--output-dir", out], check=True,
-                   capture_output=True)
-    zipf = glob.glob(os.path.join(out, "shading_lab-*.zip"))[0]
-    bpy.ops.extensions.package_install_files(filepath=zipf, repo="user_default", enable_on_install=True,
-                                             overwrite=True)
+    """Install the extension as a user does (and save the preferences, so that
+    the command-line runs find it); returns its ``addon`` package."""
+    install_extension.main(tempfile.mkdtemp(prefix="shading_lab_dist_"))
     ext = importlib.import_module("bl_ext.user_default.shading_lab")
     for name in ("render", "compare"):
         importlib.import_module(f"{ext.__name__}.addon.{name}")
@@ -54,29 +77,119 @@ def scene(width, height):
     sc.camera = cam
     sc.render.resolution_x, sc.render.resolution_y, sc.render.resolution_percentage = width, height, 100
     obj.data.calc_loop_triangles()
-    return len(obj.data.loop_triangles)
+    return obj
+
+
+def cli(path, out_dir, *args):
+    """One command-line render; returns (report dict, wall seconds)."""
+    report = os.path.join(out_dir, "report.json")
+    env = dict(os.environ, BLENDER_PYTHON=sys.executable)
+    t0 = time.perf_counter()
+    proc = subprocess.run([STANDIN, "--command", "shading_lab", "shade", path, "--target", "render",
+                           "--report", report, *args], capture_output=True, text=True, env=env)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(proc.stderr)
+    with open(report) as fh:
+        return json.load(fh), wall
+
+
+def median_seconds(reports):
+    return {k: float(np.median([r["seconds"][k] for r in reports])) for k in reports[0]["seconds"]}
+
+
+def lib_rates(obj, width, height, repeat):
+    """bpy-free: render samples/s and bake texels/s on the same mesh, and the
+    render's tracemalloc peak."""
+    from lib_shading import bake, render
+    from lib_shading.camera import Camera
+    from lib_shading.lighting import Light, Material
+
+    ext = importlib.import_module("bl_ext.user_default.shading_lab")
+    blender_io = importlib.import_module(f"{ext.__name__}.addon.blender_io")
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    with blender_io.EvaluatedMesh(obj, depsgraph) as (mesh, _me):
+        pass
+    cam_obj = bpy.context.scene.camera
+    cam = Camera(matrix_world=np.array(cam_obj.matrix_world), width=width, height=height)
+    lights = [Light("POINT", position=tuple(o.location)) for o in bpy.context.scene.objects if o.type == "LIGHT"]
+    mat = Material()
+    objs = [render.SceneObject(mesh, obj.name)]
+    render.render(objs, cam, mat, lights)                         # warm-up
+    r_times, b_times = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = render.render(objs, cam, mat, lights)
+        r_times.append(time.perf_counter() - t0)
+        b = bake.bake_texture(mesh, "PHONG", mat, lights, cam.viewer(), resolution=2048, margin=0)
+        b_times.append(b.stats.seconds["total"])
+    tracemalloc.start()
+    render.render(objs, cam, mat, lights)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return (res.samples / float(np.median(r_times)), float(np.median(r_times)),
+            b.stats.covered / float(np.median(b_times)), float(np.median(b_times)), peak, res.samples)
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--size", default="1920x1080")
-    ap.add_argument("--no-eevee", action="store_true")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--eevee", action="store_true")
     args = ap.parse_args()
     w, h = (int(v) for v in args.size.split("x"))
     addon = install()
-    tris = scene(w, h)
+    obj = scene(w, h)
+    tris = len(obj.data.loop_triangles)
+    out_dir = tempfile.mkdtemp(prefix="shading_lab_bench_render_")
+    path = os.path.join(out_dir, "scene.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    print(f"bench_render: blender {bpy.app.version_string}, numpy {np.__version__}, {os.cpu_count()} CPUs, "
+          f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}; {tris} triangles, {w}x{h}")
+
+    runs = {"PHONG s=1": ("--mode", "phong"), "PHONG s=4": ("--mode", "phong", "--supersample", "4"),
+            "AUTO s=1": ("--mode", "auto")}
+    secs = {}
+    for label, extra in runs.items():
+        cli(path, out_dir, *extra)                                 # warm-up (file caches)
+        reports = [cli(path, out_dir, *extra)[0] for _ in range(args.repeat)]
+        secs[label] = median_seconds(reports)
+        s = secs[label]
+        print(f"  ours {label:9s} (command line, median of {args.repeat}): total {s['total']:.3f} s "
+              f"(read {s['read']:.3f}, shade {s['shade']:.3f}, write {s['write']:.3f})")
+    rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    print(f"  peak RSS of the command-line runs (largest child): {rss:.0f} MB")
+
     params = bpy.context.scene.shading_lab.to_params().with_overrides(mode="PHONG", target="RENDER").validate()
-    addon.render.render_arrays(bpy.context, params)          # warm-up (imports, caches)
-    t0 = time.perf_counter()
-    res, cam, objs, lights, read_s, _auto = addon.render.render_arrays(bpy.context, params)
-    ours = time.perf_counter() - t0
-    px = w * h
-    print(f"blender {bpy.app.version_string}, {tris} triangles, {w}x{h}, {res.pixels} object pixels")
-    print(f"ours PHONG (s=1):   {ours:8.3f} s  {px / ours / 1e6:8.2f} Mpixel/s  (read {read_s:.3f} s)")
-    engines = ["cycles"] + ([] if args.no_eevee else ["eevee"])
+    engines = ["cycles"] + (["eevee"] if args.eevee else [])
+    engine_s = {}
     for engine in engines:
-        _, secs = addon.compare.engine_render(bpy.context, params, engine, "FORMULA", samples=1)
-        print(f"{engine:7s} 1 sample: {secs:8.3f} s  {px / secs / 1e6:8.2f} Mpixel/s  ratio {engine}/ours {secs / ours:6.2f}")
+        addon.compare.engine_render(bpy.context, params, engine, "FORMULA", samples=1)   # warm-up
+        times = [addon.compare.engine_render(bpy.context, params, engine, "FORMULA", samples=1)[1]
+                 for _ in range(args.repeat)]
+        engine_s[engine] = float(np.median(times))
+        print(f"  {engine} 1 sample (median of {args.repeat}): {engine_s[engine]:.3f} s")
+
+    r_rate, r_s, b_rate, b_s, peak, samples = lib_rates(obj, w, h, args.repeat)
+    print(f"  lib render PHONG s=1: {r_s:.3f} s, {samples} samples, {r_rate / 1e6:.2f} M samples/s; "
+          f"peak extra memory {peak / 1e6:.0f} MB ({peak / (w * h):.1f} B/pixel)")
+    print(f"  lib bake PHONG 2048^2 (margin 0): {b_s:.3f} s, {b_rate / 1e6:.2f} M texels/s")
+    ratios = {
+        "cycles_over_ours": engine_s["cycles"] / secs["PHONG s=1"]["total"],
+        "ss4_over_ss1": secs["PHONG s=4"]["total"] / secs["PHONG s=1"]["total"],
+        "bake_over_render_rate": b_rate / r_rate,
+        "auto_over_phong": secs["AUTO s=1"]["total"] / secs["PHONG s=1"]["total"],
+    }
+    names = {"cycles_over_ours": "Cycles 1 sample / ours PHONG (command line total)",
+             "ss4_over_ss1": "ours 4x4 / 1x1 (command line total)",
+             "bake_over_render_rate": "bake texels/s / render samples/s",
+             "auto_over_phong": "ours AUTO / PHONG (command line total)"}
+    for key, value in ratios.items():
+        goal = GOALS[key]
+        met = value >= goal if key == "cycles_over_ours" else value <= goal
+        print(f"  {names[key]:52s} {value:6.2f}  goal {'>=' if key == 'cycles_over_ours' else '<='} {goal:g}: "
+              f"{'met' if met else 'NOT met'}")
+    print(f"  load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
 if __name__ == "__main__":

@@ -163,8 +163,9 @@ class Shader:
     """The shading stage: :meth:`shade` gives the RGBA of a chunk of
     :class:`SurfaceSamples` under one :class:`Lighting`.
 
-    The FLAT face colours ``(F, 3)`` and GOURAUD corner colours ``(T, 9)``
-    (triangle, corner, RGB) are evaluated on first use, once per orientation,
+    The FLAT face colours ``(F, 3) float32`` and GOURAUD corner colours
+    ``(9, T) float32`` (row ``3 v + c``: corner ``v``, channel ``c``) are
+    evaluated on first use, once per orientation,
     for all faces (triangles) of the method given by ``methods_of`` (a
     ``(T,) int8`` method per global triangle, or None: all)."""
 
@@ -186,6 +187,8 @@ class Shader:
                     parts = [self._object_table(o, method, back) for o in self.geometry.objects]
                     width = 3 if method == FLAT else 9
                     table = np.concatenate(parts) if parts else np.zeros((0, width), np.float32)
+                    if method == GOURAUD:                 # (9, T): one contiguous row to gather from each
+                        table = np.ascontiguousarray(table.T)
                     self._tables[key] = table
         return table
 
@@ -228,21 +231,24 @@ class Shader:
         rows = samples.tri
         if samples.method == FLAT:
             rows = np.take(self.geometry.tri_face, rows)
+        front = self._table(samples.method, False)
         if samples.back is not None and samples.back.any():
-            front = self._table(samples.method, False)
-            table = np.concatenate([front, self._table(samples.method, True)])
-            rows = rows + samples.back * len(front)
+            axis = 0 if samples.method == FLAT else 1
+            table = np.concatenate([front, self._table(samples.method, True)], axis=axis)
+            rows = rows + samples.back * front.shape[axis]
         else:
-            table = self._table(samples.method, False)
+            table = front
         if samples.method == FLAT:
             rgba[:, :3] = np.take(table, rows, axis=0)
         else:
-            corner = np.take(table, rows, axis=0)                      # (k, 9): corner v, channel c at 3 v + c
+            # table (9, T): corner v, channel c in row 3 v + c; nine contiguous
+            # gathers measured faster than one (k, 9) row gather.
             bc = samples.bc
             for c in range(3):
-                value = corner[:, c] * bc[0]
-                value += corner[:, 3 + c] * bc[1]
-                value += corner[:, 6 + c] * bc[2]
+                value = np.take(table[c], rows)
+                value *= bc[0]
+                value += np.take(table[3 + c], rows) * bc[1]
+                value += np.take(table[6 + c], rows) * bc[2]
                 rgba[:, c] = value
         rgba[:, 3] = 1.0
         return rgba

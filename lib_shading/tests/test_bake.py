@@ -588,3 +588,22 @@ def test_image_sized_buffers_are_zeroed_writable_maps_and_bake_the_same(monkeypa
     maps, _ = bake_it(mesh, resolution=64, margin=3)
     assert bake.is_mapped(maps)
     np.testing.assert_array_equal(maps, plain)
+
+
+@pytest.mark.parametrize("mode", ["FLAT", "GOURAUD", "PHONG", "MIXED"])
+def test_relighting_the_kept_texels_is_a_new_bake(mode):
+    """keep=True: the surface samples (texels), shaded again under other
+    lights and another material, give the texture a new bake gives."""
+    from lib_shading.lighting import Light, Material
+
+    mesh = uv_sphere(16, 8)
+    face_modes = np.random.default_rng(2).integers(0, 3, mesh.n_faces) if mode == "MIXED" else None
+    kw = dict(resolution=64, margin=3, face_modes=face_modes)
+    first = bake.bake_texture(mesh, mode, MATERIAL, LIGHTS, VIEWER, "BLENDER", keep=True, **kw)
+    assert first.surface.n_samples == first.stats.covered
+    other = [Light("POINT", position=(-2.0, 1.0, 2.0)), Light("SUN", axis=(0.3, -0.2, -1.0))]
+    shiny = Material(ka=0.2, kd=0.5, ks=0.4, shininess=20.0, base_color=(0.9, 0.6, 0.3))
+    again = first.surface.relight(shiny, other, VIEWER)
+    fresh = bake.bake_texture(mesh, mode, shiny, other, VIEWER, "BLENDER", **kw).image
+    np.testing.assert_allclose(again, fresh, rtol=0, atol=1e-6)
+    assert np.abs(again - first.image).max() > 0.05

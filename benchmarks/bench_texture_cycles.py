@@ -23,10 +23,16 @@ camera, at 2048^2 and 4096^2 it prints
   ``bpy.ops.object.bake`` (it includes Cycles' scene sync and BVH build), and
   the ratio Cycles / ours;
 
-and the scanline oracle's texels per second on a small case. Not a test: it
-measures. Run with a venv's python (bpy):
+and the scanline oracle's texels per second on a small case.
 
-    .venv/blender-5.3/bin/python benchmarks/bench_texture_cycles.py [--sizes 2048,4096] [--repeat 3]
+``--dense``: instead, the dense case, a 4,000,000-triangle UV sphere (2000 x
+1001) at 4096^2: ours (the full path) and Cycles' bake, each in its own
+child process so that each one's peak RSS is its own, with the goals'
+ratios (Cycles / ours >= 10, ours' peak RSS below Cycles').
+
+Not a test: it measures. Run with a venv's python (bpy):
+
+    .venv/blender-5.3/bin/python benchmarks/bench_texture_cycles.py [--sizes 2048,4096] [--repeat 3] [--dense]
 """
 
 import argparse
@@ -50,6 +56,8 @@ import install_extension  # noqa: E402
 EXT = "bl_ext.user_default.shading_lab"
 GOAL_TEXELS_PER_S = 20e6
 GOAL_RATIO = 20.0
+GOAL_DENSE_RATIO = 10.0
+DENSE = (2000, 1001, 4096)      # segments, rings (4,000,000 triangles), resolution
 
 
 def load_average() -> str:
@@ -181,13 +189,68 @@ def bench_cycles(scene, obj, n):
     return seconds
 
 
+def dense_child(which, segments, rings, n):
+    """One side of the dense case, in this (child) process: prints
+    ``RESULT seconds maxrss_mb``."""
+    scene, obj, tris, _ = build(segments, rings)
+    if which == "ours":
+        install_extension.main(tempfile.mkdtemp(prefix="shading_lab_dist_"))
+        shade = importlib.import_module(f"{EXT}.addon.shade")
+        importlib.import_module(f"{EXT}.addon.texture")
+        recorder = StatsRecorder(importlib.import_module(f"{EXT}.lib_shading.bake"))
+        params = scene.shading_lab.to_params().with_overrides(
+            mode="PHONG", target="TEXTURE", resolution=n, margin=16, ks=0.5).validate()
+        result = shade.shade_object(bpy.context, obj, params)
+        s, b = result.seconds, recorder.last.seconds
+        print(f"ours PHONG {n}^2, {tris} triangles: read {s['read']:.3f} s, bake {s['shade']:.3f} s "
+              f"(setup {b['setup']:.3f}, shade {b['shade']:.3f}, margin {b['margin']:.3f}), "
+              f"write {s['write']:.3f} s, total {s['total']:.3f} s; "
+              f"{recorder.last.covered / s['total'] / 1e6:.2f} M texels/s (full path)")
+        seconds = s["total"]
+    else:
+        seconds = bench_cycles(scene, obj, n)
+    print(f"RESULT {seconds:.6f} {maxrss_mb():.1f}")
+
+
+def dense(args):
+    import subprocess
+
+    seg, rings, n = DENSE
+    out = {}
+    for which in ("ours", "cycles"):
+        proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--child", which], capture_output=True,
+                              text=True)
+        lines = [ln for ln in proc.stdout.splitlines() if ln.startswith(("ours", "cycles", "RESULT"))]
+        for ln in lines[:-1]:
+            print(ln)
+        if proc.returncode != 0 or not lines or not lines[-1].startswith("RESULT"):
+            raise SystemExit(f"the {which} child failed: {proc.stderr[-2000:]}")
+        seconds, rss = (float(v) for v in lines[-1].split()[1:])
+        out[which] = (seconds, rss)
+        print(f"  {which}: {seconds:.3f} s, peak RSS {rss:.0f} MB (its own process)")
+    ratio = out["cycles"][0] / out["ours"][0]
+    print(f"dense ratio cycles / ours at {n}^2, {2 * seg * (rings - 1)} triangles: {ratio:.1f}x "
+          f"(goal >= {GOAL_DENSE_RATIO:g}x: {'met' if ratio >= GOAL_DENSE_RATIO else 'NOT met'}); "
+          f"peak RSS ours {out['ours'][1]:.0f} MB, cycles {out['cycles'][1]:.0f} MB "
+          f"(goal: below Cycles': {'met' if out['ours'][1] < out['cycles'][1] else 'NOT met'})")
+    print(f"load average after: {load_average()}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="2048,4096")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--segments", type=int, default=317)
     ap.add_argument("--rings", type=int, default=160)
+    ap.add_argument("--dense", action="store_true", help="the 4M-triangle case at 4096^2 instead")
+    ap.add_argument("--child", choices=("ours", "cycles"), help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.child:
+        return dense_child(args.child, *DENSE)
+    if args.dense:
+        print(f"bench_texture_cycles --dense: Blender {bpy.app.version_string}, python {sys.version.split()[0]}, "
+              f"{os.cpu_count()} CPUs, load average {load_average()}")
+        return dense(args)
     sizes = [int(v) for v in args.sizes.split(",")]
     install_extension.main(tempfile.mkdtemp(prefix="shading_lab_dist_"))
     shade = importlib.import_module(f"{EXT}.addon.shade")

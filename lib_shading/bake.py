@@ -1,9 +1,11 @@
 """The texture target (spec 6): FLAT, GOURAUD or PHONG shading baked in UV space.
 
+One pipeline with the camera render (:mod:`lib_shading.surface`):
+
     mesh + UV map --raster.uv_to_pixel--> UV triangles in pixel space
-    --raster.Rasterizer--> covered texels, as runs along rows or columns
-    --barycentric interpolation along each run (raster.SampleRows)--> per-texel values
-    --lighting.shade_rows (PHONG)--> RGBA image --fill_margin--> RGBA image
+    --raster.Rasterizer, band by band--> covered texels, as runs along rows or columns
+    --interpolation along each run (raster.SampleRows)--> surface samples (texels)
+    --surface.Shader (one lighting stage)--> RGBA --scatter into the image, fill_margin--> RGBA image
 
 Conventions (spec 6)
 --------------------
@@ -25,9 +27,9 @@ Conventions (spec 6)
 
 Modes (spec 5)
 --------------
-- FLAT: each texel gets its face's colour (:func:`pipelines.shade_flat`).
-- GOURAUD: the corner colours of :func:`pipelines.shade_gouraud`,
-  interpolated with the texel's barycentrics.
+- FLAT: each texel gets its face's colour (one evaluation per face).
+- GOURAUD: the corner colours (one evaluation per corner), interpolated with
+  the texel's barycentrics.
 - PHONG: the world position and the world corner normal, interpolated with
   the texel's barycentrics; the normal is renormalised and the model
   (:func:`lighting.shade_rows`) is evaluated per texel. A texel whose
@@ -36,31 +38,33 @@ Modes (spec 5)
   three; a texel gets exactly what the bake in its face's method gives it.
 
 The barycentrics are those of :mod:`lib_shading.raster` (of the UV triangle
-snapped to 2**-16 texel). They are folded into one plane per triangle and
-channel (``value = sum_v bc_v corner_v`` is affine in the texel indices), and
-interpolation runs along each run the way the lecture's scanline does: the
-value at the run's first texel, then a constant step added per texel. Runs
-are cut into pieces of at most 16 texels and filled offset by offset, all
-pieces of a chunk at once (:class:`raster.SampleRows`), so the steps cost one
-NumPy call per offset and no gather per texel.
+snapped to 2**-16 texel). What a triangle's corners carry (PHONG: position
+and normal; GOURAUD: the corner weights) is folded into one plane per
+triangle and channel, and interpolation runs along each run the way the
+lecture's scanline does: the value at the run's first texel, then a constant
+step added per texel. Runs are cut into pieces of at most 16 texels and
+filled offset by offset, all pieces of a chunk at once
+(:class:`raster.SampleRows`), so the steps cost one NumPy call per offset
+and no gather per texel.
 
 Performance and memory
 ----------------------
 The image is cut into bands of rows (by the resolution alone, so the result
 does not depend on the number of threads) that are baked independently, in
-parallel by ``threads`` threads (NumPy releases the GIL in its loops). Within
-a band, triangles are taken tile by tile (memory locality) in chunks of about
-``chunk_samples`` candidate texels, large enough that the Python overhead
-stays small. The image and the coverage mask are anonymous memory maps
-from 4 MB up (:func:`_zeros`). Extra memory beyond the image (16 bytes per
-texel): 1 byte per texel for the coverage mask, an int32 owner map only for
-bands where UVs overlap, plus O(triangles) (about 0.6 kB each), O(chunk)
+parallel by ``threads`` threads (NumPy releases the GIL in its loops). Each
+band sets up the rasterizer and the interpolation planes for the triangles
+that reach it, on its own thread, so the per-triangle set-up (about 0.6 kB
+per triangle) is held for one band per thread, not for the whole mesh, and
+runs in parallel; every band snaps with the precision of the whole UV map.
+Within a band, triangles are taken tile by tile (memory locality) in chunks
+of about ``chunk_samples`` candidate texels, large enough that the Python
+overhead stays small. The image and the coverage mask are anonymous memory
+maps from 4 MB up (:func:`_zeros`). Extra memory beyond the image (16 bytes
+per texel): 1 byte per texel for the coverage mask, an int32 owner map only
+for bands where UVs overlap, the mesh's world geometry and UV triangles
+(about 0.2 kB per triangle), the set-up of the bands in flight, O(chunk)
 (about 30 MB per thread) and, in the margin fill, O(block of rows) per
-thread. Measured (``benchmarks/bench_raster.py``, tracemalloc, set-up
-included; the mapped coverage mask's 1 byte per texel is not seen and
-comes on top) at 2048^2 and 4096^2: 25.3 and 6.1 bytes per texel for the UV
-sphere, 24.5 and 6.0 for the torus in islands (26.3 and 6.3, 25.7 and 6.3
-before the interpolation went offset by offset).
+thread (``benchmarks/bench_raster.py`` measures it).
 """
 
 from __future__ import annotations
@@ -78,7 +82,7 @@ import numpy as np
 from . import pipelines, surface
 from .geometry import Mesh
 from .lighting import Material, ShadeOptions, ShadingError, Viewer, needs_viewer
-from .raster import Rasterizer, uv_to_pixel
+from .raster import Rasterizer, subpixel_bits, uv_to_pixel
 
 MODES = ("FLAT", "GOURAUD", "PHONG")
 #: ``mode`` of a bake whose method is chosen per face (``face_modes``).
@@ -205,12 +209,13 @@ def _check_inputs(mesh: Mesh, mode: str, material: Material, viewer, mixed: bool
 # Per-triangle corner tables
 
 
-def _corner_table(mesh: Mesh, code: int, world: pipelines.WorldGeometry, origin) -> np.ndarray | None:
-    """``(t, 3, ch) float64``: what each triangle's corners interpolate into
-    its surface samples (:mod:`lib_shading.surface`): PHONG the position
-    minus ``origin``, then the normal (``ch = 6``); GOURAUD the corner
-    weights, the identity (``ch = 3``); FLAT None."""
-    tc = mesh.tri_corners
+def _corner_table(mesh: Mesh, code: int, world: pipelines.WorldGeometry, origin, tris=None) -> np.ndarray | None:
+    """``(t, 3, ch) float64``: what the corners of the triangles ``tris``
+    (indices; all if None) interpolate into their surface samples
+    (:mod:`lib_shading.surface`): PHONG the position minus ``origin``, then
+    the normal (``ch = 6``); GOURAUD the corner weights, the identity
+    (``ch = 3``); FLAT None."""
+    tc = mesh.tri_corners if tris is None else np.take(mesh.tri_corners, tris, axis=0)
     if code == surface.FLAT:
         return None
     if code == surface.GOURAUD:
@@ -290,34 +295,23 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
 
     pixel_tris = uv_to_pixel(np.take(mesh.uv, mesh.tri_corners, axis=0), n, n)   # (t, 3, 2) float64
     codes = np.unique(tri_modes).tolist() if tri_modes is not None else [MODES.index(mode)]
-    # The rasterizer's set-up and the normals are independent: run the first
-    # in a thread while this one does the second.
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        pending = pool.submit(Rasterizer, pixel_tris, n, n, "tiles") if threads > 1 else None
-        # Corner normals for PHONG (GOURAUD's corner shading finds its own).
-        world = pipelines.world_geometry(mesh, normals_method if surface.PHONG in codes else None,
-                                         need_faces=surface.FLAT in codes)
-        geometry = surface.SurfaceGeometry.build([mesh], normals_method, world.origin, [world])
-        corners = {c: _corner_table(mesh, c, world, world.origin) for c in codes}
-        try:
-            rast = pending.result() if pending is not None else Rasterizer(pixel_tris, n, n, "tiles")
-        except ValueError as exc:
-            raise ShadingError(f"the UV map cannot be baked: {exc}") from exc
-    planes = {}
-    if any(c is not None for c in corners.values()):
-        reference = surface.reference_samples(rast)
-        local = surface.local_planes(rast.barycentric_planes(), reference)
-        planes = {c: surface.Planes.build(local, reference, corner) for c, corner in corners.items()
-                  if corner is not None}
+    try:
+        bits = subpixel_bits(pixel_tris, n, n)          # one precision for every band
+    except ValueError as exc:
+        raise ShadingError(f"the UV map cannot be baked: {exc}") from exc
+    # Corner normals for PHONG (GOURAUD's corner shading finds its own).
+    world = pipelines.world_geometry(mesh, normals_method if surface.PHONG in codes else None,
+                                     need_faces=surface.FLAT in codes)
+    geometry = surface.SurfaceGeometry.build([mesh], normals_method, world.origin, [world])
     lighting = surface.Lighting(material, list(lights), viewer, pipelines._with_origin(options, world.origin))
     shader = surface.Shader(geometry, lighting, tri_modes)
-    stats = BakeStats(resolution=n, mode=mode, triangles=mesh.n_triangles,
-                      subpixel_bits=rast.subpixel_bits, threads=threads)
+    stats = BakeStats(resolution=n, mode=mode, triangles=mesh.n_triangles, subpixel_bits=bits, threads=threads)
     t_setup = time.perf_counter()
 
     image = _zeros((n, n, 4), np.float32)
     covered = _zeros((n, n), bool)                                       # alpha == 1, set band by band
-    baker = _BandBaker(rast, mode, planes, shader, image, covered, max(int(chunk_samples), 1), tri_modes, keep)
+    baker = _BandBaker(mesh, pixel_tris, bits, codes, world, mode, shader, image, covered,
+                       max(int(chunk_samples), 1), tri_modes, keep)
     # Bands depend on the resolution only, so that the image does not depend
     # on the number of threads (column runs start at band edges).
     band_rows = min(n, max(MIN_BAND_ROWS, BAND_TEXELS // n))
@@ -436,16 +430,25 @@ def _run(tasks, fn, threads, report: _Progress, fraction_of):
 
 
 class _BandBaker:
-    """Bakes one band of rows: rasterizes it into surface samples, shades
-    them (:class:`surface.Shader`) and writes them into the image (the
-    texture's resolve, before the margin); where UV triangles overlap,
-    resolves the coverage and does the owned texels again."""
+    """Bakes one band of rows: sets up the rasterizer and the interpolation
+    planes for the triangles that reach the band (so the per-triangle set-up
+    is held per band, on the band's thread), rasterizes the band into
+    surface samples, shades them (:class:`surface.Shader`) and writes them
+    into the image (the texture's resolve, before the margin); where UV
+    triangles overlap, resolves the coverage and does the owned texels
+    again."""
 
-    def __init__(self, rast: Rasterizer, mode, planes, shader, image, covered, chunk_samples,
+    def __init__(self, mesh, pixel_tris, bits, codes, world, mode, shader, image, covered, chunk_samples,
                  tri_modes=None, keep=False):
-        self.rast = rast
+        self.mesh = mesh
+        self.pixel_tris = pixel_tris
+        with np.errstate(invalid="ignore"):
+            self.ymin = pixel_tris[:, :, 1].min(axis=1)
+            self.ymax = pixel_tris[:, :, 1].max(axis=1)
+        self.bits = bits
+        self.codes = codes
+        self.world = world
         self.code = None if tri_modes is not None else MODES.index(mode)
-        self.planes = planes      # {method code: surface.Planes} for GOURAUD and PHONG
         self.shader = shader
         self.tri_modes = tri_modes
         self.image = image
@@ -453,34 +456,57 @@ class _BandBaker:
         self.chunk = chunk_samples
         self.keep = keep
 
+    def _setup(self, rows):
+        """``(rast, sel, planes)`` for rows ``rows``: the triangles ``sel``
+        ``(m,) int64`` whose rows reach the band, their
+        :class:`raster.Rasterizer` (local triangle ``i`` is ``sel[i]``) and
+        ``{method code: surface.Planes}`` for GOURAUD and PHONG."""
+        r0, r1 = rows
+        n = self.image.shape[0]
+        sel = np.flatnonzero((self.ymax >= r0) & (self.ymin <= r1))
+        rast = Rasterizer(np.take(self.pixel_tris, sel, axis=0), n, n, "tiles", bits=self.bits)
+        planes = {}
+        smooth = [c for c in self.codes if c != surface.FLAT]
+        if smooth:
+            reference = surface.reference_samples(rast)
+            local = surface.local_planes(rast.barycentric_planes(), reference)
+            for c in smooth:
+                corner = _corner_table(self.mesh, c, self.world, self.world.origin, sel)
+                planes[c] = surface.Planes.build(local, reference, corner)
+        return rast, sel, planes
+
     def __call__(self, rows, cancelled: threading.Event):
         """Bake rows ``r0 <= j < r1``. Returns ``(samples, overlapping texels,
         (3,) covered texels per method, kept chunks)`` (the per-method count
         only with ``tri_modes``; the chunks only with ``keep``)."""
         r0, r1 = rows
+        setup = self._setup(rows)
         # One pass that shades every sample. Where UV triangles overlap, its
         # writes have no defined winner (tile order, duplicate indices);
         # overlaps show as fewer covered texels (alpha 1) than samples, and
         # send the band through a careful pass: the coverage resolved (later
         # triangle wins), then the owned texels shaded again.
-        samples, per_mode, kept = self._pass(rows, cancelled)
+        samples, per_mode, kept = self._pass(rows, cancelled, setup)
         if cancelled.is_set():
             return samples, 0, per_mode, kept
         overlap = 0
         covered = np.equal(self.image[r0:r1, :, 3], 1.0, out=self.covered[r0:r1])
         if int(np.count_nonzero(covered)) != samples:
-            owner = np.full((r1 - r0, self.rast.width), -1, dtype=np.int32)   # this band only
-            cov = self.rast.coverage(rows, owner=owner, max_samples=self.chunk)
+            rast = setup[0]
+            owner = np.full((r1 - r0, rast.width), -1, dtype=np.int32)   # this band only
+            cov = rast.coverage(rows, owner=owner, max_samples=self.chunk)
             overlap = cov.overlap
-            _, per_mode, kept = self._pass(rows, cancelled, owner)
+            _, per_mode, kept = self._pass(rows, cancelled, setup, owner)
         return samples, overlap, per_mode, kept
 
-    def _pass(self, rows, cancelled, owner=None):
+    def _pass(self, rows, cancelled, setup, owner=None):
         """Shade the samples of rows ``rows``; only those of the triangle in
-        ``owner ((r1 - r0, W) int32)`` if given. Returns the number of
-        samples, ``(3,)`` the texels written per method (with ``tri_modes``)
-        and the chunks of surface samples written (with ``keep``)."""
-        n = self.rast.width
+        ``owner ((r1 - r0, W) int32``, local triangles) if given. Returns the
+        number of samples, ``(3,)`` the texels written per method (with
+        ``tri_modes``) and the chunks of surface samples written (with
+        ``keep``)."""
+        rast, sel, planes = setup
+        n = rast.width
         base = rows[0] * n
         owner_flat = None if owner is None else owner.reshape(-1)
         # RGBA texels as 16-byte items: a 1-D scatter of those is several times
@@ -489,16 +515,17 @@ class _BandBaker:
         samples = 0
         per_mode = np.zeros(3, dtype=np.int64)
         kept = []
-        for sp in self.rast.spans(rows, self.chunk):
+        for sp in rast.spans(rows, self.chunk):
             if cancelled.is_set():
                 break
-            for code, part in self._parts(sp):
+            for code, part in self._parts(sp, sel):
                 sr = part.rows(n)
                 samples += sr.k
-                chunk = texture_samples(sr, code, self.planes.get(code))
+                chunk = texture_samples(sr, code, planes.get(code))           # local triangles
                 if owner_flat is not None:
                     keep = owner_flat[chunk.index - base] == chunk.tri
                     chunk = _select(chunk, keep)
+                chunk.tri = np.take(sel, chunk.tri)                           # global triangles
                 rgba = self.shader.shade(chunk)
                 texels[chunk.index] = rgba.reshape(-1).view(_TEXEL)
                 if self.tri_modes is not None:
@@ -507,12 +534,13 @@ class _BandBaker:
                     kept.append(chunk)
         return samples, per_mode, kept
 
-    def _parts(self, sp):
+    def _parts(self, sp, sel):
         """``(method code, Spans)``: the chunk as one part, or with
-        ``tri_modes`` one part per method (a run's triangle has one)."""
+        ``tri_modes`` one part per method (a run's triangle, ``sel[sp.tri]``,
+        has one)."""
         if self.tri_modes is None:
             return ((self.code, sp),)
-        run_mode = self.tri_modes[sp.tri]
+        run_mode = self.tri_modes[np.take(sel, sp.tri)]
         codes = np.unique(run_mode).tolist()
         if len(codes) == 1:
             return ((codes[0], sp),)

@@ -330,8 +330,11 @@ class Rasterizer:
       the barycentric planes (float64).
     """
 
-    def __init__(self, pixel_tris, width: int, height: int, order: str = "index"):
-        """``order``: ``"index"`` (default) processes the triangles in
+    def __init__(self, pixel_tris, width: int, height: int, order: str = "index", bits: int | None = None):
+        """``bits``: the snap precision to use instead of the one these
+        triangles need (:func:`subpixel_bits`), when at most that: a part
+        of a larger set of triangles rasterized with the set's precision
+        covers exactly what the whole set would. ``order``: ``"index"`` (default) processes the triangles in
         ascending index order, so chunks and :meth:`fragments` come in that
         order; ``"tiles"`` processes them in 32 x 32 pixel tiles, row by row
         (by the corner of their bounding box), which keeps the writes of a
@@ -347,6 +350,8 @@ class Rasterizer:
         tris = np.asarray(pixel_tris, dtype=np.float64).reshape(-1, 3, 2)
         self.n_triangles = len(tris)
         cand, s = _prepare(tris, width, height)
+        if bits is not None:
+            s = min(s, int(bits))
         self.subpixel_bits = s
         step = 1 << s
         half = 1 << (s - 1)

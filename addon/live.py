@@ -66,7 +66,7 @@ class _State:
     ignore = frozenset()   # ID names whose next update is our own write
     last_result = None     # the last live ShadeResult (for tests and the UI)
     last_kind = None       # "relight", "rebuild" or "full" (for tests and the benchmark)
-    over_budget = ()       # over budget or not, for the last BUDGET_WINDOW relights
+    recent = ()            # seconds of the last BUDGET_WINDOW relights
 
 
 state = _State()
@@ -119,7 +119,7 @@ def free() -> None:
     from . import relight
 
     relight.free()
-    state.over_budget = ()
+    state.recent = ()
 
 
 def on_setting_changed(context):
@@ -242,19 +242,21 @@ def _back_off(scene, settings, params, obj, kind: str, elapsed: float) -> None:
     if kind == "rebuild":
         return                              # the first shade after a rebuild may be slow
     seconds, lower = budget(params, scene)
-    state.over_budget = (state.over_budget + (elapsed > seconds,))[-BUDGET_WINDOW:]
-    if sum(state.over_budget) < OVER_BUDGET_OF:
+    state.recent = (state.recent + (elapsed,))[-BUDGET_WINDOW:]
+    over = [t for t in state.recent if t > seconds]
+    if len(over) < OVER_BUDGET_OF:
         return
-    what = "relighting" if kind == "relight" else "re-shading"
+    what = "relights" if kind == "relight" else "re-shades"
     why = ""
     if kind == "full":
         why = " (Auto chooses per face anew with every change and cannot relight: choose Flat, Gouraud or Phong)"
-    settings.live_update = False            # frees the kept buffers (on_setting_changed)
+    n, median = len(state.recent), sorted(state.recent)[len(state.recent) // 2]
+    settings.live_update = False            # (the update callback is ignored while a shade runs: free here)
     free()
     settings.last_error = (
-        f"Live update turned off: {what} '{obj.name}' ({params.target.replace('_', ' ').lower()}) took "
-        f"{elapsed:.2f} s, over the {seconds:.2f} s budget{why}. To stay live, {lower}; "
-        "then turn Live Update on again."
+        f"Live update turned off: {len(over)} of the last {n} {what} of '{obj.name}' "
+        f"({params.target.replace('_', ' ').lower()}) took longer than the {seconds:.2f} s budget "
+        f"(median {median:.2f} s){why}. To stay live, {lower}; then turn Live Update on again."
     )
 
 

@@ -14,9 +14,10 @@ method, the supersampling and, for a render, the camera (it decides which
 samples are seen). The caller keys the buffer on those.
 
 A relight shades with the same stage as the bake and the render
-(:class:`surface.Shader`) on the same samples, so it gives their bits:
-FLAT and GOURAUD evaluate the faces or corners once and gather or
-interpolate, PHONG evaluates every sample.
+(:class:`surface.Shader`) on the same samples, so it gives their result
+(within :data:`tolerances.RELIGHT_TOL`: the kernel's BLAS product may round
+a row by its place in a block): FLAT and GOURAUD evaluate the faces or
+corners once and gather or interpolate, PHONG evaluates every sample.
 
 The texture's resolve, kept too (:class:`LiveTexture`):
 

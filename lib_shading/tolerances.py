@@ -19,10 +19,18 @@ MIN_NORMAL_LENGTH = 1e-20
 #: roughly ``CHUNK_POINTS * 40 * 4`` bytes of float32 temporaries.
 CHUNK_POINTS = 1 << 18
 
+#: A relit value against the same shade from scratch. Both run the same
+#: lighting stage on the same samples, but the kernel's colour product goes
+#: through BLAS in blocks that may start at other samples, and BLAS may round
+#: a row differently by its place in a block on another x86 machine: at
+#: most this, relative and absolute, for values of order 1.
+RELIGHT_TOL = 1e-6
+
 __all__ = [
     "DEGENERATE_AREA_REL",
     "MIN_DISTANCE",
     "ZERO_NORMAL_REL",
     "MIN_NORMAL_LENGTH",
     "CHUNK_POINTS",
+    "RELIGHT_TOL",
 ]

@@ -12,6 +12,11 @@ from lib_shading.render import RenderSettings, SceneObject, render
 from lib_shading.tests.test_bake import LIGHTS, MATERIAL, VIEWER, two_faces, uv_sphere
 from lib_shading.tests.test_camera import look
 from lib_shading.camera import Camera
+from lib_shading.tolerances import RELIGHT_TOL
+
+
+def assert_same(relit, fresh):
+    np.testing.assert_allclose(relit, fresh, rtol=RELIGHT_TOL, atol=RELIGHT_TOL)
 
 OTHER_MATERIAL = Material(ka=0.3, kd=0.4, ks=0.8, shininess=7.0, base_color=(0.2, 0.7, 0.4),
                           specular_color=(0.5, 0.5, 1.0), ambient_color=(0.2, 0.2, 0.2), specular_model="BLINN")
@@ -47,9 +52,9 @@ def test_a_texture_relight_equals_a_bake_from_scratch(mode, change):
     assert not np.allclose(fresh, before)                                # the change shows
     relit = relight.relight_texture(live, new["material"], new["lights"], new["viewer"], new["options"])
     assert relit is first.image                                          # the kept image, rewritten
-    np.testing.assert_array_equal(relit, fresh)                          # the same stage on the same samples
+    assert_same(relit, fresh)                                            # the same stage on the same samples
     back = relight.relight_texture(live, MATERIAL, LIGHTS, VIEWER)
-    np.testing.assert_array_equal(back, before)
+    assert_same(back, before)
 
 
 def test_overlapping_uvs_keep_the_winning_triangle():
@@ -61,7 +66,7 @@ def test_overlapping_uvs_keep_the_winning_triangle():
     live = relight.LiveTexture.from_bake(first, margin=1)
     assert first.stats.overlapping == 6 and live.n_samples == first.stats.covered == 24
     relit = relight.relight_texture(live, OTHER_MATERIAL, OTHER_LIGHTS, VIEWER)
-    np.testing.assert_array_equal(relit, baked(mesh, "FLAT", OTHER_MATERIAL, OTHER_LIGHTS, n=12, margin=1).image)
+    assert_same(relit, baked(mesh, "FLAT", OTHER_MATERIAL, OTHER_LIGHTS, n=12, margin=1).image)
 
 
 def test_memory_is_counted_and_inputs_are_checked():
@@ -86,4 +91,4 @@ def test_a_render_relight_on_threads_equals_a_render_from_scratch(mode):
         fresh = render([SceneObject(mesh)], cam, material, lights, settings=settings).rgba
         relit = relight.relight_render(first.surface, material, lights, viewer=cam.viewer(), threads=2)
         assert np.abs(relit - first.rgba).max() > 0.01
-        np.testing.assert_array_equal(relit, fresh)
+        assert_same(relit, fresh)

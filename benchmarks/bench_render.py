@@ -131,6 +131,36 @@ def lib_rates(obj, width, height, repeat):
             b.stats.covered / float(np.median(b_times)), float(np.median(b_times)), peak, res.samples)
 
 
+def coarse_auto(width, height, repeat):
+    """bpy-free: Auto (``auto.choose`` + the MIXED render) against PHONG on a
+    coarse sphere (32 x 16 segments), where most faces need no Phong.
+    Returns ``(auto seconds, phong seconds, counts)``, medians, in turns."""
+    import bench_raster
+    from lib_shading import auto, render
+    from lib_shading.camera import Camera
+    from lib_shading.lighting import Light, Material
+
+    mesh = bench_raster.uv_sphere(32, 16)
+    cam_obj = bpy.context.scene.camera
+    cam = Camera(matrix_world=np.array(cam_obj.matrix_world), width=width, height=height)
+    lights = [Light("POINT", position=tuple(o.location)) for o in bpy.context.scene.objects if o.type == "LIGHT"]
+    mat = Material(shininess=8.0)
+    t_auto, t_phong = [], []
+    for r in range(repeat + 1):
+        t0 = time.perf_counter()
+        choice = auto.choose(mesh, mat, lights, cam.viewer(), 0.02, texels=auto.expected_pixels(mesh, cam),
+                             target="RENDER")
+        render.render([render.SceneObject(mesh, "coarse", face_modes=choice.face_method, world=choice.world)],
+                      cam, mat, lights, settings=render.RenderSettings("MIXED"))
+        t1 = time.perf_counter()
+        render.render([render.SceneObject(mesh, "coarse")], cam, mat, lights)
+        t2 = time.perf_counter()
+        if r:                                                       # the first round warms up
+            t_auto.append(t1 - t0)
+            t_phong.append(t2 - t1)
+    return float(np.median(t_auto)), float(np.median(t_phong)), choice.report.counts
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--size", default="1920x1080")
@@ -174,6 +204,9 @@ def main():
     print(f"  lib render PHONG s=1: {r_s:.3f} s, {samples} samples, {r_rate / 1e6:.2f} M samples/s; "
           f"peak extra memory {peak / 1e6:.0f} MB ({peak / (w * h):.1f} B/pixel)")
     print(f"  lib bake PHONG 2048^2 (margin 0): {b_s:.3f} s, {b_rate / 1e6:.2f} M texels/s")
+    a_s, p_s, counts = coarse_auto(w, h, args.repeat)
+    print(f"  lib coarse sphere (32 x 16, {counts}): Auto {a_s:.3f} s (choose + MIXED render), PHONG {p_s:.3f} s, "
+          f"ratio {a_s / p_s:.2f}")
     ratios = {
         "cycles_over_ours": engine_s["cycles"] / secs["PHONG s=1"]["total"],
         "ss4_over_ss1": secs["PHONG s=4"]["total"] / secs["PHONG s=1"]["total"],

@@ -276,8 +276,8 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     - ``keep``: also return the surface samples (``result.surface``, a
       :class:`surface.SurfaceBuffer`), so that the texture can be relit
       (``result.surface.relight(material, lights, viewer, options)`` gives a
-      new image) without rasterizing again. They take about 36 bytes per
-      covered texel (PHONG).
+      new image) without rasterizing again. They take 40 bytes per covered
+      texel for PHONG, 28 for GOURAUD, 16 for FLAT.
 
     Returns a :class:`BakeResult` ``(image, stats)``. Raises
     :class:`ShadingError` for a bad resolution, margin or mode, a mesh with no

@@ -24,18 +24,21 @@ def analyse(context, obj, tolerance: float) -> dict:
     depsgraph = context.evaluated_depsgraph_get()
     with blender_io.EvaluatedMesh(obj, depsgraph) as (mesh, _me):
         # The texel or pixel estimate that Shade in Auto mode uses for this target.
+        faces = None
         if params.target == "TEXTURE":
             texels = auto.expected_texels(mesh, params.resolution)
         elif params.target == "RENDER":
             from .render import camera_from_scene
 
-            texels = auto.expected_pixels(mesh, camera_from_scene(scene, depsgraph))
+            camera = camera_from_scene(scene, depsgraph)
+            texels = auto.expected_pixels(mesh, camera)
+            faces = auto.facing_faces(mesh, camera)
         else:
             texels = None
         lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
         viewer = blender_io.scene_viewer(scene, depsgraph)
         choice = auto.choose(mesh, params.material(), lights, viewer, tolerance, params.normals, params.options(),
-                             texels=texels, target="RENDER" if params.target == "RENDER" else "TEXTURE")
+                             texels=texels, target="RENDER" if params.target == "RENDER" else "TEXTURE", faces=faces)
     report = choice.report.to_dict()
     report["object"] = obj.name
     report["target"] = params.target

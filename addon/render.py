@@ -160,7 +160,8 @@ def choose_face_methods(scene_objects, camera, params, lights):
     reports = []
     for so in scene_objects:
         choice = auto.choose(so.mesh, params.material(), lights, camera.viewer(), params.tolerance, params.normals,
-                             params.options(), texels=auto.expected_pixels(so.mesh, camera), target="RENDER")
+                             params.options(), texels=auto.expected_pixels(so.mesh, camera), target="RENDER",
+                             faces=auto.facing_faces(so.mesh, camera))
         so.face_modes = choice.face_method
         so.world = choice.world              # the render reuses Auto's world geometry (None: Phong everywhere)
         reports.append((so.name, choice.report))

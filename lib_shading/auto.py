@@ -187,11 +187,14 @@ def _max3(a: np.ndarray) -> np.ndarray:
 
 def choose(mesh: Mesh, material: Material, lights, viewer: Viewer | None, tolerance: float = DEFAULT_TOLERANCE,
            normals_method: str = "BLENDER", options: ShadeOptions | None = None,
-           texels: int | None = None, target: str = "TEXTURE") -> AutoChoice:
+           texels: int | None = None, target: str = "TEXTURE", faces=None) -> AutoChoice:
     """Pick a method per face (see the module docstring). ``texels``: the number
     of texels or pixels the result will have (None for vertex colours, where
     PHONG is not possible and the choice is FLAT or GOURAUD); ``target``:
-    ``TEXTURE`` or ``RENDER``, whose cost sets the gate."""
+    ``TEXTURE`` or ``RENDER``, whose cost sets the gate; ``faces`` ``(f,)
+    bool`` or None: estimate only these faces (a render: those that face the
+    camera, :func:`facing_faces`), the others take PHONG, which is exact, at
+    no estimate (the gate then counts texels per estimated triangle)."""
     import time
 
     t0 = time.perf_counter()
@@ -199,17 +202,21 @@ def choose(mesh: Mesh, material: Material, lights, viewer: Viewer | None, tolera
     if not (math.isfinite(tolerance) and tolerance > 0):
         raise ValueError(f"the tolerance must be a positive number, got {tolerance!r}")
     material.validate()
-    n_faces, n_tris = mesh.n_faces, mesh.n_triangles
+    n_faces = mesh.n_faces
     half_width = highlight_half_width(material)
-    tc = mesh.tri_corners
+    tc, tri_faces = mesh.tri_corners, mesh.tri_faces
+    if faces is not None:
+        pick = np.flatnonzero(np.asarray(faces, dtype=bool)[tri_faces])
+        tc, tri_faces = tc[pick], tri_faces[pick]
+    n_tris = len(tc)
     gate = min_texels_per_triangle(target)
-    if texels is not None and n_tris and texels / n_tris < gate:
+    if texels is not None and ((faces is not None and not n_tris) or (n_tris and texels / n_tris < gate)):
         method = np.full(n_faces, PHONG, dtype=np.int8)
         inf = np.full(n_faces, np.inf)
         report = AutoReport(
             tolerance, n_faces, {"FLAT": 0, "GOURAUD": 0, "PHONG": n_faces},
             highlight_half_width_deg=math.degrees(half_width), object_method="PHONG",
-            reason=(f"the triangles cover {texels / n_tris:.1f} texels each on average, fewer than "
+            reason=(f"the triangles cover {texels / max(n_tris, 1):.1f} texels each on average, fewer than "
                     f"{gate:g}: estimating per face would cost more than Auto could save, so Phong everywhere"),
             reasons={"PHONG": "estimation would cost more than Auto could save"})
         report.seconds = time.perf_counter() - t0
@@ -246,18 +253,21 @@ def choose(mesh: Mesh, material: Material, lights, viewer: Viewer | None, tolera
     if peak_ok is not None:
         use[len(samples):] = peak_ok.T
     g_err = np.where(use, _max_rows(np.abs(phong - gour)), 0.0).max(axis=0)
-    tri_flat = face_colors[mesh.tri_faces].astype(np.float64).T[:, None, :]  # (3, 1, t)
+    tri_flat = face_colors[tri_faces].astype(np.float64).T[:, None, :]  # (3, 1, t)
     f_err = np.where(use, _max_rows(np.abs(phong - tri_flat)), 0.0).max(axis=0)
     corner_dev = _max3(_max3(np.abs(corner_colors[tc].astype(np.float64) - tri_flat[:, 0].T[:, None, :])))
     f_err = np.maximum(f_err, corner_dev)
 
     flat_error = np.zeros(n_faces)
     gouraud_error = np.zeros(n_faces)
-    np.maximum.at(flat_error, mesh.tri_faces, SAFETY * f_err)
-    np.maximum.at(gouraud_error, mesh.tri_faces, SAFETY * g_err)
+    if faces is not None:                 # faces not estimated: PHONG
+        flat_error[~np.asarray(faces, dtype=bool)] = np.inf
+        gouraud_error[~np.asarray(faces, dtype=bool)] = np.inf
+    np.maximum.at(flat_error, tri_faces, SAFETY * f_err)
+    np.maximum.at(gouraud_error, tri_faces, SAFETY * g_err)
     face_peak = np.zeros(n_faces, dtype=bool)
     if peak_ok is not None:
-        np.logical_or.at(face_peak, mesh.tri_faces, peak_ok.any(axis=1))
+        np.logical_or.at(face_peak, tri_faces, peak_ok.any(axis=1))
 
     method = np.full(n_faces, PHONG, dtype=np.int8)
     method[gouraud_error <= tolerance] = GOURAUD
@@ -357,6 +367,29 @@ def _report(tol, method, f_err, g_err, face_peak, spread, mesh, half_width, texe
                         median_normal_spread_deg=median_spread, peak_faces=int(face_peak.sum()),
                         object_method=object_method, reason=reason, reasons=reasons)
     return report
+
+
+def facing_faces(mesh: Mesh, camera) -> np.ndarray:
+    """``(f,) bool``: the faces of which some triangle faces ``camera`` (a
+    :class:`lib_shading.camera.Camera`) and lies wholly in front of it, the
+    ones a render shows from the front. Auto estimates only these for a
+    render; a face seen from behind is shaded with its normals flipped,
+    which the estimate (made with the front normals) does not model, so it
+    takes Phong."""
+    if not mesh.n_triangles:
+        return np.zeros(mesh.n_faces, dtype=bool)
+    screen = camera.project(mesh.world_positions())                      # (v, 3): px, py, depth
+    tri = screen[mesh.corner_verts[mesh.tri_corners]]                     # (t, 3, 3)
+    det = np.linalg.det(mesh.matrix_world[:3, :3])
+    with np.errstate(invalid="ignore", over="ignore"):
+        e1, e2 = tri[:, 1, :2] - tri[:, 0, :2], tri[:, 2, :2] - tri[:, 0, :2]
+        signed = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]              # > 0: counter-clockwise on screen
+        if np.isfinite(det) and det < 0:
+            signed = -signed
+        ok = (signed > 0) & np.all(tri[:, :, 2] >= camera.clip_start, axis=1)
+    out = np.zeros(mesh.n_faces, dtype=bool)
+    out[mesh.tri_faces[ok]] = True
+    return out
 
 
 def expected_texels(mesh: Mesh, resolution: int) -> int:

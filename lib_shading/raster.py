@@ -1,6 +1,8 @@
 """Exact, vectorised triangle rasterization in pixel space.
 
-Used by the texture target (UV space) and meant for a camera-view renderer.
+The one rasterizer of Shading Lab: the texture target runs it in UV space,
+the camera render in screen space (after clipping to a guard band, so that
+coordinates stay far below the fixed point's limit).
 
 Coordinates ("pixel space")
 ---------------------------

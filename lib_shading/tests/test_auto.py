@@ -134,3 +134,24 @@ def test_expected_pixels_of_a_closed_cube_counts_one_side():
     ortho = Camera(kind="ORTHO", width=200, height=200, ortho_scale=6.0, sensor_fit="HORIZONTAL")
     cube = make_cube(half=0.75, center=(0.0, 0.0, -5.0))       # seen face-on: one 1.5 x 1.5 face
     assert auto.expected_pixels(cube, ortho) == round((1.5 * 200 / 6.0) ** 2)
+
+
+def test_facing_faces_are_those_seen_from_the_front_and_only_they_are_estimated():
+    from lib_shading.camera import Camera
+
+    persp = Camera(width=200, height=200, lens=50.0, sensor_width=36.0, sensor_fit="HORIZONTAL")
+    assert auto.facing_faces(_square(0.5, 4.0, True), persp).tolist() == [True]
+    assert auto.facing_faces(_square(0.5, 4.0, False), persp).tolist() == [False]      # its back
+    assert auto.facing_faces(_square(0.5, -4.0, True), persp).tolist() == [False]      # behind the camera
+    # A closed sphere seen from outside: under half its faces face the camera;
+    # the others take Phong without an estimate, the estimated ones as before.
+    sc = analytic.make_scene("sphere", 24)
+    cam = Camera(matrix_world=np.array([[1, 0, 0, 0], [0, 0, -1, -5.0], [0, 1, 0, 0], [0, 0, 0, 1.0]]),
+                 width=256, height=256)
+    front = auto.facing_faces(sc.mesh, cam)
+    assert 0.25 < front.mean() < 0.5                  # from 5 radii away a cap of 0.4 of the area faces it
+    tex = 10 ** 6
+    every = auto.choose(sc.mesh, sc.material, sc.lights, cam.viewer(), 0.02, texels=tex, target="RENDER")
+    some = auto.choose(sc.mesh, sc.material, sc.lights, cam.viewer(), 0.02, texels=tex, target="RENDER", faces=front)
+    assert (some.face_method[~front] == auto.PHONG).all()
+    np.testing.assert_array_equal(some.face_method[front], every.face_method[front])

@@ -89,7 +89,11 @@ def render_arrays_steps(context, params, progress=None):
     lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
     t1 = time.perf_counter()
     job = params.job()
-    done = yield Heavy(lambda: jobs.render(scene_objects, camera, lights, job, progress))
+    # Live relighting (addon.relight) asks for the render's surface samples: it gets the RenderResult.
+    keep = params.extra.get("keep") if params.mode != "AUTO" else None
+    done = yield Heavy(lambda: jobs.render(scene_objects, camera, lights, job, progress, keep=keep is not None))
+    if keep is not None:
+        keep(done.rendered)
     return done.rendered, camera, scene_objects, lights, t1 - t0, done.auto
 
 

@@ -32,8 +32,10 @@ def bake_texture_steps(context, obj, params, result, progress=None):
         lights, viewer = blender_io.scene_inputs(scene, depsgraph, params, mesh, result)
     t1 = time.perf_counter()
     job = params.job()
+    # Live relighting (addon.relight) asks for the bake's surface samples: it gets the BakeResult.
+    keep = params.extra.get("keep")
     try:
-        done = yield Heavy(lambda: jobs.bake(mesh, lights, viewer, job, progress))
+        done = yield Heavy(lambda: jobs.bake(mesh, lights, viewer, job, progress, keep=keep is not None))
     except bake.Cancelled:
         raise ShadingError("the bake was cancelled; nothing was changed") from None
     except ShadingError as exc:
@@ -46,6 +48,8 @@ def bake_texture_steps(context, obj, params, result, progress=None):
     result.auto = done.auto
     result.warnings.extend(done.warnings)
     img = store_image(name, done.values, params.overwrite)
+    if keep is not None:
+        keep(done.baked)
     # bpy.context, not the context the steps began with: they may resume in a later modal call.
     show_in_image_editor(bpy.context, img)
     t3 = time.perf_counter()

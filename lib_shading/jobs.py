@@ -58,8 +58,9 @@ class JobResult:
     - ``warnings``: messages for the user.
     - ``auto``: Auto only (else None): ``auto.AutoReport.to_dict()`` with the
       ``target`` and a one-line ``summary`` (:func:`auto_summary`).
-    - ``stats``: the bake's ``bake.BakeStats``; ``rendered``: the render's
-      ``render.RenderResult`` (else None).
+    - ``stats``: the bake's ``bake.BakeStats``; ``baked``: the bake's
+      ``bake.BakeResult`` (with its kept surface samples when asked);
+      ``rendered``: the render's ``render.RenderResult`` (else None).
     """
 
     values: np.ndarray
@@ -67,6 +68,7 @@ class JobResult:
     warnings: list = field(default_factory=list)
     auto: dict | None = None
     stats: bake_mod.BakeStats | None = None
+    baked: bake_mod.BakeResult | None = None
     rendered: render_mod.RenderResult | None = None
 
 
@@ -88,9 +90,10 @@ def shade_corners(mesh, lights, viewer: Viewer | None, job: Job) -> JobResult:
     return JobResult(rgb, None, warnings, auto_dict(rep, "VERTEX_COLORS"))
 
 
-def bake(mesh, lights, viewer: Viewer | None, job: Job, progress=None) -> JobResult:
+def bake(mesh, lights, viewer: Viewer | None, job: Job, progress=None, keep: bool = False) -> JobResult:
     """The texture of ``mesh`` (with its UV map) in UV space. ``progress``:
-    as for ``bake.bake_texture`` (which raises ``bake.Cancelled``)."""
+    as for ``bake.bake_texture`` (which raises ``bake.Cancelled``); ``keep``:
+    the result keeps its surface samples for relighting (``baked.kept``)."""
     choice = None
     if job.mode == AUTO and mesh.uv is not None:
         # Per face the cheapest method within the tolerance, then one bake
@@ -101,7 +104,8 @@ def bake(mesh, lights, viewer: Viewer | None, job: Job, progress=None) -> JobRes
     mode = bake_mod.MIXED if choice is not None else "FLAT" if job.mode == AUTO else job.mode
     baked = bake_mod.bake_texture(mesh, mode, job.material, lights, viewer, normals_method=job.normals,
                                   options=job.options, resolution=job.resolution, margin=job.margin,
-                                  progress=progress, face_modes=None if choice is None else choice.face_method)
+                                  progress=progress, face_modes=None if choice is None else choice.face_method,
+                                  keep=keep)
     stats = baked.stats
     warnings = list(stats.warnings)
     if stats.covered == 0:
@@ -110,30 +114,35 @@ def bake(mesh, lights, viewer: Viewer | None, job: Job, progress=None) -> JobRes
     if choice is not None:
         choice.report.texels = dict(stats.mode_texels)
         report = auto_dict(choice.report, "TEXTURE")
-    return JobResult(baked.image, None, warnings, report, stats=stats)
+    return JobResult(baked.image, None, warnings, report, stats=stats, baked=baked)
 
 
-def render(objects, camera, lights, job: Job, progress=None) -> JobResult:
+def render(objects, camera, lights, job: Job, progress=None, keep: bool = False) -> JobResult:
     """The camera view of ``objects`` (``render.SceneObject``, whose
-    ``face_modes`` Auto sets) seen by ``camera`` (``camera.Camera``)."""
+    ``face_modes`` Auto sets) seen by ``camera`` (``camera.Camera``).
+    ``keep``: the result keeps its surface samples for relighting."""
     mode, report = job.mode, None
     if mode == AUTO:
         report = auto_dict(choose_face_methods(objects, camera, lights, job), "RENDER")
         mode = render_mod.MIXED
     settings = render_mod.RenderSettings(mode, job.normals, job.interpolation, job.supersample)
-    res = render_mod.render(objects, camera, job.material, lights, job.options, settings, progress)
+    res = render_mod.render(objects, camera, job.material, lights, job.options, settings, progress, keep=keep)
     return JobResult(res.rgba, None, list(res.warnings), report, rendered=res)
 
 
 def choose_face_methods(objects, camera, lights, job: Job) -> auto.AutoReport:
     """Auto for a render: per object, the cheapest method per face within the
-    tolerance (``auto.choose`` with the object's expected pixel count),
-    stored as its ``face_modes``; returns one report for all objects."""
+    tolerance (``auto.choose`` with the object's expected pixel count, over
+    the faces that face the camera), stored as its ``face_modes``, with the
+    world geometry Auto built for the render to reuse; returns one report
+    for all objects."""
     reports = []
     for so in objects:
         choice = auto.choose(so.mesh, job.material, lights, camera.viewer(), job.tolerance, job.normals,
-                             job.options, texels=auto.expected_pixels(so.mesh, camera))
+                             job.options, texels=auto.expected_pixels(so.mesh, camera), target="RENDER",
+                             faces=auto.facing_faces(so.mesh, camera))
         so.face_modes = choice.face_method
+        so.world = choice.world              # None: Phong everywhere, the render builds its own
         reports.append((so.name, choice.report))
     if len(reports) == 1:
         return reports[0][1]

@@ -28,7 +28,8 @@ CHUNK_POINTS = 1 << 18
 #: orders differs by at most 2 (m - 1) u of its value (u = 2**-24); 2e-6
 #: covers m = 17 (ambient, then diffuse and specular for 8 lights). The
 #: result is therefore equal under chunking and threads to this tolerance,
-#: not bit for bit.
+#: not bit for bit; so is a relight against a shade from scratch (the same
+#: stage on the same samples, in blocks that may start elsewhere).
 REORDERED_SUM_RTOL = 2e-6
 
 __all__ = [

@@ -1,0 +1,236 @@
+"""Live relighting: keep what a shade built, and re-run only the lighting
+when nothing it was built from has changed.
+
+After a live shade in FLAT, GOURAUD or PHONG (not Auto, whose per-face
+choice depends on the lights) one :class:`Kept` record holds:
+
+- the key: everything the kept data depends on (:func:`rebuild_key`): the
+  evaluated mesh of the object, or for a render of every visible mesh
+  (positions, Blender's normals, topology, the UV map for a texture, the
+  object's transform; so modifiers and edits show through the evaluated
+  mesh), the target, its size and name, the mode, the normals method, and
+  for a render the camera, the supersampling, the interpolation and each
+  object's backface culling. The mesh arrays are kept and compared whole (a
+  digest of them cost more than reading them);
+- the data: for vertex colours the points where the model is evaluated
+  (:class:`lib_shading.pipelines.ShadingPoints`: faces for FLAT, vertices
+  or corners for GOURAUD); for a texture the bake's surface buffer with the
+  image and the margin map (:class:`lib_shading.relight.LiveTexture`); for
+  a render its surface buffer (:class:`lib_shading.surface.SurfaceBuffer`).
+
+A later live shade reads the evaluated meshes again (a bulk
+``foreach_get``, a few milliseconds for 50k triangles) and compares keys:
+
+- the same key: a **relight**. The lights and the viewer are read again, the
+  lighting stage runs over the kept samples (PHONG per sample, GOURAUD at the
+  corners then interpolated, FLAT per face), the target's resolve runs (the
+  texture's margin, the render's box filter), and the result is written in
+  bulk (``foreach_set``). The image is not packed (only a save packs it,
+  :mod:`addon.packing`). Everything the lighting model takes is a relight:
+  Ka, Kd, Ks, the shininess, the colours, the specular model, attenuation,
+  units, a light's intensity, colour, position or direction, and, for a
+  texture, the camera (only V changes).
+- another key: a **rebuild**, the full shade, which is kept in turn.
+
+The record is freed (:func:`free`) when live update turns off, when another
+object becomes active, on file load and on undo or redo (``addon.live``'s
+handlers); a stale result never shows, because every live shade checks the
+key first.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, fields
+from types import SimpleNamespace
+
+import numpy as np
+
+import bpy
+
+from ..lib_shading import pipelines
+from ..lib_shading import relight as lib_relight
+from . import blender_io, shade
+
+#: Shade modes whose live shades can be kept and relit.
+RELIT_MODES = ("FLAT", "GOURAUD", "PHONG")
+#: Targets whose live shades can be kept and relit.
+RELIT_TARGETS = ("VERTEX_COLORS", "TEXTURE", "RENDER")
+#: The arrays of an evaluated mesh that kept data depends on (and, for a texture, "uv").
+MESH_ARRAYS = ("positions", "corner_verts", "face_starts", "vertex_normals", "corner_normals", "matrix_world")
+
+
+@dataclass
+class Kept:
+    """What a live shade built, for the relights that follow."""
+
+    key: tuple                # (settings, {name: array}), see rebuild_key
+    object: str
+    target: str
+    output: str               # the image name, or the name of the mesh holding the attribute
+    vertices: int
+    triangles: int
+    data: object              # ShadingPoints, LiveTexture or SurfaceBuffer (vertex colours, texture, render)
+    settings: dict = None     # the target's own part of ShadeResult.settings (the render's objects and size)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held: the kept data, and the mesh arrays of the key."""
+        data = self.data.nbytes if self.target == "VERTEX_COLORS" else lib_relight.nbytes(self.data)
+        return int(data + sum(a.nbytes for a in self.key[1].values()))
+
+    def matches(self, key) -> bool:
+        settings, arrays = key
+        mine = self.key[1]
+        return (settings == self.key[0] and arrays.keys() == mine.keys()
+                and all(arrays[k].shape == mine[k].shape and np.array_equal(arrays[k], mine[k]) for k in arrays))
+
+
+class _State:
+    kept: Kept | None = None
+
+
+state = _State()
+
+
+def free() -> None:
+    """Drop the kept record (its memory goes with it)."""
+    state.kept = None
+
+
+def kept_bytes() -> int:
+    """Bytes held for relighting (0 when nothing is kept)."""
+    return state.kept.nbytes if state.kept is not None else 0
+
+
+def kept_object() -> str | None:
+    return state.kept.object if state.kept is not None else None
+
+
+def relightable(params) -> bool:
+    return params.target in RELIT_TARGETS and params.mode in RELIT_MODES
+
+
+def read_mesh(obj, depsgraph, params):
+    """The evaluated mesh of ``obj`` as a :class:`Mesh` (faces read, no
+    triangulation; the UV map for a texture: its absence is an error)."""
+    with blender_io.EvaluatedMesh(obj, depsgraph, need_uv=params.target == "TEXTURE",
+                                  need_triangles=False) as (mesh, _me):
+        return mesh
+
+
+def _mesh_arrays(mesh, uv: bool, prefix: str = "") -> dict:
+    names = MESH_ARRAYS + (("uv",) if uv else ())
+    return {prefix + name: np.asarray(getattr(mesh, name)) for name in names if getattr(mesh, name) is not None}
+
+
+def rebuild_key(context, obj, params) -> tuple:
+    """What kept data depends on, read now: ``((settings), {name: array})``,
+    the settings that decide what is sampled and where it is written, and
+    the arrays of the evaluated mesh of ``obj`` (for a render, of every
+    visible mesh and the camera's numbers). Also returns the mesh of ``obj``
+    as read (vertex colours shade it)."""
+    depsgraph = context.evaluated_depsgraph_get()
+    settings = (obj.name, params.target, params.mode, params.normals)
+    if params.target == "VERTEX_COLORS":
+        mesh = read_mesh(obj, depsgraph, params)
+        return (settings + (params.attribute_name,), _mesh_arrays(mesh, uv=False)), mesh
+    if params.target == "TEXTURE":
+        mesh = read_mesh(obj, depsgraph, params)
+        return (settings + (params.resolution, params.margin, params.image_name),
+                _mesh_arrays(mesh, uv=True)), mesh
+    from .render import _cull, camera_from_scene, visible_meshes
+
+    camera = camera_from_scene(context.scene, depsgraph)
+    arrays = {f"camera.{f.name}": np.asarray(getattr(camera, f.name)) for f in fields(camera)}
+    objects = []
+    for o in visible_meshes(context.scene, context.view_layer):
+        arrays.update(_mesh_arrays(read_mesh(o, depsgraph, params), uv=False, prefix=f"{o.name}."))
+        objects.append((o.name, _cull(o)))
+    settings += (params.supersample, params.interpolation, params.image_name, tuple(objects))
+    return (settings, arrays), None
+
+
+def live_shade(context, obj, params):
+    """One live shade of ``obj``: a relight if the kept record's key still
+    holds, else a rebuild (kept in turn when the target and mode allow).
+    Returns ``(ShadeResult, "relight" | "rebuild" | "full")`` ("full": a
+    shade that cannot be kept, as Auto's)."""
+    if not relightable(params):
+        free()
+        return shade.shade_object(context, obj, params), "full"
+    shade.check_can_shade(obj, context.scene, params)
+    t0 = time.perf_counter()
+    key, mesh = rebuild_key(context, obj, params)
+    kept = state.kept
+    if kept is not None and kept.matches(key) and _output_intact(kept, params):
+        return _relight(context, obj, params, kept, t0), "relight"
+    free()  # before the rebuild, so that the old buffers are gone while the new ones are made
+    sink = []
+    params.extra["keep"] = sink.append
+    try:
+        result = shade.shade_object(context, obj, params)
+    finally:
+        params.extra.pop("keep", None)
+    own = {k: v for k, v in result.settings.items() if k in ("objects", "size")}
+    if params.target == "VERTEX_COLORS":
+        points = pipelines.corner_points(mesh, params.mode, params.normals, params.options())
+        state.kept = Kept(key, obj.name, params.target, result.output.rsplit(":", 1)[0], result.vertices,
+                          result.triangles, points)
+    elif sink and sink[0].surface is not None:
+        data = (lib_relight.LiveTexture.from_bake(sink[0], params.margin) if params.target == "TEXTURE"
+                else sink[0].surface)
+        state.kept = Kept(key, obj.name, params.target, result.output, result.vertices, result.triangles, data,
+                          own)
+    return result, "rebuild"
+
+
+def _output_intact(kept: Kept, params) -> bool:
+    """The target that the kept record writes still exists as it left it
+    (undo, or a script, may have removed or resized it)."""
+    if kept.target != "VERTEX_COLORS":
+        img = bpy.data.images.get(kept.output)
+        size = (kept.data.resolution,) * 2 if kept.target == "TEXTURE" else tuple(kept.data.extra["size"])
+        return img is not None and tuple(img.size) == size and blender_io.is_owned(img)
+    me = bpy.data.meshes.get(kept.output)
+    n_corners = len(kept.key[1]["corner_verts"])
+    return me is not None and len(me.loops) == n_corners
+
+
+def _relight(context, obj, params, kept: Kept, t0: float):
+    """Shade the kept data with the scene's lights and viewer now, and write it."""
+    from .render import show_in_image_editor, store_image
+
+    scene = context.scene
+    depsgraph = context.evaluated_depsgraph_get()
+    result = shade.ShadeResult(object=obj.name, mode=params.mode, target=params.target,
+                               blender_version=bpy.app.version_string)
+    counts = SimpleNamespace(n_vertices=kept.vertices, n_triangles=kept.triangles)   # what scene_inputs reports
+    lights, viewer = blender_io.scene_inputs(scene, depsgraph, params, counts, result)
+    t1 = time.perf_counter()
+    if kept.target != "VERTEX_COLORS":
+        if kept.target == "TEXTURE":
+            image = lib_relight.relight_texture(kept.data, params.material(), lights, viewer, params.options())
+            result.pixels = kept.data.n_samples
+        else:
+            from .render import camera_from_scene
+
+            camera = camera_from_scene(scene, depsgraph)          # the kept one (it is in the key)
+            image = lib_relight.relight_render(kept.data, params.material(), lights, params.options(),
+                                               camera.viewer())
+            result.pixels = int(camera.width * camera.height)
+        t2 = time.perf_counter()
+        img = store_image(kept.output, image, params.overwrite)
+        show_in_image_editor(bpy.context, img)
+    else:
+        points = kept.data.with_options(params.options())
+        rgb = pipelines.shade_at(points, params.material(), lights, viewer)
+        t2 = time.perf_counter()
+        blender_io.write_corner_colors(bpy.data.meshes[kept.output], params.attribute_name, rgb, params.overwrite,
+                                       points.index)
+    t3 = time.perf_counter()
+    result.output = kept.output if kept.target != "VERTEX_COLORS" else f"{kept.output}:{params.attribute_name}"
+    result.seconds = {"read": t1 - t0, "shade": t2 - t1, "write": t3 - t2, "total": t3 - t0}
+    result.settings = {**shade._settings_dict(params), **(kept.settings or {})}
+    shade.record_last_run(scene, result)
+    return result

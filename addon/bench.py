@@ -1,11 +1,12 @@
-"""``blender --command shading_lab bench [--quick] --output DIR`` (issue 6).
+"""``blender --command shading_lab bench [--quick] --output DIR``: the sweep.
 
-Runs the speed-against-accuracy sweep of :mod:`lib_shading.bench_sweep` on
-the analytic scenes (no Blender objects needed), printing one progress line
-per point on stderr, and writes ``bench.json``, ``bench.csv`` and the charts
-(``*.png``, with matplotlib if it is installed; the add-on itself does not
-need it) into DIR. Follows the command-line rules of spec 8: exit 0 on
-success; on failure 1 and one ``shading_lab: error:`` line.
+Runs the speed-against-accuracy sweep of :mod:`lib_shading.evaluation.sweep`
+on the analytic scenes (no Blender objects needed), printing one progress
+line per point on stderr, and writes ``bench.json``, ``bench.csv`` and the
+charts (``*.png``, with matplotlib if it is installed; the add-on itself does
+not need it) into DIR. It ends with Auto's cost against Phong per target.
+Follows the command-line rules of spec 8: exit 0 on success; on failure 1
+and one ``shading_lab: error:`` line.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import json
 import os
 import sys
 
-from ..lib_shading import bench_sweep
+from ..lib_shading.evaluation import sweep
 from . import cli
 
 
@@ -40,19 +41,19 @@ def run(args) -> int:
     def progress(message):
         print(f"shading_lab: bench: {message}", file=sys.stderr, flush=True)
 
-    result = bench_sweep.run(quick=args.quick, progress=progress)
+    result = sweep.run(quick=args.quick, progress=progress)
     cli.write_json(os.path.join(out, "bench.json"), result)
 
     def write_csv(tmp):
         with open(tmp, "w", encoding="utf-8") as f:
-            f.write(bench_sweep.csv_text(result))
+            f.write(sweep.csv_text(result))
     cli.write_atomic(os.path.join(out, "bench.csv"), write_csv)
     charts = []
     if not args.no_charts:
         try:
-            from ..lib_shading import bench_charts
+            from ..lib_shading.evaluation import charts as charts_mod
 
-            charts = bench_charts.write_all(result, out)
+            charts = charts_mod.write_all(result, out)
         except ImportError as err:
             print(f"shading_lab: warning: no charts ({err}); install matplotlib", file=sys.stderr)
     if args.markdown:
@@ -61,11 +62,14 @@ def run(args) -> int:
 
         def write_md(tmp):
             with open(tmp, "w", encoding="utf-8") as f:
-                f.write(bench_sweep.markdown(result, rel))
+                f.write(sweep.markdown(result, rel))
         cli.write_atomic(md, write_md)
     for key, fit in sorted(result["fits"].get("texture", {}).items()):
         print(f"shading_lab: bench: order {key}: {fit['order']:.2f} (r2 {fit['r2']:.3f}, "
               f"segments {fit['points'][0]}-{fit['points'][-1]})", file=sys.stderr)
+    for target, c in result["auto_cost"].items():
+        print(f"shading_lab: bench: Auto / Phong time, {target}: median {c['median']:.2f}, max {c['max']:.2f}, "
+              f"{c['over_goal']} of {c['points']} points over {c['goal']:g}", file=sys.stderr)
     if not result["auto_within_tolerance"]:
         print("shading_lab: warning: Auto exceeded its tolerance on some scene (see bench.json)", file=sys.stderr)
     print(f"shading_lab: bench: {len(result['rows'])} points in {result['seconds']:.1f} s -> {out} "

@@ -30,7 +30,8 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from lib_shading import bake, raster, scanline  # noqa: E402
+from lib_shading import bake, raster  # noqa: E402
+from lib_shading.evaluation import scanline  # noqa: E402
 from lib_shading.geometry import Mesh  # noqa: E402
 from lib_shading.lighting import Light, Material, Viewer  # noqa: E402
 

@@ -340,24 +340,6 @@ def expected_pixels(mesh: Mesh, camera) -> int:
     return int(round(min(total, float(camera.width * camera.height))))
 
 
-def shade_auto_texels(mesh: Mesh, cover, material: Material, lights, viewer: Viewer | None,
-                      tolerance: float = DEFAULT_TOLERANCE, normals_method: str = "BLENDER",
-                      options: ShadeOptions | None = None):
-    """Auto for a texture: ``((k, 3) float32 texel colours, AutoChoice)``; each
-    texel shaded by its face's method (see :mod:`lib_shading.texels`)."""
-    from . import texels as texels_mod
-
-    choice = choose(mesh, material, lights, viewer, tolerance, normals_method, options, texels=cover.n_texels)
-    rgb = texels_mod.shade_texels_mixed(mesh, cover, choice.face_method, material, lights, viewer, normals_method,
-                                        options, choice.world, choice.face_colors, choice.corner_colors)
-    tex = {name: 0 for name in METHODS}
-    m = choice.face_method[mesh.tri_faces[cover.tri]]
-    for i, name in enumerate(METHODS):
-        tex[name] = int(np.sum(m == i))
-    choice.report.texels = tex
-    return rgb, choice
-
-
 def shade_auto_corners(mesh: Mesh, material: Material, lights, viewer: Viewer | None,
                        tolerance: float = DEFAULT_TOLERANCE, normals_method: str = "BLENDER",
                        options: ShadeOptions | None = None):

@@ -1,48 +1,51 @@
-"""Auto mode (issue 6): within its tolerance on every sweep scene, and
-faster than Phong where Phong is not needed."""
-
-import time
+"""Auto mode: within its tolerance on every sweep scene, against the Phong
+bake of the same mesh and against the analytic truth; it picks the cheaper
+methods where Phong is not needed (its cost is measured by the sweep)."""
 
 import numpy as np
 import pytest
 
-from lib_shading import analytic, auto, metrics, texels
+from lib_shading import auto, bake
+from lib_shading.evaluation import analytic, metrics
 
 RES = 512
 
 
 def _run(name, seg, tol, res=RES):
+    """The texture target's Auto (choose, then one MIXED bake) and the PHONG
+    bake: ``(scene, covered (N, N) bool, auto rgb (k, 3), phong rgb (k, 3), choice, stats)``."""
     sc = analytic.make_scene(name, seg)
-    cover = texels.cover_uv(sc.mesh, res)
-    rgb, choice = auto.shade_auto_texels(sc.mesh, cover, sc.material, sc.lights, sc.viewer, tol)
-    phong = texels.shade_texels(sc.mesh, cover, "PHONG", sc.material, sc.lights, sc.viewer)
-    return sc, cover, rgb, phong, choice
+    choice = auto.choose(sc.mesh, sc.material, sc.lights, sc.viewer, tol, texels=auto.expected_texels(sc.mesh, res))
+    mixed = bake.bake_texture(sc.mesh, bake.MIXED, sc.material, sc.lights, sc.viewer, resolution=res, margin=0,
+                              face_modes=choice.face_method)
+    phong = bake.bake_texture(sc.mesh, "PHONG", sc.material, sc.lights, sc.viewer, resolution=res, margin=0)
+    covered = phong.image[..., 3] == 1.0
+    return sc, covered, mixed.image[covered][:, :3], phong.image[covered][:, :3], choice, mixed.stats
 
 
 @pytest.mark.parametrize("name", analytic.SCENES)
 @pytest.mark.parametrize("seg", [8, 32, 128])
 @pytest.mark.parametrize("tol", [0.005, 0.02, 0.05])
 def test_auto_within_tolerance_of_phong_and_truth(name, seg, tol):
-    sc, cover, rgb, phong, choice = _run(name, seg, tol)
+    sc, covered, rgb, phong, choice, stats = _run(name, seg, tol)
     assert metrics.max_error(rgb, phong) <= tol
-    u, v = analytic.texel_uv(RES)
-    truth = sc.truth_at_uv(u, v)[cover.pixel]
+    truth = sc.truth_texture(RES)[covered]
     # Against the true surface, Auto adds at most the tolerance to the mesh's own error.
     assert metrics.max_error(rgb, truth) <= metrics.max_error(phong, truth) + tol
     r = choice.report
     assert sum(r.counts.values()) == sc.mesh.n_faces
-    assert sum(r.texels.values()) == cover.n_texels
+    assert sum(stats.mode_texels.values()) == stats.covered == int(covered.sum())
     assert r.reason
 
 
 def test_cube_is_all_flat_and_the_reason_says_so():
-    _, _, _, _, choice = _run("cube", 32, 0.001)
+    choice = _run("cube", 32, 0.001)[4]
     assert choice.report.counts == {"FLAT": 96, "GOURAUD": 0, "PHONG": 0}
     assert choice.report.object_method == "FLAT" and "flat" in choice.report.reason
 
 
 def test_sharp_highlight_on_coarse_sphere_needs_phong_where_its_peak_is():
-    _, _, _, _, choice = _run("sphere", 16, 0.01)
+    choice = _run("sphere", 16, 0.01)[4]
     c = choice.report.counts
     assert c["PHONG"] > 0 and c["FLAT"] > 0
     assert choice.report.peak_faces > 0 and "PHONG" in choice.report.reasons
@@ -70,24 +73,11 @@ def test_small_faces_fall_back_to_phong_and_say_why():
     assert choice.report.counts["PHONG"] == sc.mesh.n_faces and "cost" in choice.report.reason
 
 
-def _best_time(fn, repeat=3):
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
 @pytest.mark.parametrize("name,seg", [("cube", 32), ("plane", 64), ("sphere", 64)])
-def test_auto_is_faster_than_phong_where_phong_is_not_needed(name, seg):
-    sc = analytic.make_scene(name, seg)
-    cover = texels.cover_uv(sc.mesh, 1024)
-    choice = auto.choose(sc.mesh, sc.material, sc.lights, sc.viewer, 0.02, texels=cover.n_texels)
-    assert choice.report.counts["PHONG"] < 0.05 * sc.mesh.n_faces  # Phong is (mostly) not needed
-    t_auto = _best_time(lambda: auto.shade_auto_texels(sc.mesh, cover, sc.material, sc.lights, sc.viewer, 0.02))
-    t_phong = _best_time(lambda: texels.shade_texels(sc.mesh, cover, "PHONG", sc.material, sc.lights, sc.viewer))
-    assert t_auto < t_phong, (t_auto, t_phong)
+def test_where_phong_is_not_needed_auto_shades_few_texels_with_it(name, seg):
+    *_, choice, stats = _run(name, seg, 0.02, res=1024)
+    assert choice.report.counts["PHONG"] < 0.05 * choice.report.faces
+    assert stats.mode_texels["PHONG"] < 0.05 * stats.covered
 
 
 def test_bad_tolerance_is_rejected():

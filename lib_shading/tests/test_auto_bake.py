@@ -1,4 +1,4 @@
-"""Auto mode as the texture target runs it (issue 6): ``auto.choose`` with
+"""Auto mode as the texture target runs it: ``auto.choose`` with
 the texel count from ``auto.expected_texels``, then one ``bake`` with
 ``face_modes``. Within the tolerance of the Phong bake of the same mesh on
 every sweep scene; vertex colours say where they cannot keep it."""
@@ -6,7 +6,8 @@ every sweep scene; vertex colours say where they cannot keep it."""
 import numpy as np
 import pytest
 
-from lib_shading import analytic, auto, bake, texels
+from lib_shading import auto, bake
+from lib_shading.evaluation import analytic
 
 RES = 256
 
@@ -38,7 +39,8 @@ def test_auto_bake_within_tolerance_of_the_phong_bake(name, seg, tol):
 def test_expected_texels_is_close_to_the_covered_count():
     for name in analytic.SCENES:
         sc = analytic.make_scene(name, 16)
-        got = texels.cover_uv(sc.mesh, RES).n_texels
+        got = bake.bake_texture(sc.mesh, "FLAT", sc.material, sc.lights, sc.viewer, resolution=RES,
+                                margin=0).stats.covered
         assert abs(auto.expected_texels(sc.mesh, RES) - got) <= 0.03 * got + 64, name
 
 

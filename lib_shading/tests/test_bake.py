@@ -13,7 +13,8 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from lib_shading import bake, pipelines, raster, scanline
+from lib_shading import bake, pipelines, raster
+from lib_shading.evaluation import scanline
 from lib_shading.geometry import Mesh
 from lib_shading.lighting import Light, Material, ShadeOptions, ShadingError, Viewer, shade_points
 

@@ -1,11 +1,11 @@
-"""The error metrics of issue 6 against a hand-computed case."""
+"""The evaluation's error metrics against a hand-computed case."""
 
 import math
 
 import numpy as np
 import pytest
 
-from lib_shading import metrics
+from lib_shading.evaluation import metrics
 
 # Four texels, RGB. Differences (result - truth) per texel:
 #   t0: (0.1, 0, 0)   t1: (0, -0.2, 0)   t2: (0, 0, 0)   t3: (0.3, 0.3, -0.4)

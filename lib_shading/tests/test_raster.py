@@ -11,7 +11,8 @@ row 0 at the bottom; flat index j * W + i.
 import numpy as np
 import pytest
 
-from lib_shading import raster, scanline
+from lib_shading import raster
+from lib_shading.evaluation import scanline
 
 TOL = 1e-5      # float32 barycentrics against the float64 oracle, values in [0, 1]
 W, H = 23, 17   # not powers of two, not square

@@ -7,7 +7,8 @@ Both must cover the same (pixel, triangle) pairs, and interpolated values
 import numpy as np
 import pytest
 
-from lib_shading import raster, scanline
+from lib_shading import raster
+from lib_shading.evaluation import scanline
 
 TOL = 1e-5
 W, H = 23, 17

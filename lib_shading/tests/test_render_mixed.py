@@ -4,13 +4,13 @@ method; a sample gets exactly what the render in its face's method gives."""
 import numpy as np
 import pytest
 
-from lib_shading import analytic, bench_sweep
+from lib_shading.evaluation import analytic, sweep
 from lib_shading.lighting import ShadingError
 from lib_shading.render import MIXED, MODES, RenderSettings, SceneObject, render
 
 
 def _render(sc, mode, face_modes=None, size=64, supersample=1):
-    cam = bench_sweep.render_camera(sc, size)
+    cam = sweep.render_camera(sc, size)
     obj = SceneObject(sc.mesh, "sphere", face_modes=face_modes)
     return render([obj], cam, sc.material, sc.lights, None, RenderSettings(mode, supersample=supersample))
 

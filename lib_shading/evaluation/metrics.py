@@ -1,4 +1,5 @@
-"""Error metrics of a shaded result against the analytic truth (issue 6).
+"""Error metrics of a shaded result against a truth: RMSE, max, p99 and the
+highlight share (an evaluation tool; the shader never imports it).
 
 All metrics take ``result`` and ``truth`` as ``(k, 3)`` RGB arrays (or
 images ``(..., 3)``), and use only the texels where the truth is finite

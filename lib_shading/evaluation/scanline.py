@@ -5,6 +5,11 @@ scanlines and pixels, uses no NumPy vectorisation, and follows the lecture
 (seed/README.md, sections 3 and 4) formula by formula, so that it can be read
 and believed. :mod:`lib_shading.raster` must agree with it.
 
+It is an evaluation tool, not part of the shader: no shader module calls it.
+It is a second, independent implementation of the lecture's rasterization
+and interpolation, kept only to check the one rasterizer the shader has
+(``lib_shading/tests``, ``benchmarks/bench_raster.py``).
+
 Gouraud (intensity interpolation), for a scanline ``y`` crossing the edges
 ``b-c`` and ``b-a`` of a triangle, and a pixel ``x`` of the span::
 

@@ -1,4 +1,4 @@
-"""Scenes with analytic truth, for the speed-against-accuracy sweep (issue 6).
+"""Scenes with an analytic truth: what the sweep and the accuracy tests measure against.
 
 Every scene is a parametric surface ``S(u, v)`` with an exact normal
 ``N(u, v)``, a generated mesh of it at a chosen tessellation (8 to 512
@@ -22,7 +22,7 @@ The truth at a texel is the lighting model evaluated, in float64, at the
 exact surface point ``S(u, v)`` with the exact normal ``N(u, v)`` for the
 texel centre's ``(u, v)`` (spec 6: ``u = (i + 0.5) / W``). A texel that no
 UV triangle covers has no truth (NaN); the comparison uses covered texels
-only. This module is bpy-free.
+only. An evaluation tool (bpy-free): the shader never imports it.
 """
 
 from __future__ import annotations
@@ -32,8 +32,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .geometry import Mesh
-from .lighting import Light, Material, ShadeOptions, Viewer, shade_points
+from ..geometry import Mesh
+from ..lighting import Light, Material, ShadeOptions, Viewer, shade_points
 
 SCENES = ("sphere", "torus", "plane", "cube")
 MIN_SEGMENTS, MAX_SEGMENTS = 4, 2048

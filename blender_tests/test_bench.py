@@ -1,4 +1,5 @@
-"""`blender --command shading_lab bench --quick` through the stand-in (issue 6)."""
+"""`blender --command shading_lab bench --quick` through the stand-in: the
+sweep of the product's bake and render, its files, and Auto's cost printed."""
 
 import csv
 import os
@@ -22,7 +23,7 @@ def test_bench_quick_writes_files_and_auto_stays_within_tolerance(extension, tmp
     rows = data["rows"]
     with open(out / "bench.csv", newline="", encoding="utf-8") as f:
         assert len(list(csv.DictReader(f))) == len(rows)
-    for name in ("time_vs_error_texture.png", "convergence_texture.png", "scaling_texture.png"):
+    for name in ("time_vs_error_texture.png", "convergence_texture.png", "scaling_texture.png", "auto_cost.png"):
         assert os.path.getsize(out / name) > 10_000, name
     scenes = {r["scene"] for r in rows if r["target"] == "texture"}
     assert scenes == {"sphere", "torus", "plane", "cube"}
@@ -32,6 +33,11 @@ def test_bench_quick_writes_files_and_auto_stays_within_tolerance(extension, tmp
         assert r["vs_phong_max"] <= r["tolerance"], r
         assert r["max"] <= r["phong_max"] + r["tolerance"] + 1e-6, r
     assert data["auto_within_tolerance"] is True
+    # Auto's time against Phong's at every point, for the bake and the render, and said on stderr.
+    for r in (r for r in rows if r["mode"] == "AUTO"):
+        assert r["vs_phong_seconds"] > 0, r
+    assert {"texture", "render"} <= set(data["auto_cost"])
+    assert "Auto / Phong time, texture" in proc.stderr and "Auto / Phong time, render" in proc.stderr
     fits = data["fits"]["texture"]
     assert 0.7 <= fits["sphere/FLAT"]["order"] <= 1.3
     assert 1.6 <= fits["sphere/PHONG"]["order"] <= 2.4

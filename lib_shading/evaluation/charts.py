@@ -176,18 +176,27 @@ def _error_panel(ax, title, xlabel, notes):
     _note(ax, notes)
 
 
-def time_vs_error(result, target="texture"):
-    """One panel per scene with an inexact mode: RMSE against time, per mode,
-    and the Pareto front of the plotted points."""
+def _per_scene(result, target, xlabel, draw):
+    """One RMSE panel per scene of ``target`` with an inexact mode, drawn by
+    ``draw(ax, scene) -> notes``; scenes exact in every mode go in the footnote."""
     plt = _plt()
-    rows = result["rows"]
-    scenes, exact_scenes = _scenes(rows, target)
+    scenes, exact_scenes = _scenes(result["rows"], target)
     if not scenes:
         return None
     fig, axes = plt.subplots(1, len(scenes), figsize=(4.4 * len(scenes), 4.2), squeeze=False, dpi=DPI)
     size = _size_text(result, target)
     for ax, scene in zip(axes[0], scenes):
-        series = _series(rows, target, scene)
+        _error_panel(ax, f"{scene}: {size}", xlabel, draw(ax, scene))
+    _footnote(fig, exact_scenes, target)
+    return _finish(fig, bool(exact_scenes))
+
+
+def time_vs_error(result, target="texture"):
+    """One panel per scene with an inexact mode: RMSE against time, per mode,
+    and the Pareto front of the plotted points."""
+
+    def draw(ax, scene):
+        series = _series(result["rows"], target, scene)
         auto_tols = [t for m, t in series if m == "AUTO"]
         notes, shown = [], []
         for (mode, tol), rs in sorted(series.items(), key=lambda kv: (kv[0][0], kv[0][1] or 0)):
@@ -205,25 +214,20 @@ def time_vs_error(result, target="texture"):
             ax.step([r["seconds"] for r in front], [r["rmse"] for r in front], where="post", color="k", lw=0.8)
             ax.scatter([r["seconds"] for r in front], [r["rmse"] for r in front], s=40, facecolors="none",
                        edgecolors="k", zorder=5, label="Pareto front")
-        _error_panel(ax, f"{scene}: {size}", TIME_LABEL, notes)
-    _footnote(fig, exact_scenes, target)
-    return _finish(fig, bool(exact_scenes))
+        return notes
+
+    return _per_scene(result, target, TIME_LABEL, draw)
 
 
 def convergence(result, target="texture"):
     """One panel per scene with an inexact mode: RMSE against triangles per
     mode, with the fitted order."""
-    plt = _plt()
-    rows = result["rows"]
-    fits = result["fits"].get(target, {})
-    scenes, exact_scenes = _scenes(rows, target)
-    if not scenes:
-        return None
     import numpy as np
 
-    fig, axes = plt.subplots(1, len(scenes), figsize=(4.4 * len(scenes), 4.2), squeeze=False, dpi=DPI)
-    size = _size_text(result, target)
-    for ax, scene in zip(axes[0], scenes):
+    rows = result["rows"]
+    fits = result["fits"].get(target, {})
+
+    def draw(ax, scene):
         notes = []
         for mode in sweep.MODES:
             rs = sorted((r for r in rows if r["target"] == target and r["scene"] == scene and r["mode"] == mode),
@@ -242,9 +246,9 @@ def convergence(result, target="texture"):
                 seg = np.array(fit["points"], dtype=float)
                 tri = np.interp(seg, [r["segments"] for r in rs], [r["triangles"] for r in rs])
                 ax.plot(tri, fit["constant"] * seg ** (-fit["order"]), ":", color="k", lw=1)
-        _error_panel(ax, f"{scene}: {size}", TRIANGLES_LABEL, notes)
-    _footnote(fig, exact_scenes, target)
-    return _finish(fig, bool(exact_scenes))
+        return notes
+
+    return _per_scene(result, target, TRIANGLES_LABEL, draw)
 
 
 def scaling(result):

@@ -37,7 +37,7 @@ gallery:
 
 # Issue 6: the full speed-against-accuracy sweep; regenerates docs/bench.md and docs/images/bench/.
 .PHONY: bench-sweep
-bench-sweep: build
+bench-sweep: setup
 	rm -rf out/bench-user
 	mkdir -p docs/images/bench
 	BLENDER_USER_RESOURCES=$(CURDIR)/out/bench-user $(PY53) tools/install_extension.py dist

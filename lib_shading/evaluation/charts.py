@@ -25,8 +25,10 @@ from . import sweep
 
 COLORS = {"FLAT": "#d62728", "GOURAUD": "#1f77b4", "PHONG": "#2ca02c", "AUTO": "#9467bd"}
 SCENE_MARKERS = {"sphere": "o", "torus": "s", "plane": "^", "cube": "D"}
+SCENE_COLORS = {"sphere": "#1f77b4", "torus": "#ff7f0e", "plane": "#2ca02c", "cube": "#7f7f7f"}
+TOLERANCE_STYLES = ("-", "--", ":", "-.")
 TIME_LABEL = "wall time [s]"
-RMSE_LABEL = "RMSE against the analytic truth [linear RGB, 0-1]"
+RMSE_LABEL = "RMSE vs analytic truth [linear RGB]"
 TRIANGLES_LABEL = "triangles [count]"
 RATIO_LABEL = "Auto time / Phong time [ratio]"
 DPI = 110
@@ -48,11 +50,16 @@ def _label(mode, tol=None):
 
 
 def _plain(value, _pos=None) -> str:
-    """A tick value as a plain number: 0.05, 0.2, 1, 20, 5000, 1e+06."""
+    """A tick value, short: 2e-5, 0.005, 0.2, 1, 20, 500, 5k, 200k, 2M."""
     if value <= 0:
         return ""
-    text = f"{value:.6g}"
-    return text if len(text) <= 6 else f"{value:.0e}".replace("e-0", "e-").replace("e+0", "e+")
+    if value < 1e-3:
+        mantissa, exponent = f"{value:.0e}".split("e")
+        return f"{mantissa}e{int(exponent)}"
+    for scale, suffix in ((1e6, "M"), (1e3, "k")):
+        if value >= scale:
+            return f"{value / scale:g}{suffix}"
+    return f"{value:g}"
 
 
 def _is_exact(rows) -> bool:
@@ -93,8 +100,10 @@ def _footnote(fig, exact_scenes, what):
 
 
 def _finish(fig, footnote: bool):
-    fig.tight_layout(rect=(0, 0.05 if footnote else 0, 1, 1))
+    rect = (0, 0.05 if footnote else 0, 1, 1)
+    fig.tight_layout(rect=rect)
     _fit_log_ticks(fig)
+    fig.tight_layout(rect=rect)      # again: the tick labels chosen above change the margins
     return fig
 
 
@@ -147,6 +156,8 @@ def check_figure(fig) -> list[str]:
     without a label and unit, or tick labels that overlap (within an axis,
     or between the x and y labels of one panel)."""
     fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    width, height = fig.bbox.width, fig.bbox.height
     problems = []
     for k, ax in enumerate(fig.axes):
         for name, label in (("x", ax.get_xlabel()), ("y", ax.get_ylabel())):
@@ -159,6 +170,16 @@ def check_figure(fig) -> list[str]:
             problems.append(f"panel {k}: y tick labels overlap")
         if _overlaps(xb + yb, pad=0.0):
             problems.append(f"panel {k}: x and y tick labels overlap")
+        texts = [ax.xaxis.label, ax.yaxis.label, ax.title] + ax.texts
+        texts += [t.label1 for axis in (ax.xaxis, ax.yaxis) for t in axis.get_major_ticks()
+                  if t.label1.get_visible() and t.label1.get_text() and _in_view(axis, t.get_loc())]
+        legend = ax.get_legend()
+        boxes = [(t.get_text(), t.get_window_extent(renderer)) for t in texts if t.get_text()]
+        if legend is not None:
+            boxes.append(("the legend", legend.get_window_extent(renderer)))
+        for text, box in boxes:
+            if box.x0 < -0.5 or box.y0 < -0.5 or box.x1 > width + 0.5 or box.y1 > height + 0.5:
+                problems.append(f"panel {k}: {text!r} is cut off by the figure's edge")
     return problems
 
 
@@ -170,7 +191,7 @@ def _error_panel(ax, title, xlabel, notes):
     ax.set_yscale("log")
     ax.set_title(title, fontsize=10)
     ax.set_xlabel(xlabel)
-    ax.set_ylabel(RMSE_LABEL, fontsize=8)
+    ax.set_ylabel(RMSE_LABEL)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, loc="upper right")
     _note(ax, notes)
@@ -274,47 +295,62 @@ def scaling(result):
 
 
 def auto_cost(result):
-    """Auto's time over Phong's at every point: texture, render, and against texels."""
+    """Auto's time over Phong's at every point: texture, render, and against
+    texels. Colour: the scene; line style: the tolerance."""
     plt = _plt()
     rows = [r for r in result["rows"] if r["mode"] == "AUTO" and "vs_phong_seconds" in r]
     targets = [t for t in ("texture", "render", "texture-scaling") if any(r["target"] == t for r in rows)]
     if not targets:
         return None
+    from matplotlib.lines import Line2D
+
     goal = sweep.AUTO_COST_GOAL
-    fig, axes = plt.subplots(1, len(targets), figsize=(4.6 * len(targets), 4.2), squeeze=False, dpi=DPI)
-    titles = {"texture": f"bake, {result['config']['resolution']}^2",
-              "render": f"render, {result['config']['render_size']}^2",
+    fig, axes = plt.subplots(1, len(targets), figsize=(4.6 * len(targets), 4.6), squeeze=False, dpi=DPI)
+    titles = {"texture": f"bake, {_square(result['config']['resolution'])}",
+              "render": f"render, {_square(result['config']['render_size'])}",
               "texture-scaling": "bake against texels"}
     for ax, target in zip(axes[0], targets):
         rs = [r for r in rows if r["target"] == target]
         xkey = "texels" if target == "texture-scaling" else "triangles"
-        keys = dict.fromkeys((r["scene"], r.get("tolerance")) for r in rs)
-        tols = sorted({t for _, t in keys if t is not None})
-        shades = {t: 0.35 + 0.65 * (i + 1) / len(tols) for i, t in enumerate(tols)}
-        for scene, tol in keys:
-            s = sorted((r for r in rs if r["scene"] == scene and r.get("tolerance") == tol), key=lambda r: r[xkey])
-            ax.plot([r[xkey] for r in s], [r["vs_phong_seconds"] for r in s], "-",
-                    marker=SCENE_MARKERS.get(scene, "o"), ms=4, color=COLORS["AUTO"], alpha=shades.get(tol, 1.0),
-                    label=f"{scene}, tol {tol:g}" if tol is not None else scene)
-        ax.axhline(goal, color="k", ls="--", lw=1, label=f"goal: at most {goal:g}")
-        ax.axhline(1.0, color="0.5", ls=":", lw=1)
+        scenes = list(dict.fromkeys(r["scene"] for r in rs))
+        tols = sorted({r["tolerance"] for r in rs})
+        styles = dict(zip(tols, TOLERANCE_STYLES))
+        for scene in scenes:
+            for tol in tols:
+                s = sorted((r for r in rs if r["scene"] == scene and r["tolerance"] == tol), key=lambda r: r[xkey])
+                ax.plot([r[xkey] for r in s], [r["vs_phong_seconds"] for r in s], styles[tol],
+                        marker=SCENE_MARKERS.get(scene, "o"), ms=4, color=SCENE_COLORS.get(scene, "k"))
+        ax.axhline(goal, color="k", ls="--", lw=1)
+        ax.axhline(1.0, color="0.75", ls="-", lw=1)
         values = [r["vs_phong_seconds"] for r in rs]
-        ax.set_ylim(min(0.0, min(values) * 0.9), max(goal * 1.1, max(values) * 1.08))
+        ax.set_ylim(0.0, max(goal * 1.1, max(values) * 1.08))
         ax.set_xscale("log")
         over = sum(v > goal for v in values)
-        ax.set_title(f"{titles[target]}: {over} of {len(values)} over the goal", fontsize=10)
+        ax.set_title(f"{titles[target]}: {over} of {len(values)} over {goal:g}", fontsize=10)
         ax.set_xlabel("covered texels [count]" if xkey == "texels" else TRIANGLES_LABEL)
         ax.set_ylabel(RATIO_LABEL)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=6, loc="lower left", ncol=2)
+        handles = [Line2D([], [], color=SCENE_COLORS.get(sc, "k"), marker=SCENE_MARKERS.get(sc, "o"), ls="",
+                          label=sc) for sc in scenes]
+        if len(tols) > 1:
+            handles += [Line2D([], [], color="0.3", ls=styles[t], label=f"tol {t:g}") for t in tols]
+        else:
+            handles += [Line2D([], [], color="0.3", ls="-", label=f"tolerance {tols[0]:g}")]
+        handles += [Line2D([], [], color="k", ls="--", lw=1, label=f"goal: at most {goal:g}")]
+        ax.legend(handles=handles, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=4,
+                  frameon=False)
     return _finish(fig, False)
+
+
+def _square(n) -> str:
+    return f"{n}\u00b2"
 
 
 def _size_text(result, target) -> str:
     cfg = result["config"]
     if target == "render":
-        return f"render {cfg['render_size']}^2"
-    return f"texture {cfg['resolution']}^2"
+        return f"render {_square(cfg['render_size'])}"
+    return f"texture {_square(cfg['resolution'])}"
 
 
 def figures(result) -> dict:

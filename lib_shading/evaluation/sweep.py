@@ -98,7 +98,6 @@ def best_of(fn, repeats: int):
     """``(output, seconds)``: the output of the fastest of ``repeats`` calls of ``fn()``."""
     best, out = math.inf, None
     for _ in range(max(1, int(repeats))):
-        out_k = None
         t0 = time.perf_counter()
         out_k = fn()
         dt = time.perf_counter() - t0

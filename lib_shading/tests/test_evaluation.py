@@ -136,7 +136,7 @@ def test_the_charts_keep_their_rules(tiny):
                     assert np.all(y > sweep.ERROR_FLOOR), (name, ax.get_title(), line.get_label())
 
 
-def test_the_chart_check_finds_overlapping_labels_and_missing_units():
+def test_the_chart_check_finds_overlapping_labels_missing_units_and_cut_text():
     pytest.importorskip("matplotlib")
     from lib_shading.evaluation import charts
 
@@ -146,7 +146,10 @@ def test_the_chart_check_finds_overlapping_labels_and_missing_units():
     ax.set_xticks([1.0, 1.01, 1.02, 1.03])
     ax.set_xlabel("time")
     ax.set_ylabel("error [linear RGB]")
+    ax.text(1.6, 0.5, "beyond the edge", transform=ax.transAxes)
     problems = charts.check_figure(fig)
     plt.close(fig)
     assert any("x tick labels overlap" in p for p in problems)
     assert any("x axis has no label with a unit" in p for p in problems)
+    assert any("'beyond the edge' is cut off" in p for p in problems)
+    assert not any("y axis" in p for p in problems)

@@ -1,7 +1,7 @@
 """lib_shading.raster: coverage, barycentrics, overlap and chunking (bpy-free).
 
 The vectorised rasterizer is checked against the lecture's scanline oracle
-(``lib_shading.scanline``: pure Python, exact rational coverage, the lecture's
+(``lib_shading.evaluation.scanline``: pure Python, exact rational coverage, the lecture's
 edge-then-span formulas), and against coverage computed by hand.
 
 Coordinates: pixel space, pixel (i, j) has its centre at (i + 0.5, j + 0.5),

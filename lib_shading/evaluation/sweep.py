@@ -392,6 +392,7 @@ def run(quick: bool = False, progress=None, scenes=analytic.SCENES, with_render:
     ``config`` overrides entries of :data:`QUICK` or :data:`FULL`."""
     cfg = dict(QUICK if quick else FULL, **(config or {}))
     say = progress or (lambda msg: None)
+    host = machine()                    # before the sweep: its load average is the one before
     t_start = time.perf_counter()
     rows = []
     res, reps = cfg["resolution"], cfg["repeats"]
@@ -452,7 +453,7 @@ def run(quick: bool = False, progress=None, scenes=analytic.SCENES, with_render:
         fits["render"] = convergence_fits(rows, "render")
     autos = [r for r in rows if r["mode"] == "AUTO" and r["target"] == "texture"]
     auto_ok = all(r["vs_phong_max"] <= r["tolerance"] + 1e-6 for r in autos)
-    return {"quick": quick, "machine": machine(), "config": {k: list(v) if isinstance(v, tuple) else v
+    return {"quick": quick, "machine": host, "config": {k: list(v) if isinstance(v, tuple) else v
                                                               for k, v in cfg.items()},
             "load_average_after": load_average(), "render": with_render, "rows": rows, "fits": fits,
             "auto_within_tolerance": auto_ok, "auto_cost": auto_cost(rows),

@@ -10,6 +10,10 @@ Modules, in pipeline order:
 - ``lighting``:  the lighting model of spec section 1-3 (ambient + Lambert +
   Phong / Blinn-Phong specular) for any number of lights.
 - ``pipelines``: FLAT (per face) and GOURAUD (per corner) colour arrays.
+
+Apart from the shader, and never imported by it: ``evaluation/``, the tools
+that measure it (analytic scenes, metrics, the scanline oracle, the sweep
+and its charts).
 """
 
 from .tolerances import *  # noqa: F401,F403

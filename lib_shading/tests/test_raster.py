@@ -1,7 +1,7 @@
 """lib_shading.raster: coverage, barycentrics, overlap and chunking (bpy-free).
 
 The vectorised rasterizer is checked against the lecture's scanline oracle
-(``lib_shading.scanline``: pure Python, exact rational coverage, the lecture's
+(``lib_shading.evaluation.scanline``: pure Python, exact rational coverage, the lecture's
 edge-then-span formulas), and against coverage computed by hand.
 
 Coordinates: pixel space, pixel (i, j) has its centre at (i + 0.5, j + 0.5),
@@ -11,7 +11,8 @@ row 0 at the bottom; flat index j * W + i.
 import numpy as np
 import pytest
 
-from lib_shading import raster, scanline
+from lib_shading import raster
+from lib_shading.evaluation import scanline
 
 TOL = 1e-5      # float32 barycentrics against the float64 oracle, values in [0, 1]
 W, H = 23, 17   # not powers of two, not square

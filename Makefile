@@ -8,6 +8,7 @@ setup:
 	tools/setup.sh
 
 build: setup
+	mkdir -p dist
 	$(PY53) $$( $(PY53) -c 'import bpy,os;print(os.path.join(bpy.utils.system_resource("SCRIPTS"),"addons_core","bl_pkg","cli","blender_ext.py"))' ) build --source-dir . --output-dir dist
 
 demo: setup

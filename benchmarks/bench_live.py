@@ -8,7 +8,8 @@ scheduled re-shade runs through ``live.process_pending()``, the call the
 timer makes. Prints, per target, the first shade's seconds, the median (and
 the range) over the changes of that call's wall time, its budget, the
 kind of each shade (relight, rebuild, full), whether live update stayed on,
-and the memory kept.
+and the memory kept; and writes them into its section of docs/performance.md
+(``_report.record``).
 
 Not a test: it measures. Run (with a venv python that has bpy):
     python benchmarks/bench_live.py [SEGMENTS] [CHANGES]
@@ -26,6 +27,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 
 import bpy  # noqa: E402
+import _report  # noqa: E402
 import _scene  # noqa: E402
 import install_extension  # noqa: E402
 
@@ -129,6 +131,8 @@ def main():
           f"{n_changes} changes per target after the first shade")
     print(f"{'target':26s} {'first':>7s} {'median':>7s} {'min':>7s} {'max':>7s} {'budget':>7s}  "
           f"{'kept MB':>7s}  shades, live")
+    table = ["| target | first shade | relight median (min-max) | budget | kept | live update |",
+             "|---|---|---|---|---|---|"]
     for label, target, mode, resolution in CASES:
         r = run_case(live, relight, scene, obj, light, cam, target, mode, resolution, n_changes)
         sec = r["seconds"]
@@ -145,6 +149,16 @@ def main():
                   f"write {ph['write']:.3f} s; {r['pixels']} texels or pixels")
         if not r["stayed"]:
             print(f"{'':26s} {r['error']}")
+        table.append(f"| {label} | {r['first']:.3f} s | {med:.3f} s ({min(sec, default=float('nan')):.3f}-"
+                     f"{max(sec, default=float('nan')):.3f}) | {r['budget']:.2f} s | {r['kept'] / 2**20:.1f} MB | "
+                     f"{'stayed on' if r['stayed'] else 'turned off'} |")
+    _report.record(
+        "live", "Live update: relighting after a change", [
+            f"A smooth UV sphere of {segments} x {segments} segments ({tris:,} triangles), one point light, a "
+            f"camera, through the installed extension: live update on, the first live shade builds what is kept, "
+            f"then {n_changes} changes (a coefficient, a light, and for textures the camera), each followed by "
+            "`live.process_pending()`, the call the timer makes. Median wall time of that call.", ""] + table,
+        f"{_report.python()} benchmarks/bench_live.py {segments} {n_changes}")
 
 
 if __name__ == "__main__":

@@ -45,6 +45,15 @@ Conventions
   with the sign of the object's handedness) points away from the viewer is
   shaded with its normals flipped, as Cycles and Eevee do; with
   ``cull_backfaces`` on its object it is not drawn.
+- Hidden back faces: the back faces that provably lose the depth test
+  everywhere are not rasterized at all (:func:`hidden_back_faces`), which
+  changes no sample: same coverage, same winners, same colours. That is the
+  case for an object whose triangles form closed, consistently oriented
+  surfaces, each connected component enclosing a positive volume (outward
+  normals, the handedness of ``matrix_world`` counted), with every vertex
+  inside the near plane and the guard band (so the camera is outside and
+  nothing is clipped). The proof assumes that no component intersects
+  itself; see :func:`hidden_back_faces` for what else it needs.
 
 Memory is bounded: the image is processed in bands of :data:`BAND_SAMPLES`
 samples; the rasterizer's and the interpolation's per-triangle set-up is made
@@ -65,7 +74,8 @@ from . import pipelines, surface
 from .camera import Camera
 from .geometry import Mesh
 from .lighting import Material, ShadeOptions, ShadingError
-from .raster import Rasterizer
+from .raster import Rasterizer, subpixel_bits
+from .tolerances import ENCLOSED_VOLUME_REL
 
 MODES = ("FLAT", "GOURAUD", "PHONG")
 #: Each face in its own method (Auto): ``SceneObject.face_modes``.
@@ -132,7 +142,9 @@ class RenderResult:
       the pixel hit the same object / the same face (no silhouette, no face
       edge crosses the pixel's sampled footprint).
     - ``triangles``: triangles drawn after culling and clipping; ``pixels``:
-      pixels with any coverage; ``samples``: covered samples.
+      pixels with any coverage; ``samples``: covered samples; ``hidden``:
+      back faces not rasterized because they are provably hidden
+      (:func:`hidden_back_faces`; not counted in ``triangles``).
     - ``surface``: with ``keep=True``, the visible surface samples
       (:class:`surface.SurfaceBuffer`; ``surface.relight(...)`` gives a new
       ``rgba``), else None.
@@ -144,6 +156,7 @@ class RenderResult:
     triangles: int = 0
     pixels: int = 0
     samples: int = 0
+    hidden: int = 0
     seconds: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
     surface: object = None
@@ -266,6 +279,136 @@ def clip_frame(cam_tris: np.ndarray, camera: Camera, s: int = 1):
     return at.astype(np.int64), np.ascontiguousarray(w)
 
 
+# --------------------------------------------------------------------------- hidden back faces
+
+#: Skip the provably hidden back faces (:func:`hidden_back_faces`) before
+#: rasterizing. Off, every drawn triangle is rasterized; the image is the same.
+HIDE_BACK_FACES = True
+
+
+def _components(u: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
+    """``(n,) int64``: the connected components of the graph on ``n`` nodes
+    with edges ``u[k] - v[k]`` (``(e,) int64`` each), as one node of each
+    component (the smallest): each round hooks, for every edge joining two
+    trees, the larger root onto the smaller one, then compresses every path
+    to its root; rounds repeat until no edge joins two trees (a few; each
+    O(e + n))."""
+    parent = np.arange(n, dtype=np.int64)
+    while len(u):
+        pu, pv = np.take(parent, u), np.take(parent, v)
+        apart = pu != pv
+        if not apart.any():
+            break
+        u, v, pu, pv = u[apart], v[apart], pu[apart], pv[apart]
+        parent[np.maximum(pu, pv)] = np.minimum(pu, pv)    # any smaller root joined by an edge: no cycle
+        while True:
+            grand = np.take(parent, parent)
+            if np.array_equal(grand, parent):
+                break
+            parent = grand
+    return parent
+
+
+def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float) -> bool:
+    """Whether the triangles ``tv (t, 3) int64`` (vertex indices into
+    ``positions (v, 3)``, world space) form closed surfaces with outward
+    normals: no triangle repeats a vertex; every edge is used by exactly two
+    triangles, traversed in opposite directions; and every connected
+    component (triangles joined across edges) has a signed volume, times
+    ``handed`` (the sign of ``det(matrix_world)``), above
+    :data:`tolerances.ENCLOSED_VOLUME_REL` times the sum of its terms'
+    absolute values. O(e log e) for the ``e = 3 t`` edges."""
+    tv = np.asarray(tv, dtype=np.int64)
+    t = len(tv)
+    if t == 0 or np.any(tv[:, 0] == tv[:, 1]) or np.any(tv[:, 1] == tv[:, 2]) or np.any(tv[:, 2] == tv[:, 0]):
+        return False
+    n = int(tv.max()) + 1
+    a = tv.reshape(-1)
+    b = tv[:, [1, 2, 0]].reshape(-1)
+    forward = a < b
+    key = np.where(forward, a * n + b, b * n + a)          # the undirected edge
+    order = np.argsort(key, kind="stable")
+    k = key[order]
+    if len(k) % 2:
+        return False
+    first, second = order[0::2], order[1::2]
+    if not np.array_equal(k[0::2], k[1::2]) or np.any(k[2::2] == k[1:-1:2]):
+        return False                                       # an edge of one triangle, or of three or more
+    if np.any(forward[first] == forward[second]):
+        return False                                       # two triangles traverse it the same way
+    label = _components(first // 3, second // 3, t)
+    p = np.ascontiguousarray(np.asarray(positions, dtype=np.float64).T)          # (3, v)
+    with np.errstate(invalid="ignore", over="ignore"):
+        c = [np.take(p[i], tv) for i in range(3)]                                 # (t, 3) x, y, z of the corners
+        for i in range(3):
+            c[i] -= 0.5 * (c[i].min() + c[i].max())                               # about the centre
+        x, y, z = c
+        term = x[:, 0] * (y[:, 1] * z[:, 2] - z[:, 1] * y[:, 2]) \
+            + x[:, 1] * (y[:, 2] * z[:, 0] - z[:, 2] * y[:, 0]) \
+            + x[:, 2] * (y[:, 0] * z[:, 1] - z[:, 0] * y[:, 1])                  # 6 x the signed volume
+        if not np.all(np.isfinite(term)):
+            return False
+        roots = np.flatnonzero(label == np.arange(t))
+        volume = np.bincount(label, term * handed, minlength=t)[roots]
+        size = np.bincount(label, np.abs(term), minlength=t)[roots]
+    return bool(np.all(volume > ENCLOSED_VOLUME_REL * size))
+
+
+def hidden_back_faces(tv, positions, handed, inside_v, back, drawn, proj_v, camera: Camera, s: int) -> np.ndarray:
+    """``(t,) bool``: the triangles of one object that the render need not
+    rasterize because their every sample loses the depth test to a front
+    face of the same object.
+
+    ``tv (t, 3) int64`` vertex indices, ``positions (v, 3)`` world space,
+    ``handed`` the sign of ``det(matrix_world)``, ``inside_v (v,) bool``
+    vertices inside the near plane and the guard band, ``back (t,) bool``
+    back-facing, ``drawn (t,) bool`` kept by the far plane (and culling),
+    ``proj_v (v, 3) float64`` the projected vertices (pixel x, y, depth),
+    ``s`` samples per pixel.
+
+    The object must be closed with outward normals (:func:`encloses_outward`)
+    and have every vertex inside (the camera is outside it and nothing is
+    clipped). Then along the line of sight through any sample, the crossings
+    of the surface alternate in, out, ... from the camera side (each
+    component bounds a region of positive volume), so a back face is never
+    the nearest; and the exact rasterizer, whose coverage is that of the
+    snapped triangles with the top-left rule, keeps this: the snapped closed
+    surface covers every sample as many times with the front winding as with
+    the back one, so a sample of a hidden back face has a front face in
+    front of it. A triangle is skipped when it is back-facing with a screen
+    area clearly of the back winding (beyond what snapping can change) and
+    no triangle at any of its vertices is otherwise: so a front face and a
+    skipped one never meet, and cannot tie in depth at a silhouette.
+
+    Assumed, not checked (a full test would cost more than it saves): no
+    component intersects itself, and parts of the surface that face each
+    other are farther apart than the depth test's tie distance and the
+    snap step. A surface folded through itself may show a back face; such
+    meshes render correctly with :data:`HIDE_BACK_FACES` off.
+    """
+    t = len(tv)
+    none = np.zeros(t, bool)
+    if not (back & drawn).any() or not np.all(np.take(inside_v, tv)):
+        return none
+    if not encloses_outward(tv, positions, handed):
+        return none
+    # The snap moves a vertex by at most 2**-(bits + 1) samples, bits at
+    # least that of a triangle reaching twice past the guard band.
+    Ws, Hs = camera.width * s, camera.height * s
+    reach = 2.0 * (1.0 + 2.0 * GUARD_BAND) * max(Ws, Hs)
+    bits = subpixel_bits(np.array([[[-reach, -reach], [reach, -reach], [-reach, reach]]]), Ws, Hs)
+    d = 2.0 ** -(bits + 1)
+    xy = np.take(proj_v[:, :2], tv, axis=0) * s                             # (t, 3, 2) as drawn
+    e1 = xy[:, 1] - xy[:, 0]
+    e2 = xy[:, 2] - xy[:, 0]
+    area2 = (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) * handed            # > 0 for the front winding
+    slack = 2.0 * np.sqrt(2.0) * d * (np.hypot(e1[:, 0], e1[:, 1]) + np.hypot(e2[:, 0], e2[:, 1])) + 8.0 * d * d
+    candidate = back & drawn & (area2 < -2.0 * slack)
+    other = np.zeros(len(inside_v), bool)
+    other[tv[~candidate]] = True                             # vertices of a triangle that is not a candidate
+    return candidate & ~np.take(other, tv).any(axis=1)
+
+
 # --------------------------------------------------------------------------- the renderer
 
 @dataclass
@@ -278,7 +421,11 @@ class _Drawn:
     - ``src`` ``(m,) int64``: the global source triangle;
     - ``w`` ``(m, 3, 3) float64``: each vertex's weights on the source corners;
     - ``back`` ``(m,) bool``: back-facing (shaded with flipped normals);
-    - ``cut`` ``(m,) bool``: made by clipping (else ``w`` is the identity).
+    - ``cut`` ``(m,) bool``: made by clipping (else ``w`` is the identity);
+    - ``hidden`` ``(h, 3, 2) float64``: the sample-space vertices of the
+      hidden back faces left out (:func:`hidden_back_faces`). A band counts
+      them, and snaps with their precision, as if they were drawn, so that
+      its depth-test keys and its snap are those of the whole set.
     """
 
     xy: np.ndarray
@@ -287,13 +434,14 @@ class _Drawn:
     w: np.ndarray
     back: np.ndarray
     cut: np.ndarray
+    hidden: np.ndarray = None
 
 
 def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera, s: int) -> _Drawn:
     """Cull, clip and project every object's triangles. Vertices are carried
     to camera space and projected once each; only the triangles with a
     vertex outside the near plane or the guard band are clipped."""
-    out = {k: [] for k in ("xy", "z", "src", "w", "back", "cut")}
+    out = {k: [] for k in ("xy", "z", "src", "w", "back", "cut", "hidden")}
     for obj, sob in zip(objects, geometry.objects):
         mesh, world = obj.mesh, sob.world
         if mesh.n_triangles == 0:
@@ -323,6 +471,12 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
             keep = finite & ~np.all(-cam[2] > camera.clip_end, axis=1)     # not wholly beyond the far plane
         if obj.cull_backfaces:
             keep &= ~back
+        elif HIDE_BACK_FACES:
+            hide = hidden_back_faces(tv, world.positions, handed, inside_v, back, keep, proj_v, camera, s)
+            if hide.any():
+                gone = np.flatnonzero(hide)
+                out["hidden"].append(np.take(proj_v[:, :2], tv[gone], axis=0) * s)
+                keep &= ~hide
         idx = np.flatnonzero(keep)
         whole = np.take(inside_v, tv[idx]).all(axis=1)
         easy, hard = idx[whole], idx[~whole]
@@ -349,10 +503,11 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
         out["w"].append(np.concatenate(w)[order])
         out["back"].append(back[src])
         out["cut"].append((order >= len(easy)))
+    hidden = np.concatenate(out["hidden"]) if out["hidden"] else np.zeros((0, 3, 2))
     if not out["xy"]:
         return _Drawn(np.zeros((0, 3, 2)), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 3, 3)),
-                      np.zeros(0, bool), np.zeros(0, bool))
-    return _Drawn(*(np.concatenate(out[k]) for k in ("xy", "z", "src", "w", "back", "cut")))
+                      np.zeros(0, bool), np.zeros(0, bool), hidden)
+    return _Drawn(*(np.concatenate(out[k]) for k in ("xy", "z", "src", "w", "back", "cut")), hidden)
 
 
 def _to_camera(camera: Camera, points: np.ndarray) -> np.ndarray:
@@ -452,6 +607,8 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     with np.errstate(invalid="ignore"):
         ymin = drawn.xy[:, :, 1].min(axis=1) if len(drawn.src) else np.zeros(0)
         ymax = drawn.xy[:, :, 1].max(axis=1) if len(drawn.src) else np.zeros(0)
+        h_ymin = drawn.hidden[:, :, 1].min(axis=1)
+        h_ymax = drawn.hidden[:, :, 1].max(axis=1)
     band = _Band(drawn, camera, settings, geometry, tri_methods)
     rgba = np.zeros((H, W, 4), np.float32)
     int_obj = np.zeros((H, W), bool)
@@ -462,7 +619,8 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
         r0, r1 = rows
         lo, hi = r0 * s, r1 * s
         sel = np.flatnonzero((ymax >= lo - 1.0) & (ymin <= hi + 1.0))
-        chunks, win = band.visible(sel, lo, hi)
+        hidden = np.flatnonzero((h_ymax >= lo - 1.0) & (h_ymin <= hi + 1.0)) if len(h_ymin) else None
+        chunks, win = band.visible(sel, lo, hi, hidden)
         rgba[r0:r1] = _box_filter(chunks, shader, lo, hi, Ws, s)
         # Interior masks: every sample of the pixel on the same object / face.
         if s == 1:
@@ -489,7 +647,7 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
             kept.extra["bands"].append((r0, r1, len(kept.chunks), len(kept.chunks) + len(chunks)))
             kept.chunks.extend(chunks)
     t2 = time.perf_counter()
-    return RenderResult(rgba, int_obj, int_face, triangles=len(drawn.src),
+    return RenderResult(rgba, int_obj, int_face, triangles=len(drawn.src), hidden=len(drawn.hidden),
                         pixels=int(np.count_nonzero(rgba[..., 3])), samples=covered_total,
                         seconds={"setup": t1 - t0, "raster_shade": t2 - t1, "total": t2 - t0}, surface=kept)
 
@@ -579,18 +737,21 @@ class _Band:
     def _methods(self, src):
         return np.full(len(src), self.code, np.int8) if self.tri_methods is None else self.tri_methods[src]
 
-    def visible(self, sel: np.ndarray, lo: int, hi: int):
+    def visible(self, sel: np.ndarray, lo: int, hi: int, hidden: np.ndarray | None = None):
         """``(chunks, win)``: the band's visible surface samples (list of
         :class:`surface.SurfaceSamples`) and ``win ((hi - lo) * Ws,) int64``
         the winning drawn triangle of each sample (an index into ``sel``; -1
-        where none)."""
+        where none). ``hidden``: the hidden back faces that reach the band
+        (indices into ``drawn.hidden``), counted in the keys and the snap."""
         Ws = self.Ws
         n_band = (hi - lo) * Ws
         base = lo * Ws
         if not len(sel):
             return [], np.full(n_band, -1, np.int64)
         d = self.drawn
-        rast = Rasterizer(d.xy[sel], Ws, self.Hs)
+        n_hidden = 0 if hidden is None else len(hidden)
+        bits = subpixel_bits(d.hidden[hidden], Ws, self.Hs) if n_hidden else None
+        rast = Rasterizer(d.xy[sel], Ws, self.Hs, bits=bits)
         src = d.src[sel]
         methods = self._methods(src)
         z = d.z[sel]
@@ -600,7 +761,7 @@ class _Band:
         else:
             depth = np.einsum("mrv,mv->mr", bc_planes, z)
         depth = np.ascontiguousarray(depth.T)                                # (3, m)
-        tb = int(len(sel)).bit_length()
+        tb = int(len(sel) + n_hidden).bit_length()
         keys = np.full(n_band, _EMPTY, np.int64)
         parts = []
         for sp in rast.spans((lo, hi), CHUNK_SAMPLES):

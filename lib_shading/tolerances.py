@@ -32,6 +32,12 @@ CHUNK_POINTS = 1 << 18
 #: stage on the same samples, in blocks that may start elsewhere).
 REORDERED_SUM_RTOL = 2e-6
 
+#: A closed, consistently oriented mesh component counts as enclosing a
+#: volume with outward normals (the render may skip its hidden back faces)
+#: only when its signed volume exceeds this times the sum of the absolute
+#: values of its per-triangle terms: far above their float64 rounding.
+ENCLOSED_VOLUME_REL = 1e-9
+
 __all__ = [
     "DEGENERATE_AREA_REL",
     "MIN_DISTANCE",
@@ -39,4 +45,5 @@ __all__ = [
     "MIN_NORMAL_LENGTH",
     "CHUNK_POINTS",
     "REORDERED_SUM_RTOL",
+    "ENCLOSED_VOLUME_REL",
 ]

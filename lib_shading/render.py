@@ -337,15 +337,19 @@ def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float) -> bo
     if np.any(forward[first] == forward[second]):
         return False                                       # two triangles traverse it the same way
     label = _components(first // 3, second // 3, t)
-    p = np.ascontiguousarray(np.asarray(positions, dtype=np.float64).T)          # (3, v)
+    p = np.asarray(positions, dtype=np.float64)
+    corners = np.ascontiguousarray(tv.T)                                          # (3, t)
     with np.errstate(invalid="ignore", over="ignore"):
-        c = [np.take(p[i], tv) for i in range(3)]                                 # (t, 3) x, y, z of the corners
-        for i in range(3):
-            c[i] -= 0.5 * (c[i].min() + c[i].max())                               # about the centre
-        x, y, z = c
-        term = x[:, 0] * (y[:, 1] * z[:, 2] - z[:, 1] * y[:, 2]) \
-            + x[:, 1] * (y[:, 2] * z[:, 0] - z[:, 2] * y[:, 0]) \
-            + x[:, 2] * (y[:, 0] * z[:, 1] - z[:, 0] * y[:, 1])                  # 6 x the signed volume
+        x, y, z = ([np.take(np.ascontiguousarray(p[:, c]), corners[v]) for v in range(3)] for c in range(3))
+        for q in (x, y, z):                                                       # about the centre
+            centre = 0.5 * (min(v.min() for v in q) + max(v.max() for v in q))
+            for v in q:
+                v -= centre
+        # 6 x the signed volume: sum over triangles of (z0 + z1 + z2) times
+        # twice the signed area of the projection on the xy plane.
+        term = (x[1] - x[0]) * (y[2] - y[0])
+        term -= (x[2] - x[0]) * (y[1] - y[0])
+        term *= z[0] + z[1] + z[2]
         if not np.all(np.isfinite(term)):
             return False
         roots = np.flatnonzero(label == np.arange(t))

@@ -26,9 +26,12 @@ camera, at 2048^2 and 4096^2 it prints
 and the scanline oracle's texels per second on a small case.
 
 ``--dense``: instead, the dense case, a 4,000,000-triangle UV sphere (2000 x
-1001) at 4096^2: ours (the full path) and Cycles' bake, each in its own
-child process so that each one's peak RSS is its own, with the goals'
-ratios (Cycles / ours >= 10, ours' peak RSS below Cycles').
+1001, the mesh ``primitive_uv_sphere_add`` makes, built from NumPy arrays in
+seconds by ``_scene.uv_sphere_mesh``) at 4096^2: ours (the full path) and
+Cycles' bake, each in its own child process so that each one's peak RSS is
+its own, with the goals' ratios (Cycles / ours >= 10, ours' peak RSS below
+Cycles'), written to its own section of docs/performance.md. ``--segments``,
+``--rings`` and ``--size`` change the dense case (then nothing is written).
 
 Not a test: it measures. Run with a venv's python (bpy):
 
@@ -72,13 +75,21 @@ def maxrss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0   # kB on Linux
 
 
-def build(segments, rings):
+def build(segments, rings, bulk=False):
+    """The UV sphere scene: ``primitive_uv_sphere_add``, or with ``bulk`` the
+    same mesh from NumPy arrays (``_scene.uv_sphere_mesh``: the operator
+    takes tens of minutes at millions of faces). Returns ``(scene, object,
+    triangles, seconds to build the mesh)``."""
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     t0 = time.perf_counter()
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=rings, radius=1.0)
+    if bulk:
+        obj = bpy.data.objects.new("Sphere", _scene.uv_sphere_mesh(segments, rings))
+        scene.collection.objects.link(obj)
+    else:
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=rings, radius=1.0)
+        obj = bpy.context.active_object
     built = time.perf_counter() - t0
-    obj = bpy.context.active_object
     obj.data.shade_smooth()
     _scene.add_point_light_and_camera(scene, (3, -2, 4), (0, -5, 2), (1.19, 0, 0))
     bpy.context.view_layer.objects.active = obj
@@ -192,8 +203,15 @@ def bench_cycles(scene, obj, n):
 
 def dense_child(which, segments, rings, n):
     """One side of the dense case, in this (child) process: prints
-    ``RESULT seconds maxrss_mb``."""
-    scene, obj, tris, _ = build(segments, rings)
+    ``RESULT {json}`` with its seconds and peak RSS (MB), the peak RSS after
+    building the scene, and for ours the phases."""
+    import json
+
+    scene, obj, tris, built = build(segments, rings, bulk=True)
+    built_rss = maxrss_mb()
+    print(f"{which}: mesh UV sphere {segments} x {rings}, {len(obj.data.vertices)} vertices, {tris} triangles, "
+          f"built from arrays in {built:.2f} s (peak RSS {built_rss:.0f} MB); load average {load_average()}")
+    out = {"triangles": tris, "built": built, "built_rss": built_rss}
     if which == "ours":
         install_extension.main(tempfile.mkdtemp(prefix="shading_lab_dist_"))
         shade = importlib.import_module(f"{EXT}.addon.shade")
@@ -203,51 +221,92 @@ def dense_child(which, segments, rings, n):
             mode="PHONG", target="TEXTURE", resolution=n, margin=16, ks=0.5).validate()
         result = shade.shade_object(bpy.context, obj, params)
         s, b = result.seconds, recorder.last.seconds
-        print(f"ours PHONG {n}^2, {tris} triangles: read {s['read']:.3f} s, bake {s['shade']:.3f} s "
-              f"(setup {b['setup']:.3f}, shade {b['shade']:.3f}, margin {b['margin']:.3f}), "
-              f"write {s['write']:.3f} s, total {s['total']:.3f} s; "
-              f"{recorder.last.covered / s['total'] / 1e6:.2f} M texels/s (full path)")
+        covered = recorder.last.covered
+        print(f"ours PHONG {n}^2, {tris} triangles, {recorder.last.threads} threads: read {s['read']:.3f} s, "
+              f"bake {s['shade']:.3f} s (setup {b['setup']:.3f}, shade {b['shade']:.3f}, margin {b['margin']:.3f}), "
+              f"write {s['write']:.3f} s, total {s['total']:.3f} s; covered {covered} texels, "
+              f"{covered / s['total'] / 1e6:.2f} M texels/s (full path)")
         seconds = s["total"]
+        out.update(phases={k: float(v) for k, v in s.items()}, bake={k: float(v) for k, v in b.items()},
+                   covered=int(covered))
     else:
         seconds = bench_cycles(scene, obj, n)
-    print(f"RESULT {seconds:.6f} {maxrss_mb():.1f}")
+    out.update(seconds=seconds, rss=maxrss_mb())
+    print("RESULT " + json.dumps(out))
 
 
 def dense(args):
+    import json
     import subprocess
 
-    seg, rings, n = DENSE
+    seg, rings, n = args.segments, args.rings, args.size
     out = {}
     for which in ("ours", "cycles"):
-        proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--child", which], capture_output=True,
-                              text=True)
+        proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--child", which, "--segments", str(seg),
+                               "--rings", str(rings), "--size", str(n)], capture_output=True, text=True)
         lines = [ln for ln in proc.stdout.splitlines() if ln.startswith(("ours", "cycles", "RESULT"))]
         for ln in lines[:-1]:
             print(ln)
         if proc.returncode != 0 or not lines or not lines[-1].startswith("RESULT"):
             raise SystemExit(f"the {which} child failed: {proc.stderr[-2000:]}")
-        seconds, rss = (float(v) for v in lines[-1].split()[1:])
-        out[which] = (seconds, rss)
-        print(f"  {which}: {seconds:.3f} s, peak RSS {rss:.0f} MB (its own process)")
-    ratio = out["cycles"][0] / out["ours"][0]
-    print(f"dense ratio cycles / ours at {n}^2, {2 * seg * (rings - 1)} triangles: {ratio:.1f}x "
+        out[which] = res = json.loads(lines[-1][len("RESULT "):])
+        print(f"  {which}: {res['seconds']:.3f} s, peak RSS {res['rss']:.0f} MB in its own process "
+              f"({res['built_rss']:.0f} MB after building the scene)")
+    ours, cyc = out["ours"], out["cycles"]
+    tris = ours["triangles"]
+    ratio = cyc["seconds"] / ours["seconds"]
+    rss_met = ours["rss"] < cyc["rss"]
+    print(f"dense ratio cycles / ours at {n}^2, {tris} triangles: {ratio:.1f}x "
           f"(goal >= {GOAL_DENSE_RATIO:g}x: {'met' if ratio >= GOAL_DENSE_RATIO else 'NOT met'}); "
-          f"peak RSS ours {out['ours'][1]:.0f} MB, cycles {out['cycles'][1]:.0f} MB "
-          f"(goal: below Cycles': {'met' if out['ours'][1] < out['cycles'][1] else 'NOT met'})")
-    print(f"load average after: {load_average()}")
+          f"peak RSS ours {ours['rss']:.0f} MB, cycles {cyc['rss']:.0f} MB "
+          f"(goal: below Cycles': {'met' if rss_met else 'NOT met'})")
+    load = load_average()
+    print(f"load average after: {load}")
+    if (seg, rings, n) != DENSE:
+        print("(not written to docs/performance.md: not the dense case's mesh and size)")
+        return
+    s, b = ours["phases"], ours["bake"]
+    _report.record(
+        "texture-dense", "Texture, dense mesh: PHONG bake against Cycles' DIFFUSE bake", [
+            f"A UV sphere of {seg} x {rings} ({tris:,} triangles, smooth, its own UV map; the mesh of "
+            "`primitive_uv_sphere_add`, built from arrays), one point light, margin 16, "
+            f"{n}². Ours once through `shade.shade_object` (read, bake, image write); Cycles' DIFFUSE bake "
+            "(CPU, 1 sample, direct light only, margin 16) into a new float image. Each in its own process, "
+            "so that each peak RSS (`getrusage` maxrss, with the scene) is its own.",
+            "",
+            "| | seconds | peak RSS | peak RSS after building the scene |",
+            "|---|---|---|---|",
+            f"| ours | {ours['seconds']:.2f} s | {ours['rss']:.0f} MB | {ours['built_rss']:.0f} MB |",
+            f"| Cycles | {cyc['seconds']:.2f} s | {cyc['rss']:.0f} MB | {cyc['built_rss']:.0f} MB |",
+            "",
+            f"Ratio Cycles / ours: **{ratio:.1f}x** (goal >= {GOAL_DENSE_RATIO:g}x: "
+            f"{'met' if ratio >= GOAL_DENSE_RATIO else 'not met'}); ours' peak RSS below Cycles': "
+            f"{'met' if rss_met else 'not met'}.",
+            "",
+            f"Ours by phase: read {s['read']:.2f} s, bake {s['shade']:.2f} s (set-up {b['setup']:.2f} s, shade "
+            f"{b['shade']:.2f} s, margin {b['margin']:.2f} s), image write {s['write']:.2f} s; "
+            f"{ours['covered']:,} texels covered, {ours['covered'] / ours['seconds'] / 1e6:.2f} M texels/s over "
+            "the full path."],
+        f"{_report.python()} benchmarks/bench_texture_cycles.py --dense",
+        [{"target": "Texture", "workload": f"PHONG, {tris:,} triangles, {n}²", "ours": f"{ours['seconds']:.2f} s",
+          "engine": f"Cycles bake {cyc['seconds']:.2f} s", "ratio": f"{ratio:.1f}x", "headline": False}])
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="2048,4096")
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--segments", type=int, default=317)
-    ap.add_argument("--rings", type=int, default=160)
+    ap.add_argument("--segments", type=int, help="the sphere's segments (317; 2000 with --dense)")
+    ap.add_argument("--rings", type=int, help="the sphere's rings (160; 1001 with --dense)")
     ap.add_argument("--dense", action="store_true", help="the 4M-triangle case at 4096^2 instead")
+    ap.add_argument("--size", type=int, default=DENSE[2], help="the dense case's resolution (4096)")
     ap.add_argument("--child", choices=("ours", "cycles"), help=argparse.SUPPRESS)
     args = ap.parse_args()
+    dense_case = args.dense or args.child
+    args.segments = args.segments or (DENSE[0] if dense_case else 317)
+    args.rings = args.rings or (DENSE[1] if dense_case else 160)
     if args.child:
-        return dense_child(args.child, *DENSE)
+        return dense_child(args.child, args.segments, args.rings, args.size)
     if args.dense:
         print(f"bench_texture_cycles --dense: Blender {bpy.app.version_string}, python {sys.version.split()[0]}, "
               f"{os.cpu_count()} CPUs, load average {load_average()}")

@@ -75,7 +75,13 @@ def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangl
         me.calc_loop_triangles()
         n_t = len(me.loop_triangles)
         tri_corners = _get(me.loop_triangles, "loops", n_t, 3, np.int32)
-        tri_faces = _get(me.loop_triangles, "polygon_index", n_t, 1, np.int32)
+        # The face of each triangle: Blender's own array (``loop_triangle_polygons``,
+        # a plain copy) is ~80x faster to read than ``loop_triangles.polygon_index``.
+        tri_polys = getattr(me, "loop_triangle_polygons", None)
+        if tri_polys is not None and len(tri_polys) == n_t:
+            tri_faces = _get(tri_polys, "value", n_t, 1, np.int32)
+        else:
+            tri_faces = _get(me.loop_triangles, "polygon_index", n_t, 1, np.int32)
     corner_normals = vertex_normals = None
     if getattr(me, "normals_domain", "CORNER") == "POINT":
         vertex_normals = _get(me.vertex_normals, "vector", n_v, 3, np.float32)

@@ -36,6 +36,10 @@ class WorldGeometry:
       (None unless asked for).
     - ``origin``         ``(3,) float64``: a point near the mesh (the world
       bounding-box centre) that the lighting kernel works relative to.
+    - ``vertex_normals`` ``(v, 3) float64``, ``vertex_valid (v,) bool``: when
+      every corner takes its vertex's normal (BLENDER normals given per
+      vertex), the world normals per vertex, of which ``corner_normals`` is
+      the gather by ``mesh.corner_verts``; else None.
     """
 
     positions: np.ndarray
@@ -45,6 +49,8 @@ class WorldGeometry:
     corner_normals: np.ndarray = None
     corner_valid: np.ndarray = None
     origin: np.ndarray = None
+    vertex_normals: np.ndarray = None
+    vertex_valid: np.ndarray = None
 
 
 def world_geometry(mesh: Mesh, normals_method: str | None = None, need_faces: bool = True) -> WorldGeometry:
@@ -59,12 +65,34 @@ def world_geometry(mesh: Mesh, normals_method: str | None = None, need_faces: bo
         faces = geometry.face_geometry(mesh.positions, mesh)
         fn, fvalid = normals_mod.transform_normals(faces.normals, mesh.matrix_world, faces.valid)
         centers = geometry.transform_points(faces.centers, mesh.matrix_world)
-    cn = cvalid = None
+    cn = cvalid = vn = vvalid = None
     if normals_method is not None:
-        on, ovalid = normals_mod.corner_normals(mesh.positions, mesh, normals_method, faces)
-        cn, cvalid = normals_mod.transform_normals(on, mesh.matrix_world, ovalid)
+        vn, vvalid = _vertex_blender_normals(mesh, normals_method)
+        if vn is None:
+            on, ovalid = normals_mod.corner_normals(mesh.positions, mesh, normals_method, faces)
+            cn, cvalid = normals_mod.transform_normals(on, mesh.matrix_world, ovalid)
+        else:
+            cn, cvalid = np.take(vn, mesh.corner_verts, axis=0), np.take(vvalid, mesh.corner_verts)
     # The origin from the object-space positions, as shade_vertex_rows finds it (the same bits).
-    return WorldGeometry(world_pos, fn, fvalid, centers, cn, cvalid, _origin(mesh.positions, mesh.matrix_world))
+    return WorldGeometry(world_pos, fn, fvalid, centers, cn, cvalid, _origin(mesh.positions, mesh.matrix_world),
+                         vn, vvalid)
+
+
+def _vertex_blender_normals(mesh: Mesh, normals_method: str):
+    """World vertex normals ``((v, 3) float64, (v,) bool)`` for BLENDER
+    normals given per vertex (``mesh.vertex_normals``) when every one is
+    valid: renormalised and carried to world space per vertex, for the
+    corners to gather. Row by row the same arithmetic as the per-corner
+    path, so the same values, on a quarter of the rows of a quad mesh.
+    ``(None, None)`` otherwise (the per-corner path, with its face
+    fallback)."""
+    if (normals_method.upper() != "BLENDER" or mesh.corner_normals is not None
+            or mesh.vertex_normals is None):
+        return None, None
+    vn, vvalid = normals_mod.normalize(mesh.vertex_normals)
+    if not vvalid.all():
+        return None, None
+    return normals_mod.transform_normals(vn, mesh.matrix_world, vvalid)
 
 
 #: Points sampled (evenly strided) to place the working origin.

@@ -281,8 +281,9 @@ def subpixel_bits(pixel_tris, width: int, height: int) -> int:
     return _prepare(np.asarray(pixel_tris, dtype=np.float64).reshape(-1, 3, 2), int(width), int(height))[1]
 
 
-def _prepare(tris: np.ndarray, width: int, height: int):
-    """Cull triangles that cannot touch the image; choose the snap precision.
+def _prepare(tris: np.ndarray, width: int, height: int, bits: int | None = None):
+    """Cull triangles that cannot touch the image; choose the snap precision
+    (``bits``, when given, is taken as it is: the bound pass is skipped).
 
     Returns ``(candidates (m,) int64, s)``.
     """
@@ -297,6 +298,8 @@ def _prepare(tris: np.ndarray, width: int, height: int):
             & (np.maximum(np.maximum(y[0], y[1]), y[2]) >= 0.0) \
             & (np.minimum(np.minimum(y[0], y[1]), y[2]) <= height)
     candidates = np.flatnonzero(near).astype(np.int64)
+    if bits is not None:
+        return candidates, int(bits)
     bound = float(max(width, height, 1))
     if len(candidates) and len(candidates) == len(tris):
         bound = max(bound, max(float(np.abs(c).max()) for c in x + y))
@@ -334,7 +337,8 @@ class Rasterizer:
 
     def __init__(self, pixel_tris, width: int, height: int, order: str = "index", bits: int | None = None):
         """``bits``: the snap precision to use instead of the one these
-        triangles need (:func:`subpixel_bits`), when at most that: a part
+        triangles need (:func:`subpixel_bits`), which must be at most that
+        (it is used as it is, unchecked): a part
         of a larger set of triangles rasterized with the set's precision
         covers exactly what the whole set would. ``order``: ``"index"`` (default) processes the triangles in
         ascending index order, so chunks and :meth:`fragments` come in that
@@ -351,9 +355,7 @@ class Rasterizer:
         self.width, self.height = width, height
         tris = np.asarray(pixel_tris, dtype=np.float64).reshape(-1, 3, 2)
         self.n_triangles = len(tris)
-        cand, s = _prepare(tris, width, height)
-        if bits is not None:
-            s = min(s, int(bits))
+        cand, s = _prepare(tris, width, height, bits)
         self.subpixel_bits = s
         step = 1 << s
         half = 1 << (s - 1)

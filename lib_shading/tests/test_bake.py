@@ -409,6 +409,33 @@ def test_bad_corners_change_only_their_own_triangles():
     assert np.all(got[covered][:, :3] >= ambient - TOL_GOURAUD)
 
 
+@pytest.mark.parametrize("case", ["plain", "transformed", "bad vertex"])
+def test_normals_given_per_vertex_bake_as_the_same_normals_given_per_corner(case):
+    # Blender gives a smooth mesh's normals per vertex; the bake then works
+    # per vertex (one normalisation and one table per vertex, gathered by the
+    # corners). The same normals given per corner go the per-corner way: the
+    # images agree, with a transform and with a vertex at NaN (whose corners
+    # get the ambient term only).
+    m = affine((1, 2, 3), 0.7, (1.5, 0.5, 2.0), (3.0, -1.0, 2.0)) if case == "transformed" else None
+    per_corner = uv_sphere(16, 8, matrix_world=m)
+    normals = per_corner.positions * 0.5                                      # not unit: renormalised
+    if case == "bad vertex":
+        per_corner.positions[40] = np.nan
+    per_vertex = Mesh(per_corner.positions, per_corner.corner_verts, per_corner.face_starts,
+                      per_corner.face_sizes, per_corner.tri_corners, per_corner.tri_faces, uv=per_corner.uv,
+                      matrix_world=per_corner.matrix_world, vertex_normals=normals)
+    per_corner.corner_normals = per_vertex.vertex_normals[per_corner.corner_verts]
+    world = pipelines.world_geometry(per_vertex, "BLENDER", need_faces=False)
+    assert world.vertex_normals is not None                                   # the per-vertex way
+    assert pipelines.world_geometry(per_corner, "BLENDER", need_faces=False).vertex_normals is None
+    n = 64
+    want, want_stats = bake_it(per_corner, resolution=n)
+    got, stats = bake_it(per_vertex, resolution=n)
+    assert stats.covered == want_stats.covered > 0
+    assert np.isfinite(got).all()
+    np.testing.assert_allclose(got, want, atol=TOL_GOURAUD, rtol=0)
+
+
 def test_empty_degenerate_and_far_uvs():
     empty = Mesh.from_faces(np.zeros((0, 3)), [], uv=np.zeros((0, 2)), corner_normals=np.zeros((0, 3)))
     image, stats = bake_it(empty, resolution=8, margin=2)

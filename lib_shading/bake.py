@@ -82,7 +82,7 @@ import numpy as np
 from . import pipelines, surface
 from .geometry import Mesh
 from .lighting import Material, ShadeOptions, ShadingError, Viewer, needs_viewer
-from .raster import Rasterizer, subpixel_bits, uv_to_pixel
+from .raster import Rasterizer, cull, uv_to_pixel
 
 MODES = ("FLAT", "GOURAUD", "PHONG")
 #: ``mode`` of a bake whose method is chosen per face (``face_modes``).
@@ -327,7 +327,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     pixel_tris = uv_to_pixel(np.take(mesh.uv, mesh.tri_corners, axis=0), n, n)   # (t, 3, 2) float64
     codes = np.unique(tri_modes).tolist() if tri_modes is not None else [MODES.index(mode)]
     try:
-        bits = subpixel_bits(pixel_tris, n, n)          # one precision for every band
+        candidates, bits = cull(pixel_tris, n, n)       # once, and one precision for every band
     except ValueError as exc:
         raise ShadingError(f"the UV map cannot be baked: {exc}") from exc
     # Corner normals for PHONG (GOURAUD's corner shading finds its own).
@@ -342,7 +342,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     image = _zeros((n, n, 4), np.float32)
     covered = _zeros((n, n), bool)                                       # alpha == 1, set band by band
     baker = _BandBaker(mesh, pixel_tris, bits, codes, world, mode, shader, image, covered,
-                       max(int(chunk_samples), 1), tri_modes, keep)
+                       max(int(chunk_samples), 1), tri_modes, keep, candidates)
     # Bands depend on the resolution only, so that the image does not depend
     # on the number of threads (column runs start at band edges).
     band_rows = min(n, max(MIN_BAND_ROWS, BAND_TEXELS // n))
@@ -470,12 +470,19 @@ class _BandBaker:
     again."""
 
     def __init__(self, mesh, pixel_tris, bits, codes, world, mode, shader, image, covered, chunk_samples,
-                 tri_modes=None, keep=False):
+                 tri_modes=None, keep=False, candidates=None):
         self.mesh = mesh
         self.pixel_tris = pixel_tris
         with np.errstate(invalid="ignore"):
             self.ymin = pixel_tris[:, :, 1].min(axis=1)
             self.ymax = pixel_tris[:, :, 1].max(axis=1)
+        # Only the candidates of raster.cull (none other can cover a texel)
+        # reach a band, whose rasterizer then skips its own cull.
+        self.culled = candidates is not None
+        if self.culled and len(candidates) < len(pixel_tris):
+            far = np.ones(len(pixel_tris), dtype=bool)
+            far[candidates] = False
+            self.ymin[far] = np.nan
         self.bits = bits
         self.codes = codes
         self.world = world
@@ -496,7 +503,8 @@ class _BandBaker:
         r0, r1 = rows
         n = self.image.shape[0]
         sel = np.flatnonzero((self.ymax >= r0) & (self.ymin <= r1))
-        rast = Rasterizer(np.take(self.pixel_tris, sel, axis=0), n, n, "tiles", bits=self.bits)
+        rast = Rasterizer(np.take(self.pixel_tris, sel, axis=0), n, n, "tiles", bits=self.bits,
+                          culled=self.culled)
         planes = {}
         smooth = [c for c in self.codes if c != surface.FLAT]
         if smooth:

@@ -281,6 +281,15 @@ def subpixel_bits(pixel_tris, width: int, height: int) -> int:
     return _prepare(np.asarray(pixel_tris, dtype=np.float64).reshape(-1, 3, 2), int(width), int(height))[1]
 
 
+def cull(pixel_tris, width: int, height: int):
+    """``(candidates (m,) int64, s)``: the triangles of ``pixel_tris (t, 3,
+    2)`` that can touch the image (finite, their bounding box reaching it)
+    and the snap precision of them all (:func:`subpixel_bits`, which raises
+    the same ``ValueError``). A :class:`Rasterizer` of candidates only, with
+    ``bits=s, culled=True``, skips its own cull."""
+    return _prepare(np.asarray(pixel_tris, dtype=np.float64).reshape(-1, 3, 2), int(width), int(height))
+
+
 def _prepare(tris: np.ndarray, width: int, height: int, bits: int | None = None):
     """Cull triangles that cannot touch the image; choose the snap precision
     (``bits``, when given, is taken as it is: the bound pass is skipped).
@@ -335,12 +344,15 @@ class Rasterizer:
       the barycentric planes (float64).
     """
 
-    def __init__(self, pixel_tris, width: int, height: int, order: str = "index", bits: int | None = None):
+    def __init__(self, pixel_tris, width: int, height: int, order: str = "index", bits: int | None = None,
+                 culled: bool = False):
         """``bits``: the snap precision to use instead of the one these
         triangles need (:func:`subpixel_bits`), which must be at most that
         (it is used as it is, unchecked): a part
         of a larger set of triangles rasterized with the set's precision
-        covers exactly what the whole set would. ``order``: ``"index"`` (default) processes the triangles in
+        covers exactly what the whole set would. ``culled`` (with ``bits``):
+        every triangle is a candidate of :func:`cull` (finite, reaching the
+        image), so the cull is skipped. ``order``: ``"index"`` (default) processes the triangles in
         ascending index order, so chunks and :meth:`fragments` come in that
         order; ``"tiles"`` processes them in 32 x 32 pixel tiles, row by row
         (by the corner of their bounding box), which keeps the writes of a
@@ -355,7 +367,10 @@ class Rasterizer:
         self.width, self.height = width, height
         tris = np.asarray(pixel_tris, dtype=np.float64).reshape(-1, 3, 2)
         self.n_triangles = len(tris)
-        cand, s = _prepare(tris, width, height, bits)
+        if culled and bits is not None:
+            cand, s = np.arange(len(tris), dtype=np.int64), int(bits)
+        else:
+            cand, s = _prepare(tris, width, height, bits)
         self.subpixel_bits = s
         step = 1 << s
         half = 1 << (s - 1)

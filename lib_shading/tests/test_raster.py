@@ -272,6 +272,25 @@ def test_tile_order_covers_the_same_samples():
         raster.Rasterizer(tris, W, H, order="random")
 
 
+def test_candidates_of_cull_rasterized_without_their_own_cull_cover_what_all_do():
+    # Triangles partly far outside the image, partly non-finite: cull keeps
+    # those that can touch it, and their rasterizer with culled=True (no cull
+    # of its own) gives the same fragments, triangle for triangle, as the
+    # rasterizer of every triangle; the snap precision is the whole set's.
+    rng = np.random.default_rng(13)
+    tris = random_triangles(rng, "general", 80) * 3 - 10.0    # some beyond every edge of a 69 x 51 image
+    tris[5, 1, 0] = np.nan
+    tris[9, 2, 1] = np.inf
+    tris[11] += 1e5                                           # far away: lowers the precision
+    cand, s = raster.cull(tris, 3 * W, 3 * H)
+    assert s == raster.subpixel_bits(tris, 3 * W, 3 * H) and 0 < len(cand) < len(tris)
+    assert not np.isin([5, 9, 11], cand).any()
+    ref = fragments(tris, 3 * W, 3 * H)
+    part = raster.Rasterizer(tris[cand], 3 * W, 3 * H, bits=s, culled=True)
+    got = [(int(p), int(cand[t])) for fr in part.fragments(max_samples=64) for p, t in zip(fr.pixel, fr.tri)]
+    assert got == list(zip(ref[0].tolist(), ref[1].tolist()))
+
+
 # --------------------------------------------------- chunks, bands, order
 
 def test_chunks_and_row_bands_give_the_same_fragments():

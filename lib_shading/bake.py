@@ -62,7 +62,10 @@ overhead stays small. The image and the coverage mask are anonymous memory
 maps from 4 MB up (:func:`_zeros`). Extra memory beyond the image (16 bytes
 per texel): 1 byte per texel for the coverage mask, an int32 owner map only
 for bands where UVs overlap, the mesh's world geometry and UV triangles
-(about 0.2 kB per triangle), the set-up of the bands in flight, O(chunk)
+(about 0.2 kB per triangle; for PHONG with Blender's normals given per
+vertex, as for a smooth mesh, a ``(v, 6) float64`` table of position and
+normal per vertex that each band's corners gather, 48 bytes per vertex),
+the set-up of the bands in flight, O(chunk)
 (about 30 MB per thread) and, in the margin fill, O(block of rows) per
 thread (``benchmarks/bench_raster.py`` measures it).
 """

@@ -30,7 +30,9 @@ and the scanline oracle's texels per second on a small case.
 seconds by ``_scene.uv_sphere_mesh``) at 4096^2: ours (the full path) and
 Cycles' bake, each in its own child process so that each one's peak RSS is
 its own, with the goals' ratios (Cycles / ours >= 10, ours' peak RSS below
-Cycles'), written to its own section of docs/performance.md. ``--segments``,
+Cycles') and each side's CPU seconds (all threads, which other work on a
+shared machine disturbs less than wall time), written to its own section of
+docs/performance.md. ``--segments``,
 ``--rings`` and ``--size`` change the dense case (then nothing is written).
 
 Not a test: it measures. Run with a venv's python (bpy):
@@ -158,7 +160,10 @@ def bench_ours(shade, packing, recorder, scene, obj, n, repeat):
     return s["total"], with_pack, covered
 
 
-def bench_cycles(scene, obj, n):
+def bench_cycles(scene, obj, n, cpu=None):
+    """Cycles' bake of ``obj`` at ``n``^2: returns its wall seconds (and puts
+    the process CPU seconds of the bake, all threads, in ``cpu["seconds"]``
+    when ``cpu`` is a dict)."""
     scene.render.engine = "CYCLES"
     scene.cycles.device = "CPU"
     scene.cycles.samples = 1
@@ -182,10 +187,12 @@ def bench_cycles(scene, obj, n):
     obj.select_set(True)
     bpy.context.view_layer.objects.active = obj
     rss_before = maxrss_mb()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = bpy.ops.object.bake(type="DIFFUSE", pass_filter={"DIRECT"}, target="IMAGE_TEXTURES", margin=16,
                               use_clear=True)
     seconds = time.perf_counter() - t0
+    if cpu is not None:
+        cpu["seconds"] = time.process_time() - c0
     if res != {"FINISHED"}:
         raise SystemExit(f"cycles bake failed: {res}")
     rss_after = maxrss_mb()
@@ -219,7 +226,9 @@ def dense_child(which, segments, rings, n):
         recorder = StatsRecorder(importlib.import_module(f"{EXT}.lib_shading.bake"))
         params = scene.shading_lab.to_params().with_overrides(
             mode="PHONG", target="TEXTURE", resolution=n, margin=16, ks=0.5).validate()
+        c0 = time.process_time()
         result = shade.shade_object(bpy.context, obj, params)
+        out["cpu"] = time.process_time() - c0
         s, b = result.seconds, recorder.last.seconds
         covered = recorder.last.covered
         print(f"ours PHONG {n}^2, {tris} triangles, {recorder.last.threads} threads: read {s['read']:.3f} s, "
@@ -230,7 +239,9 @@ def dense_child(which, segments, rings, n):
         out.update(phases={k: float(v) for k, v in s.items()}, bake={k: float(v) for k, v in b.items()},
                    covered=int(covered))
     else:
-        seconds = bench_cycles(scene, obj, n)
+        cpu = {}
+        seconds = bench_cycles(scene, obj, n, cpu)
+        out["cpu"] = cpu["seconds"]
     out.update(seconds=seconds, rss=maxrss_mb())
     print("RESULT " + json.dumps(out))
 
@@ -250,8 +261,8 @@ def dense(args):
         if proc.returncode != 0 or not lines or not lines[-1].startswith("RESULT"):
             raise SystemExit(f"the {which} child failed: {proc.stderr[-2000:]}")
         out[which] = res = json.loads(lines[-1][len("RESULT "):])
-        print(f"  {which}: {res['seconds']:.3f} s, peak RSS {res['rss']:.0f} MB in its own process "
-              f"({res['built_rss']:.0f} MB after building the scene)")
+        print(f"  {which}: {res['seconds']:.3f} s ({res['cpu']:.2f} CPU seconds, all threads), peak RSS "
+              f"{res['rss']:.0f} MB in its own process ({res['built_rss']:.0f} MB after building the scene)")
     ours, cyc = out["ours"], out["cycles"]
     tris = ours["triangles"]
     ratio = cyc["seconds"] / ours["seconds"]
@@ -261,6 +272,9 @@ def dense(args):
           f"peak RSS ours {ours['rss']:.0f} MB, cycles {cyc['rss']:.0f} MB "
           f"(goal: below Cycles': {'met' if rss_met else 'NOT met'})")
     load = load_average()
+    cpu_ratio = cyc["cpu"] / ours["cpu"]
+    print(f"CPU seconds (all threads; less sensitive than wall time to other work on the machine): "
+          f"ours {ours['cpu']:.2f}, cycles {cyc['cpu']:.2f}, ratio {cpu_ratio:.1f}x")
     print(f"load average after: {load}")
     if (seg, rings, n) != DENSE:
         print("(not written to docs/performance.md: not the dense case's mesh and size)")
@@ -274,14 +288,16 @@ def dense(args):
             "(CPU, 1 sample, direct light only, margin 16) into a new float image. Each in its own process, "
             "so that each peak RSS (`getrusage` maxrss, with the scene) is its own.",
             "",
-            "| | seconds | peak RSS | peak RSS after building the scene |",
-            "|---|---|---|---|",
-            f"| ours | {ours['seconds']:.2f} s | {ours['rss']:.0f} MB | {ours['built_rss']:.0f} MB |",
-            f"| Cycles | {cyc['seconds']:.2f} s | {cyc['rss']:.0f} MB | {cyc['built_rss']:.0f} MB |",
+            "| | seconds | CPU seconds (all threads) | peak RSS | peak RSS after building the scene |",
+            "|---|---|---|---|---|",
+            f"| ours | {ours['seconds']:.2f} s | {ours['cpu']:.2f} s | {ours['rss']:.0f} MB | "
+            f"{ours['built_rss']:.0f} MB |",
+            f"| Cycles | {cyc['seconds']:.2f} s | {cyc['cpu']:.2f} s | {cyc['rss']:.0f} MB | "
+            f"{cyc['built_rss']:.0f} MB |",
             "",
             f"Ratio Cycles / ours: **{ratio:.1f}x** (goal >= {GOAL_DENSE_RATIO:g}x: "
-            f"{'met' if ratio >= GOAL_DENSE_RATIO else 'not met'}); ours' peak RSS below Cycles': "
-            f"{'met' if rss_met else 'not met'}.",
+            f"{'met' if ratio >= GOAL_DENSE_RATIO else 'not met'}); in CPU seconds {cpu_ratio:.1f}x; ours' peak "
+            f"RSS below Cycles': {'met' if rss_met else 'not met'}.",
             "",
             f"Ours by phase: read {s['read']:.2f} s, bake {s['shade']:.2f} s (set-up {b['setup']:.2f} s, shade "
             f"{b['shade']:.2f} s, margin {b['margin']:.2f} s), image write {s['write']:.2f} s; "

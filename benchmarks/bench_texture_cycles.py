@@ -30,9 +30,9 @@ and the scanline oracle's texels per second on a small case.
 seconds by ``_scene.uv_sphere_mesh``) at 4096^2: ours (the full path) and
 Cycles' bake, each in its own child process so that each one's peak RSS is
 its own, with the goals' ratios (Cycles / ours >= 10, ours' peak RSS below
-Cycles') and each side's CPU seconds (all threads, which other work on a
-shared machine disturbs less than wall time), written to its own section of
-docs/performance.md. ``--segments``,
+Cycles') and each side's CPU seconds (all threads: where they equal the
+wall time, the side had about one core to itself), written to its own
+section of docs/performance.md. ``--segments``,
 ``--rings`` and ``--size`` change the dense case (then nothing is written).
 
 Not a test: it measures. Run with a venv's python (bpy):
@@ -273,7 +273,7 @@ def dense(args):
           f"(goal: below Cycles': {'met' if rss_met else 'NOT met'})")
     load = load_average()
     cpu_ratio = cyc["cpu"] / ours["cpu"]
-    print(f"CPU seconds (all threads; less sensitive than wall time to other work on the machine): "
+    print(f"CPU seconds (all threads; equal to the wall time where a side had about one core): "
           f"ours {ours['cpu']:.2f}, cycles {cyc['cpu']:.2f}, ratio {cpu_ratio:.1f}x")
     print(f"load average after: {load}")
     if (seg, rings, n) != DENSE:

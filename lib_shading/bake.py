@@ -62,7 +62,10 @@ overhead stays small. The image and the coverage mask are anonymous memory
 maps from 4 MB up (:func:`_zeros`). Extra memory beyond the image (16 bytes
 per texel): 1 byte per texel for the coverage mask, an int32 owner map only
 for bands where UVs overlap, the mesh's world geometry and UV triangles
-(about 0.2 kB per triangle), the set-up of the bands in flight, O(chunk)
+(about 0.2 kB per triangle; for PHONG with Blender's normals given per
+vertex, as for a smooth mesh, a ``(v, 6) float64`` table of position and
+normal per vertex that each band's corners gather, 48 bytes per vertex),
+the set-up of the bands in flight, O(chunk)
 (about 30 MB per thread) and, in the margin fill, O(block of rows) per
 thread (``benchmarks/bench_raster.py`` measures it).
 """
@@ -82,7 +85,7 @@ import numpy as np
 from . import pipelines, surface
 from .geometry import Mesh
 from .lighting import Material, ShadeOptions, ShadingError, Viewer, needs_viewer
-from .raster import Rasterizer, subpixel_bits, uv_to_pixel
+from .raster import Rasterizer, cull, uv_to_pixel
 
 MODES = ("FLAT", "GOURAUD", "PHONG")
 #: ``mode`` of a bake whose method is chosen per face (``face_modes``).
@@ -209,33 +212,64 @@ def _check_inputs(mesh: Mesh, mode: str, material: Material, viewer, mixed: bool
 # Per-triangle corner tables
 
 
-def _corner_table(mesh: Mesh, code: int, world: pipelines.WorldGeometry, origin, tris=None) -> np.ndarray | None:
+def _corner_table(mesh: Mesh, code: int, world: pipelines.WorldGeometry, origin, tris=None,
+                  vertex_table=None) -> np.ndarray | None:
     """``(t, 3, ch) float64``: what the corners of the triangles ``tris``
     (indices; all if None) interpolate into their surface samples
     (:mod:`lib_shading.surface`): PHONG the position minus ``origin``, then
     the normal (``ch = 6``); GOURAUD the corner weights, the identity
-    (``ch = 3``); FLAT None."""
+    (``ch = 3``); FLAT None. ``vertex_table``: :func:`_vertex_table` of
+    ``world`` and ``origin``, when the corners take their vertices' normals
+    (PHONG's table is then one gather of it)."""
     tc = mesh.tri_corners if tris is None else np.take(mesh.tri_corners, tris, axis=0)
     if code == surface.FLAT:
         return None
     if code == surface.GOURAUD:
         return np.broadcast_to(np.eye(3), (len(tc), 3, 3))
-    with np.errstate(invalid="ignore", over="ignore"):
+    if vertex_table is not None:
         # np.take: several times faster than fancy indexing for these gathers.
+        return np.take(vertex_table, np.take(mesh.corner_verts, tc), axis=0)   # (t, 3, 6)
+    with np.errstate(invalid="ignore", over="ignore"):
         pos = np.take(world.positions, mesh.corner_verts[tc], axis=0)       # (t, 3, 3)
         pos -= origin
         nrm = np.take(world.corner_normals, tc, axis=0)                     # (t, 3, 3)
-        # Non-finite (or float32-overflowing) corners get the ambient term
-        # only. Checked on the whole table first, per corner only if needed.
-        if not (np.abs(pos).max(initial=0.0) < 1e37 and np.isfinite(nrm).all()):
-            bad = ~np.all(np.isfinite(pos) & (np.abs(pos) < 1e37), axis=2)
-            pos[bad] = 0.0
-            nrm[bad] = 0.0
-            nrm[~np.all(np.isfinite(nrm), axis=2)] = 0.0
+        _clear_bad(pos, nrm)
     invalid = ~np.take(world.corner_valid, tc)
     if invalid.any():
         nrm[invalid] = 0.0
     return np.concatenate([pos, nrm], axis=2)                                # (t, 3, 6)
+
+
+def _clear_bad(pos: np.ndarray, nrm: np.ndarray) -> None:
+    """Non-finite (or float32-overflowing) positions ``pos (..., 3)`` get the
+    ambient term only: their position and normal ``nrm (..., 3)`` become
+    zero, as do non-finite normals; in place. Checked on the whole arrays
+    first, per row only if needed."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        if not (np.abs(pos).max(initial=0.0) < 1e37 and np.isfinite(nrm).all()):
+            bad = ~np.all(np.isfinite(pos) & (np.abs(pos) < 1e37), axis=-1)
+            pos[bad] = 0.0
+            nrm[bad] = 0.0
+            nrm[~np.all(np.isfinite(nrm), axis=-1)] = 0.0
+
+
+def _vertex_table(world: pipelines.WorldGeometry, origin) -> np.ndarray | None:
+    """``(v, 6) float64``: per vertex the world position minus ``origin`` and
+    the world normal (zero where invalid or not finite), what PHONG's
+    :func:`_corner_table` gathers, when the corners take their vertices'
+    normals (``world.vertex_normals``); else None. The same values as the
+    per-corner table, computed once per vertex instead of per triangle
+    corner and band."""
+    if world.vertex_normals is None:
+        return None
+    table = np.empty((len(world.positions), 6))
+    with np.errstate(invalid="ignore", over="ignore"):
+        np.subtract(world.positions, origin, out=table[:, :3])
+    table[:, 3:] = world.vertex_normals
+    pos, nrm = table[:, :3], table[:, 3:]
+    _clear_bad(pos, nrm)
+    nrm[~world.vertex_valid] = 0.0
+    return table
 
 
 def _tri_modes(mesh: Mesh, face_modes) -> np.ndarray:
@@ -296,7 +330,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     pixel_tris = uv_to_pixel(np.take(mesh.uv, mesh.tri_corners, axis=0), n, n)   # (t, 3, 2) float64
     codes = np.unique(tri_modes).tolist() if tri_modes is not None else [MODES.index(mode)]
     try:
-        bits = subpixel_bits(pixel_tris, n, n)          # one precision for every band
+        candidates, bits = cull(pixel_tris, n, n)       # once, and one precision for every band
     except ValueError as exc:
         raise ShadingError(f"the UV map cannot be baked: {exc}") from exc
     # Corner normals for PHONG (GOURAUD's corner shading finds its own).
@@ -311,7 +345,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     image = _zeros((n, n, 4), np.float32)
     covered = _zeros((n, n), bool)                                       # alpha == 1, set band by band
     baker = _BandBaker(mesh, pixel_tris, bits, codes, world, mode, shader, image, covered,
-                       max(int(chunk_samples), 1), tri_modes, keep)
+                       max(int(chunk_samples), 1), tri_modes, keep, candidates)
     # Bands depend on the resolution only, so that the image does not depend
     # on the number of threads (column runs start at band edges).
     band_rows = min(n, max(MIN_BAND_ROWS, BAND_TEXELS // n))
@@ -439,12 +473,19 @@ class _BandBaker:
     again."""
 
     def __init__(self, mesh, pixel_tris, bits, codes, world, mode, shader, image, covered, chunk_samples,
-                 tri_modes=None, keep=False):
+                 tri_modes=None, keep=False, candidates=None):
         self.mesh = mesh
         self.pixel_tris = pixel_tris
         with np.errstate(invalid="ignore"):
             self.ymin = pixel_tris[:, :, 1].min(axis=1)
             self.ymax = pixel_tris[:, :, 1].max(axis=1)
+        # Only the candidates of raster.cull (none other can cover a texel)
+        # reach a band, whose rasterizer then skips its own cull.
+        self.culled = candidates is not None
+        if self.culled and len(candidates) < len(pixel_tris):
+            far = np.ones(len(pixel_tris), dtype=bool)
+            far[candidates] = False
+            self.ymin[far] = np.nan
         self.bits = bits
         self.codes = codes
         self.world = world
@@ -455,6 +496,7 @@ class _BandBaker:
         self.covered = covered
         self.chunk = chunk_samples
         self.keep = keep
+        self.vertex_table = _vertex_table(world, world.origin) if surface.PHONG in codes else None
 
     def _setup(self, rows):
         """``(rast, sel, planes)`` for rows ``rows``: the triangles ``sel``
@@ -464,14 +506,15 @@ class _BandBaker:
         r0, r1 = rows
         n = self.image.shape[0]
         sel = np.flatnonzero((self.ymax >= r0) & (self.ymin <= r1))
-        rast = Rasterizer(np.take(self.pixel_tris, sel, axis=0), n, n, "tiles", bits=self.bits)
+        rast = Rasterizer(np.take(self.pixel_tris, sel, axis=0), n, n, "tiles", bits=self.bits,
+                          culled=self.culled)
         planes = {}
         smooth = [c for c in self.codes if c != surface.FLAT]
         if smooth:
             reference = surface.reference_samples(rast)
             local = surface.local_planes(rast.barycentric_planes(), reference)
             for c in smooth:
-                corner = _corner_table(self.mesh, c, self.world, self.world.origin, sel)
+                corner = _corner_table(self.mesh, c, self.world, self.world.origin, sel, self.vertex_table)
                 planes[c] = surface.Planes.build(local, reference, corner)
         return rast, sel, planes
 

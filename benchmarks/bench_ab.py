@@ -37,16 +37,18 @@ PHASES = ("setup", "shade", "margin", "total")
 
 def materialise(rev: str, package: str, into: str) -> str:
     """Write ``lib_shading`` of ``rev`` (``WORK``: the working tree) as the
-    package ``into/package``; returns the package name."""
+    package ``into/package``, its subpackages too (not the tests); returns
+    the package name."""
     target = os.path.join(into, package)
-    os.makedirs(target)
     if rev == "WORK":
-        listing = [f"lib_shading/{name}" for name in sorted(os.listdir(os.path.join(ROOT, "lib_shading")))]
+        listing = [os.path.relpath(os.path.join(d, name), ROOT)
+                   for d, _, names in os.walk(os.path.join(ROOT, "lib_shading")) for name in names]
     else:
-        listing = subprocess.run(["git", "-C", ROOT, "ls-tree", "--name-only", rev, "lib_shading/"],
+        listing = subprocess.run(["git", "-C", ROOT, "ls-tree", "-r", "--name-only", rev, "lib_shading/"],
                                  capture_output=True, text=True, check=True).stdout.split()
     for path in listing:
-        if not path.endswith(".py"):
+        inner = os.path.relpath(path, "lib_shading")
+        if not path.endswith(".py") or inner.split(os.sep)[0] == "tests":
             continue
         if rev == "WORK":
             with open(os.path.join(ROOT, path)) as fh:
@@ -54,7 +56,8 @@ def materialise(rev: str, package: str, into: str) -> str:
         else:
             text = subprocess.run(["git", "-C", ROOT, "show", f"{rev}:{path}"], capture_output=True, text=True,
                                   check=True).stdout
-        with open(os.path.join(target, os.path.basename(path)), "w") as fh:
+        os.makedirs(os.path.dirname(os.path.join(target, inner)), exist_ok=True)
+        with open(os.path.join(target, inner), "w") as fh:
             fh.write(text)
     return package
 

@@ -11,7 +11,7 @@ The estimate, per triangle of the face:
 
 - Phong is evaluated at sample points: a barycentric lattice (level 2: the
   three edge midpoints; finer where the triangles cover many texels, at
-  most one sample per 8 texels), the centroid, and, where the highlight can peak inside the triangle, at the
+  most one sample per 8 texels, and as fine as the cost budget below allows), the centroid, and, where the highlight can peak inside the triangle, at the
   peak itself. The peak is where the interpolated normal points along the
   half vector ``H = normalize(L + V)`` (there ``R.V`` and ``N.H`` are 1):
   solving ``w0 n0 + w1 n1 + w2 n2 = t H`` for barycentric ``w``; it is a
@@ -28,15 +28,17 @@ worst point in between). A face is FLAT if its flat estimate is within
 ``tol``, else GOURAUD if its Gouraud estimate is, else PHONG. The report
 counts faces (and texels, for a texture) per method and says why.
 
-Cost: the estimate shades about 4 to 6 points per triangle, and with its
-interpolation and comparisons costs about :data:`ESTIMATE_COST` shaded
-samples of the target per triangle (measured against the PHONG render and
-bake of a 101,888-triangle sphere). Auto may add at most :data:`AUTO_BUDGET`
-of the PHONG cost (an Auto result never costs more than 1.15x PHONG even
-where every face needs Phong), so it estimates only where the triangles
-cover at least ``ESTIMATE_COST[target] / AUTO_BUDGET`` texels or pixels each
-on average (:func:`min_texels_per_triangle`); below that it takes Phong
-everywhere at no cost and says so. bpy-free.
+Cost: the estimate shades the lattice and the peaks of every triangle; with
+its set-up, interpolation and comparisons it costs a fixed part, a part per
+triangle and a part per sample (:data:`ESTIMATE_COST`, in shaded PHONG
+samples of the target). Auto may add at most :data:`AUTO_BUDGET` of the
+PHONG cost (an Auto result never costs more than 1.15x PHONG, even where
+every face needs Phong), so the estimate takes at most
+:data:`ESTIMATE_BUDGET` of it (the texels or pixels the result will have):
+:func:`estimate_level` takes the finest lattice within that, and where even
+the coarsest is not (few texels per triangle, or a small image where the
+fixed part dominates) Auto takes
+Phong everywhere at no cost and says so. bpy-free.
 """
 
 from __future__ import annotations
@@ -56,25 +58,44 @@ METHODS = ("FLAT", "GOURAUD", "PHONG")
 FLAT, GOURAUD, PHONG = 0, 1, 2
 #: Estimates are multiplied by this before they are compared with the tolerance.
 SAFETY = 2.0
-#: The estimate's cost per triangle, in shaded samples of the target (one
-#: PHONG texel of the bake, one PHONG screen sample of the render): measured
-#: on a 101,888-triangle sphere, 2 point lights, 2 cores (choose 6.5 us per
-#: triangle; the PHONG render 0.63 us per sample, the 2048^2 bake 0.115 us
-#: per texel).
-ESTIMATE_COST = {"TEXTURE": 57.0, "RENDER": 10.0}
-#: The share of the PHONG cost that Auto may add for its estimate.
+#: The estimate's cost, in shaded samples of the target (one PHONG texel of
+#: the bake, one PHONG screen sample of the render): a fixed part
+#: (``fixed``: the per-mesh set-up and the calls, which dominate small
+#: meshes), a part per triangle (``triangle``) and one per sample the
+#: estimate shades in a triangle (``sample``: the lattice and the highlight
+#: peaks). Fitted by least squares to ``auto.choose`` on 48 to 16,128
+#: triangles at lattice levels 2, 4 and 8 against the PHONG bake of a
+#: 1024^2 texture in the same process, 2 cores (about 1.6 ms fixed, 1.5 us
+#: per triangle and 0.18 us per sample against 0.074 us per texel); the
+#: render's from the PHONG render of 384^2 (about 0.16 to 0.38 us per pixel
+#: with its own fixed part; taken at the cheaper end, so the gate is
+#: conservative).
+ESTIMATE_COST = {"TEXTURE": {"fixed": 22000.0, "triangle": 20.0, "sample": 2.5},
+                 "RENDER": {"fixed": 16000.0, "triangle": 7.0, "sample": 1.0}}
+#: The share of the PHONG cost that Auto may add in all (its goal: never more
+#: than 1.15x PHONG, even where every face needs Phong).
 AUTO_BUDGET = 0.15
+#: The share of the PHONG cost the estimate may take: below AUTO_BUDGET, which
+#: also has to cover the MIXED result's own overhead and the timing noise.
+ESTIMATE_BUDGET = 0.10
+
+
+def estimate_cost(n_triangles: int, samples: int, target: str = "TEXTURE") -> float:
+    """The estimate's cost in shaded samples of the target (see
+    :data:`ESTIMATE_COST`) for ``n_triangles`` with ``samples`` each."""
+    c = ESTIMATE_COST[str(target).upper()]
+    return c["fixed"] + n_triangles * (c["triangle"] + c["sample"] * samples)
 
 
 def min_texels_per_triangle(target: str = "TEXTURE") -> float:
-    """Texels (or pixels, for ``target="RENDER"``) per triangle from which
-    Auto estimates per face; below, it takes Phong everywhere (see the module
-    docstring)."""
-    return ESTIMATE_COST[str(target).upper()] / AUTO_BUDGET
+    """Texels (or pixels, for ``target="RENDER"``) per triangle below which
+    Auto takes Phong everywhere on a large mesh (the fixed part of the
+    estimate aside; see :func:`estimate_level`): the cost of the coarsest
+    estimate per triangle over :data:`ESTIMATE_BUDGET`."""
+    c = ESTIMATE_COST[str(target).upper()]
+    return (c["triangle"] + c["sample"] * (lattice_size(LEVELS[0]) + 1)) / ESTIMATE_BUDGET
 
 
-#: Below this many texels per triangle Auto takes Phong everywhere (the texture's gate).
-MIN_TEXELS_PER_TRIANGLE = min_texels_per_triangle("TEXTURE")
 DEFAULT_TOLERANCE = 0.02
 #: A highlight peak this far outside a triangle (in barycentrics) is still sampled, clamped to it.
 PEAK_SLACK = 0.25
@@ -95,6 +116,12 @@ def lattice(level: int) -> np.ndarray:
     return np.array(pts, dtype=np.float64)
 
 
+def lattice_size(level: int) -> int:
+    """``len(lattice(level))``: the points of the level-``level`` lattice
+    without the corners, plus the centroid."""
+    return (level + 1) * (level + 2) // 2 - 2
+
+
 def sample_level(texels_per_triangle: float | None) -> int:
     """The finest lattice with at most one sample per :data:`TEXELS_PER_SAMPLE`
     texels (level 4 for vertex colours, level 2 at least)."""
@@ -102,7 +129,23 @@ def sample_level(texels_per_triangle: float | None) -> int:
         return 4
     best = LEVELS[0]
     for k in LEVELS:
-        if len(lattice(k)) * TEXELS_PER_SAMPLE <= texels_per_triangle:
+        if lattice_size(k) * TEXELS_PER_SAMPLE <= texels_per_triangle:
+            best = k
+    return best
+
+
+def estimate_level(n_triangles: int, texels: float, target: str = "TEXTURE", peaks: int = 0) -> int:
+    """The lattice level of the estimate for ``n_triangles`` that will cover
+    ``texels`` texels (or pixels) in all, with ``peaks`` highlight samples
+    per triangle: the finest of :func:`sample_level` whose cost
+    (:func:`estimate_cost`) is within :data:`ESTIMATE_BUDGET` of the PHONG
+    cost (``texels`` shaded samples); 0 where even the coarsest is not
+    (Auto then takes Phong everywhere)."""
+    budget = ESTIMATE_BUDGET * float(texels)
+    finest = sample_level(float(texels) / max(n_triangles, 1))
+    best = 0
+    for k in LEVELS:
+        if k <= finest and estimate_cost(n_triangles, lattice_size(k) + peaks, target) <= budget:
             best = k
     return best
 
@@ -209,15 +252,17 @@ def choose(mesh: Mesh, material: Material, lights, viewer: Viewer | None, tolera
         pick = np.flatnonzero(np.asarray(faces, dtype=bool)[tri_faces])
         tc, tri_faces = tc[pick], tri_faces[pick]
     n_tris = len(tc)
-    gate = min_texels_per_triangle(target)
-    if texels is not None and ((faces is not None and not n_tris) or (n_tris and texels / n_tris < gate)):
+    peaks = len(lights) if material.ks > 0 and viewer is not None else 0
+    level = 4 if texels is None else estimate_level(n_tris, texels, target, peaks)
+    if texels is not None and (not n_tris or not level):
         method = np.full(n_faces, PHONG, dtype=np.int8)
         inf = np.full(n_faces, np.inf)
         report = AutoReport(
             tolerance, n_faces, {"FLAT": 0, "GOURAUD": 0, "PHONG": n_faces},
             highlight_half_width_deg=math.degrees(half_width), object_method="PHONG",
-            reason=(f"the triangles cover {texels / max(n_tris, 1):.1f} texels each on average, fewer than "
-                    f"{gate:g}: estimating per face would cost more than Auto could save, so Phong everywhere"),
+            reason=(f"the triangles cover {texels / max(n_tris, 1):.1f} texels each on average ({texels} in all): "
+                    f"estimating per face would cost more than {ESTIMATE_BUDGET:.0%} of the Phong result, more "
+                    "than Auto could save, so Phong everywhere"),
             reasons={"PHONG": "estimation would cost more than Auto could save"})
         report.seconds = time.perf_counter() - t0
         return AutoChoice(method, inf, inf, report, None, None, None)
@@ -229,7 +274,6 @@ def choose(mesh: Mesh, material: Material, lights, viewer: Viewer | None, tolera
     cnrm = world.corner_normals
     cn = cnrm[tc]  # (t, 3, 3): corner, xyz
     spread = _normal_spread(cn)
-    level = sample_level(None if texels is None else texels / max(n_tris, 1))
     samples = lattice(level)
 
     # Fixed samples plus, per light, the highlight's peak where it lies inside.

@@ -39,13 +39,16 @@ Modes (spec 5)
 
 The barycentrics are those of :mod:`lib_shading.raster` (of the UV triangle
 snapped to 2**-16 texel). What a triangle's corners carry (PHONG: position
-and normal; GOURAUD: the corner weights) is folded into one plane per
+and normal; GOURAUD: the corner colours, or the corner weights where the
+surface samples are kept, ``keep=True``) is folded into one plane per
 triangle and channel, and interpolation runs along each run the way the
 lecture's scanline does: the value at the run's first texel, then a constant
 step added per texel. Runs are cut into pieces of at most 16 texels and
 filled offset by offset, all pieces of a chunk at once
 (:class:`raster.SampleRows`), so the steps cost one NumPy call per offset
-and no gather per texel.
+and no gather per texel; FLAT gathers its face colour once per piece
+(:meth:`surface.Shader.shade_runs`). A MIXED bake splits each chunk by
+method, unless all its faces have one.
 
 Performance and memory
 ----------------------
@@ -448,7 +451,9 @@ class _BandBaker:
         self.bits = bits
         self.codes = codes
         self.world = world
-        self.code = None if tri_modes is not None else MODES.index(mode)
+        # One method for every triangle (a MIXED bake whose faces all chose
+        # one, too): no split of the chunks by method.
+        self.code = codes[0] if len(codes) == 1 else None
         self.shader = shader
         self.tri_modes = tri_modes
         self.image = image
@@ -471,6 +476,10 @@ class _BandBaker:
             reference = surface.reference_samples(rast)
             local = surface.local_planes(rast.barycentric_planes(), reference)
             for c in smooth:
+                if c == surface.GOURAUD and not self.keep:       # the colours themselves along the runs
+                    corner = self.shader.corner_colors(sel).astype(np.float64)
+                    planes[c] = surface.colour_planes(local, reference, corner)
+                    continue
                 corner = _corner_table(self.mesh, c, self.world, self.world.origin, sel)
                 planes[c] = surface.Planes.build(local, reference, corner)
         return rast, sel, planes
@@ -521,6 +530,9 @@ class _BandBaker:
             for code, part in self._parts(sp, sel):
                 sr = part.rows(n)
                 samples += sr.k
+                if not self.keep:
+                    per_mode[code] += self._shade_runs(sr, code, sel, planes.get(code), texels, owner_flat, base)
+                    continue
                 chunk = texture_samples(sr, code, planes.get(code))           # local triangles
                 if owner_flat is not None:
                     keep = owner_flat[chunk.index - base] == chunk.tri
@@ -534,11 +546,24 @@ class _BandBaker:
                     kept.append(chunk)
         return samples, per_mode, kept
 
+    def _shade_runs(self, sr, code, sel, planes, texels, owner_flat, base) -> int:
+        """Shade the samples of ``sr`` straight from the runs
+        (:meth:`surface.Shader.shade_runs`) and write them into ``texels``;
+        with ``owner_flat``, only those of the owning triangle. Returns the
+        number of texels written."""
+        rgba = self.shader.shade_runs(sr, code, np.take(sel, sr.tri), planes).reshape(-1).view(_TEXEL)
+        index = sr.pixel
+        if owner_flat is not None:
+            mine = owner_flat[index - base] == sr.spread(sr.tri)
+            index, rgba = index[mine], rgba[mine]
+        texels[index] = rgba
+        return len(index)
+
     def _parts(self, sp, sel):
         """``(method code, Spans)``: the chunk as one part, or with
         ``tri_modes`` one part per method (a run's triangle, ``sel[sp.tri]``,
         has one)."""
-        if self.tri_modes is None:
+        if self.code is not None:
             return ((self.code, sp),)
         run_mode = self.tri_modes[np.take(sel, sp.tri)]
         codes = np.unique(run_mode).tolist()

@@ -57,7 +57,7 @@ from __future__ import annotations
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -452,7 +452,11 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     with np.errstate(invalid="ignore"):
         ymin = drawn.xy[:, :, 1].min(axis=1) if len(drawn.src) else np.zeros(0)
         ymax = drawn.xy[:, :, 1].max(axis=1) if len(drawn.src) else np.zeros(0)
-    band = _Band(drawn, camera, settings, geometry, tri_methods)
+    band_settings, band_methods = settings, tri_methods
+    if tri_methods is not None and len(tri_methods) and np.all(tri_methods == tri_methods[0]):
+        # Every face in one method (Auto chose one): rendered as that mode, no split by method.
+        band_settings, band_methods = replace(settings, mode=MODES[int(tri_methods[0])]), None
+    band = _Band(drawn, camera, band_settings, geometry, band_methods)
     rgba = np.zeros((H, W, 4), np.float32)
     int_obj = np.zeros((H, W), bool)
     int_face = np.zeros((H, W), bool)

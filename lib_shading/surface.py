@@ -48,7 +48,20 @@ viewer, options) alone:
 - PHONG: one per sample, at ``position`` with ``normal``.
 
 Per-face and per-corner colours are computed once per :class:`Shader` (per
-orientation, the back ones only when a chunk has back samples). So a kept
+orientation, the back ones only when a chunk has back samples).
+
+Where no buffer is kept, the bake does not make its samples into chunks: it
+shades them straight from the rasterizer's runs (:meth:`Shader.shade_runs`):
+FLAT gathers the face colour once per piece of a run and copies it along
+the piece; GOURAUD interpolates the colour itself along the runs, from
+colour planes per triangle built from its corner colours
+(:func:`colour_planes`, as PHONG's position and normal planes: 3 channels
+per sample, no per-sample weights and no gather); PHONG is as above. This
+equals :meth:`Shader.shade` of the chunks up to float32 rounding (GOURAUD:
+the colour's plane is rounded instead of the weights'; a few units in the
+last place). A kept buffer holds the chunks above (GOURAUD with ``bc``),
+and the bake that keeps it shades those chunks, so the relight below gives
+what the bake that kept the buffer gave. So a kept
 buffer (:class:`SurfaceBuffer`, what ``keep=True`` gives back from
 ``bake.bake_texture`` and ``render.render``) is relit by building a new
 :class:`Shader` for the new lighting, shading every kept chunk and resolving
@@ -71,6 +84,7 @@ from .lighting import Material, ShadeOptions, Viewer, normalize_rows, shade_poin
 from .tolerances import MIN_NORMAL_LENGTH
 
 METHODS = ("FLAT", "GOURAUD", "PHONG")
+_RGBA = np.dtype("V16")   # one RGBA float32 sample as one item (a copy of those is one move)
 FLAT, GOURAUD, PHONG = 0, 1, 2
 
 #: Channels interpolated per sample, by method: PHONG position and normal,
@@ -216,6 +230,38 @@ class Shader:
             at = tc
         return np.ascontiguousarray(np.take(values, at, axis=0).reshape(len(tc), 9), dtype=np.float32)
 
+    def corner_colors(self, tris: np.ndarray) -> np.ndarray:
+        """``(m, 3, 3) float32``: the front GOURAUD colours at the corners of
+        the global triangles ``tris (m,) int64`` (corner, channel)."""
+        table = self._table(GOURAUD, False)                                # (9, T)
+        return np.take(table, tris, axis=1).T.reshape(len(tris), 3, 3)
+
+    def shade_runs(self, sr, method: int, tri: np.ndarray, planes: "Planes | None") -> np.ndarray:
+        """``(k, 4) float32`` RGBA (alpha 1) of the samples of ``sr``
+        (:class:`raster.SampleRows`) in ``method``, front faces only, without
+        making them into :class:`SurfaceSamples` (the bake's path when no
+        buffer is kept). ``tri (p,) int64``: the global triangle of each
+        piece of ``sr``. ``planes``: GOURAUD the colour planes of
+        :func:`colour_planes` (3 colour channels and alpha, interpolated
+        along the runs: no gather per sample); PHONG the position and normal
+        planes; FLAT None (the face colour is gathered per piece and copied
+        along it). Equal to :meth:`shade` of the same samples up to float32
+        rounding (GOURAUD interpolates the colours instead of the weights)."""
+        k = sr.k
+        rgba = np.empty((k, 4), np.float32)
+        if k == 0:
+            return rgba
+        if method == FLAT:
+            per_piece = np.empty((len(tri), 4), np.float32)
+            np.take(self._table(FLAT, False), np.take(self.geometry.tri_face, tri), axis=0, out=per_piece[:, :3])
+            per_piece[:, 3] = 1.0
+            return sr.spread(per_piece.view(_RGBA).reshape(-1)).view(np.float32).reshape(k, 4)
+        if method == GOURAUD:
+            interpolate(sr, planes, out=rgba.T)                            # alpha: the constant plane 1
+            return rgba
+        values = interpolate(sr, planes)
+        return self.shade(phong_samples(values, sr.pixel, None), out=rgba)
+
     # ------------------------------------------------------------ samples
     def shade(self, samples: SurfaceSamples, out: np.ndarray | None = None) -> np.ndarray:
         """``(k, 4) float32`` RGBA of the chunk (alpha 1), in ``out`` if given."""
@@ -326,6 +372,19 @@ def interpolate(sr, planes: Planes, out: np.ndarray | None = None) -> np.ndarray
     start += q[ch:2 * ch] * dy
     start += q[2 * ch:]                                               # (ch, p) at each piece's first sample
     return sr.expand(start, step, np.empty((ch, sr.k), dtype=np.float32) if out is None else out)
+
+
+def colour_planes(local: np.ndarray, reference: np.ndarray, corner: np.ndarray) -> "Planes":
+    """GOURAUD colour planes: ``corner (t, 3, 3)`` the colours at the
+    triangles' corners (corner, channel), with ``local``, ``reference`` as
+    for :meth:`Planes.build`; a fourth channel, alpha, is the constant 1
+    (its plane set exactly), so :func:`interpolate` gives ``(4, k)`` RGBA."""
+    planes = Planes.build(local, reference, corner)
+    q = np.zeros((len(planes.q), 12), np.float32)                     # (t, 3 ch) with ch = 4
+    for row in range(3):                                              # x slope, y slope, offset
+        q[:, 4 * row:4 * row + 3] = planes.q[:, 3 * row:3 * row + 3]
+    q[:, 11] = 1.0
+    return Planes(q, planes.ref_x, planes.ref_y, 4)
 
 
 def phong_samples(values: np.ndarray, index, tri, back=None) -> SurfaceSamples:

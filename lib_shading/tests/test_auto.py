@@ -39,13 +39,13 @@ def test_auto_within_tolerance_of_phong_and_truth(name, seg, tol):
 
 
 def test_cube_is_all_flat_and_the_reason_says_so():
-    choice = _run("cube", 32, 0.001)[4]
+    choice = _run("cube", 32, 0.001, res=1024)[4]          # at 512^2 the estimate would cost more than it saves
     assert choice.report.counts == {"FLAT": 96, "GOURAUD": 0, "PHONG": 0}
     assert choice.report.object_method == "FLAT" and "flat" in choice.report.reason
 
 
 def test_sharp_highlight_on_coarse_sphere_needs_phong_where_its_peak_is():
-    choice = _run("sphere", 16, 0.01)[4]
+    choice = _run("sphere", 16, 0.01, res=1024)[4]
     c = choice.report.counts
     assert c["PHONG"] > 0 and c["FLAT"] > 0
     assert choice.report.peak_faces > 0 and "PHONG" in choice.report.reasons

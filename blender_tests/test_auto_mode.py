@@ -32,7 +32,11 @@ import bpy
 from conftest import error_lines, image_pixels, read_json, run_blender
 import scenes
 
-RES = 256
+#: Large enough that Auto estimates per face: below about ten times its
+#: fixed cost (``auto.ESTIMATE_COST``) in texels or pixels, estimating would
+#: cost more than Auto could save, and it takes Phong everywhere.
+RES = 1024
+RENDER_SIZE = 1024
 
 
 def corner_colors(me, name):
@@ -127,7 +131,7 @@ def render_of(mode, **kwargs):
 
 def test_render_auto_takes_each_pixel_from_one_method_within_tolerance(coarse_sphere, empty_scene, extension):
     tol = 0.05
-    empty_scene.render.resolution_x = empty_scene.render.resolution_y = 160
+    empty_scene.render.resolution_x = empty_scene.render.resolution_y = RENDER_SIZE
     empty_scene.render.resolution_percentage = 100
     got = render_of("AUTO", tolerance=tol)
     s = empty_scene.shading_lab

@@ -67,11 +67,12 @@ SAFETY = 2.0
 #: triangles at lattice levels 2, 4 and 8 against the PHONG bake of a
 #: 1024^2 texture in the same process, 2 cores (about 1.6 ms fixed, 1.5 us
 #: per triangle and 0.18 us per sample against 0.074 us per texel); the
-#: render's from the PHONG render of 384^2 (about 0.16 to 0.38 us per pixel
-#: with its own fixed part; taken at the cheaper end, so the gate is
+#: render's the same times against the PHONG render of the sweep's scenes
+#: from 384^2 to 1024^2, 0.17 to 0.37 us per pixel that
+#: :func:`expected_pixels` counts (taken at the cheaper end, so the gate is
 #: conservative).
 ESTIMATE_COST = {"TEXTURE": {"fixed": 22000.0, "triangle": 20.0, "sample": 2.5},
-                 "RENDER": {"fixed": 16000.0, "triangle": 7.0, "sample": 1.0}}
+                 "RENDER": {"fixed": 10000.0, "triangle": 9.0, "sample": 1.0}}
 #: The share of the PHONG cost that Auto may add in all (its goal: never more
 #: than 1.15x PHONG, even where every face needs Phong).
 AUTO_BUDGET = 0.15

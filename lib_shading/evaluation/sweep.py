@@ -13,7 +13,8 @@ What is timed (each point: the best of ``repeats`` runs, ``time.perf_counter``)
   :func:`auto.expected_texels`, then one MIXED bake with ``face_modes``.
 - target ``render``: :func:`lib_shading.render.render` at S x S with one
   sample per pixel (the product's default). AUTO: :func:`auto.choose` with
-  :func:`auto.expected_pixels`, then one MIXED render (the add-on's render).
+  :func:`auto.expected_pixels` over :func:`auto.facing_faces`, the render's
+  gate (``target="RENDER"``), then one MIXED render (the add-on's render).
   Sphere, plane and cube (the torus's ray intersection needs a quartic).
 - target ``texture-scaling``: the bake of the 64-segment sphere from 512^2 to
   4096^2 texels (time only).
@@ -263,7 +264,8 @@ def render_job(scene, camera, mode: str, tolerance=None, material=None, face_mod
     choice = None
     if mode == "AUTO" and face_modes is None:
         choice = auto.choose(scene.mesh, material, scene.lights, camera.viewer(), tolerance,
-                             texels=auto.expected_pixels(scene.mesh, camera))
+                             texels=auto.expected_pixels(scene.mesh, camera), target="RENDER",
+                             faces=auto.facing_faces(scene.mesh, camera))
         face_modes = choice.face_method
     if face_modes is not None:
         objects = [render_mod.SceneObject(scene.mesh, scene.name, face_modes=face_modes)]

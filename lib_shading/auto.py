@@ -249,12 +249,13 @@ def choose(mesh: Mesh, material: Material, lights, viewer: Viewer | None, tolera
     n_faces = mesh.n_faces
     half_width = highlight_half_width(material)
     tc, tri_faces = mesh.tri_corners, mesh.tri_faces
-    if faces is not None:
-        pick = np.flatnonzero(np.asarray(faces, dtype=bool)[tri_faces])
-        tc, tri_faces = tc[pick], tri_faces[pick]
-    n_tris = len(tc)
+    picked = None if faces is None else np.take(np.asarray(faces, dtype=bool), tri_faces)
+    n_tris = len(tc) if picked is None else int(np.count_nonzero(picked))
     peaks = len(lights) if material.ks > 0 and viewer is not None else 0
     level = 4 if texels is None else estimate_level(n_tris, texels, target, peaks)
+    if picked is not None and (texels is None or (n_tris and level)):      # estimated: gather those only
+        pick = np.flatnonzero(picked)
+        tc, tri_faces = tc[pick], tri_faces[pick]
     if texels is not None and (not n_tris or not level):
         method = np.full(n_faces, PHONG, dtype=np.int8)
         inf = np.full(n_faces, np.inf)
@@ -414,6 +415,21 @@ def _report(tol, method, f_err, g_err, face_peak, spread, mesh, half_width, texe
     return report
 
 
+def _screen_triangles(mesh: Mesh, camera):
+    """``(signed, ok)``: each triangle's signed screen area ``(t,) float64``
+    (> 0: counter-clockwise on screen) and ``ok (t,) bool``, finite and
+    wholly in front of the camera. Coordinates are gathered one row at a
+    time (structure of arrays), several times faster than a gather of
+    ``(t, 3, 3)`` points."""
+    screen = np.ascontiguousarray(camera.project(mesh.world_positions()).T)     # (3, v): px, py, depth
+    corner = np.take(mesh.corner_verts, mesh.tri_corners)                      # (t, 3) vertex per corner
+    x, y, z = (np.take(row, corner) for row in screen)                         # (t, 3) each
+    with np.errstate(invalid="ignore", over="ignore"):
+        signed = 0.5 * ((x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (y[:, 1] - y[:, 0]) * (x[:, 2] - x[:, 0]))
+        ok = np.isfinite(signed) & (np.minimum(np.minimum(z[:, 0], z[:, 1]), z[:, 2]) >= camera.clip_start)
+    return signed, ok
+
+
 def facing_faces(mesh: Mesh, camera) -> np.ndarray:
     """``(f,) bool``: the faces of which some triangle faces ``camera`` (a
     :class:`lib_shading.camera.Camera`) and lies wholly in front of it, the
@@ -423,15 +439,11 @@ def facing_faces(mesh: Mesh, camera) -> np.ndarray:
     takes Phong."""
     if not mesh.n_triangles:
         return np.zeros(mesh.n_faces, dtype=bool)
-    screen = camera.project(mesh.world_positions())                      # (v, 3): px, py, depth
-    tri = screen[mesh.corner_verts[mesh.tri_corners]]                     # (t, 3, 3)
+    signed, ok = _screen_triangles(mesh, camera)
     det = np.linalg.det(mesh.matrix_world[:3, :3])
-    with np.errstate(invalid="ignore", over="ignore"):
-        e1, e2 = tri[:, 1, :2] - tri[:, 0, :2], tri[:, 2, :2] - tri[:, 0, :2]
-        signed = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]              # > 0: counter-clockwise on screen
-        if np.isfinite(det) and det < 0:
-            signed = -signed
-        ok = (signed > 0) & np.all(tri[:, :, 2] >= camera.clip_start, axis=1)
+    if np.isfinite(det) and det < 0:
+        signed = -signed
+    ok &= signed > 0
     out = np.zeros(mesh.n_faces, dtype=bool)
     out[mesh.tri_faces[ok]] = True
     return out
@@ -461,12 +473,7 @@ def expected_pixels(mesh: Mesh, camera) -> int:
     render (overlaps and the frame's edge are not subtracted)."""
     if not mesh.n_triangles:
         return 0
-    screen = camera.project(mesh.world_positions())                      # (v, 3): px, py, depth
-    tri = screen[mesh.corner_verts[mesh.tri_corners]]                     # (t, 3, 3)
-    with np.errstate(invalid="ignore", over="ignore"):
-        e1, e2 = tri[:, 1, :2] - tri[:, 0, :2], tri[:, 2, :2] - tri[:, 0, :2]
-        signed = 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
-        ok = np.isfinite(signed) & np.all(tri[:, :, 2] >= camera.clip_start, axis=1)
+    signed, ok = _screen_triangles(mesh, camera)
     signed = signed[ok]
     total = max(float(signed[signed > 0].sum()), float(-signed[signed < 0].sum()))
     return int(round(min(total, float(camera.width * camera.height))))

@@ -13,7 +13,14 @@ fit's, and the fitted constants beside the current ones; then, for the
 sweep's texture points at ``--resolution``, the level the current constants
 choose and the estimate's measured share of the PHONG time there.
 
-Run: python benchmarks/bench_estimate_cost.py [--resolution 1024] [--repeat 5]
+The PHONG bake of a fresh process is up to twice as slow as inside the
+sweep: glibc returns each large freed array to the system, so every bake
+pays the page faults of new memory, while in the sweep (after its large
+truth arrays) the heap keeps them. The script therefore runs itself with
+``MALLOC_MMAP_THRESHOLD_`` and ``MALLOC_TRIM_THRESHOLD_`` raised (``--cold``:
+not), so that its PHONG texel costs what it costs in the sweep.
+
+Run: python benchmarks/bench_estimate_cost.py [--resolution 1024] [--repeat 5] [--cold]
 Not a test: it measures.
 """
 
@@ -37,6 +44,8 @@ FIT_MESHES = (("cube", 8), ("plane", 4), ("sphere", 8), ("torus", 8), ("sphere",
               ("cube", 32), ("plane", 16), ("sphere", 32), ("torus", 32), ("plane", 32), ("sphere", 48),
               ("sphere", 64), ("torus", 64))
 FIT_LEVELS = (2, 4, 8)
+#: glibc's settings that keep large freed arrays in the heap (as in the sweep).
+WARM_HEAP = {"MALLOC_MMAP_THRESHOLD_": "1000000000", "MALLOC_TRIM_THRESHOLD_": "4000000000"}
 #: The reference scene whose PHONG bake sets the cost of one texel.
 REFERENCE = ("torus", 16)
 
@@ -122,9 +131,14 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--resolution", type=int, default=1024)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--cold", action="store_true", help="keep glibc's default (a fresh process's PHONG cost)")
     args = ap.parse_args(argv)
+    if not args.cold and any(os.environ.get(k) != v for k, v in WARM_HEAP.items()):
+        os.execve(sys.executable, [sys.executable, os.path.abspath(__file__), *sys.argv[1:]],
+                  dict(os.environ, **WARM_HEAP))
     print(f"bench_estimate_cost: numpy {np.__version__}, python {sys.version.split()[0]}, {os.cpu_count()} CPUs, "
-          f"load average {sweep.load_average()}; best of {args.repeat}, texture {args.resolution}^2")
+          f"load average {sweep.load_average()}; best of {args.repeat}, texture {args.resolution}^2, "
+          f"{'cold' if args.cold else 'warm'} heap")
     rows = measure(args.resolution, args.repeat)
     fitted = fit(rows)
     current = auto.ESTIMATE_COST["TEXTURE"]

@@ -77,7 +77,6 @@ from __future__ import annotations
 
 import math
 import mmap
-import os
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
@@ -326,7 +325,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     mode = _check_inputs(mesh, mode, material, viewer, mixed=face_modes is not None)
     tri_modes = _tri_modes(mesh, face_modes) if face_modes is not None else None
     options = options or ShadeOptions()
-    threads = max(1, min(int(threads if threads is not None else (os.cpu_count() or 1)), 8))
+    threads = surface.worker_threads(threads)
     report = _Progress(progress)
     report(0.0)
 

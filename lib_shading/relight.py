@@ -42,16 +42,14 @@ texel) and 16 bytes per margin texel; :func:`nbytes` counts it.
 from __future__ import annotations
 
 import dataclasses
-import os
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import pipelines, surface
-from .bake import _TEXEL, fill_margin
-from .lighting import Material, ShadeOptions, ShadingError, Viewer, needs_viewer
-from .render import _box_filter
+from . import surface
+from .bake import _TEXEL, _map, fill_margin
+from .lighting import Material, ShadeOptions, Viewer
+from .render import _resolve_render
 
 #: Samples per chunk of a kept texture (the unit of parallel work).
 RELIGHT_CHUNK = 1 << 17
@@ -119,7 +117,7 @@ class LiveTexture:
             src = ids[dst, 0].astype(np.int64)
         chunks, starts = _in_texel_order(buffer.chunks)
         buffer = dataclasses.replace(buffer, chunks=chunks)
-        return cls(buffer, baked.image, dst, src, _threads(threads), starts)
+        return cls(buffer, baked.image, dst, src, surface.worker_threads(threads), starts)
 
 
 def _in_texel_order(chunks):
@@ -175,24 +173,6 @@ def _blocks(index: np.ndarray) -> list:
     return blocks
 
 
-def _threads(threads) -> int:
-    return max(1, min(int(threads if threads is not None else (os.cpu_count() or 1)), 8))
-
-
-def _lighting(buffer, material: Material, lights, viewer, options) -> surface.Lighting:
-    material.validate()
-    if needs_viewer(material) and viewer is None:
-        raise ShadingError("Ks > 0 needs a viewer: add a camera to the scene (or set Ks to 0)")
-    return surface.Lighting(material, list(lights), viewer, pipelines._with_origin(options, buffer.geometry.origin))
-
-
-def _map(fn, n: int, threads: int) -> list:
-    if threads > 1 and n > 1:
-        with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="shading_lab_relight") as pool:
-            return list(pool.map(fn, range(n)))
-    return [fn(k) for k in range(n)]
-
-
 def relight_texture(live: LiveTexture, material: Material, lights, viewer: Viewer | None,
                     options: ShadeOptions | None = None) -> np.ndarray:
     """Shade the kept texels under new lighting and resolve them: returns
@@ -200,7 +180,7 @@ def relight_texture(live: LiveTexture, material: Material, lights, viewer: Viewe
     bottom-up). Raises :class:`ShadingError` for bad coefficients or a
     missing viewer."""
     buffer = live.buffer
-    shader = buffer.shader(_lighting(buffer, material, lights, viewer, options))   # (its tables: thread-safe)
+    shader = buffer.shader(buffer.lighting(material, lights, viewer, options))     # (its tables: thread-safe)
     texels = live.image.reshape(-1).view(_TEXEL)
     flat = live.image.reshape(-1, 4)
 
@@ -223,15 +203,5 @@ def relight_render(buffer: surface.SurfaceBuffer, material: Material, lights, op
     render's camera, which the buffer was made for) and resolve them (box
     filter, coverage), band by band on ``threads`` threads: ``(h, w, 4)
     float32`` premultiplied RGBA, row 0 at the bottom, as ``render`` gives."""
-    shader = buffer.shader(_lighting(buffer, material, lights, viewer, options))   # (its tables: thread-safe)
-    W, H = buffer.extra["size"]
-    s = buffer.extra["s"]
-    rgba = np.zeros((H, W, 4), np.float32)
-    bands = buffer.extra["bands"]
-
-    def band(k):
-        r0, r1, c0, c1 = bands[k]
-        rgba[r0:r1] = _box_filter(buffer.chunks[c0:c1], shader, r0 * s, r1 * s, W * s, s)
-
-    _map(band, len(bands), _threads(threads))
-    return rgba
+    shader = buffer.shader(buffer.lighting(material, lights, viewer, options))     # (its tables: thread-safe)
+    return _resolve_render(buffer, shader, threads)

@@ -63,7 +63,6 @@ through in chunks of :data:`CHUNK_SAMPLES` candidate samples.
 
 from __future__ import annotations
 
-import os
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
@@ -607,7 +606,7 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     t1 = time.perf_counter()
 
     band_rows = max(1, min(H, max(BAND_SAMPLES // max(Ws * s, 1), MIN_BAND_ROWS // s)))   # pixel rows per band
-    threads = max(1, min(int(threads if threads is not None else (os.cpu_count() or 1)), 8))
+    threads = surface.worker_threads(threads)
     with np.errstate(invalid="ignore"):
         ymin = drawn.xy[:, :, 1].min(axis=1) if len(drawn.src) else np.zeros(0)
         ymax = drawn.xy[:, :, 1].max(axis=1) if len(drawn.src) else np.zeros(0)
@@ -716,13 +715,20 @@ def _box_filter(chunks, shader, lo, hi, Ws, s) -> np.ndarray:
     return out
 
 
-def _resolve_render(buffer: surface.SurfaceBuffer, shader: surface.Shader) -> np.ndarray:
-    """The render's resolve for a kept buffer: ``(h, w, 4) float32`` RGBA."""
+def _resolve_render(buffer: surface.SurfaceBuffer, shader: surface.Shader, threads: int | None = None) -> np.ndarray:
+    """The render's resolve for a kept buffer, band by band on ``threads``
+    threads (:func:`surface.worker_threads`): ``(h, w, 4) float32``
+    premultiplied RGBA, row 0 at the bottom."""
     W, H = buffer.extra["size"]
     s = buffer.extra["s"]
     rgba = np.zeros((H, W, 4), np.float32)
-    for r0, r1, c0, c1 in buffer.extra["bands"]:
-        rgba[r0:r1] = _box_filter(buffer.chunks[c0:c1], shader, r0 * s, r1 * s, W * s, s)
+    chunks_of = {(r0, r1): (c0, c1) for r0, r1, c0, c1 in buffer.extra["bands"]}
+
+    def band(rows):
+        c0, c1 = chunks_of[rows]
+        rgba[rows[0]:rows[1]] = _box_filter(buffer.chunks[c0:c1], shader, rows[0] * s, rows[1] * s, W * s, s)
+
+    _map_bands(band, list(chunks_of), surface.worker_threads(threads), None, H)
     return rgba
 
 

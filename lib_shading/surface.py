@@ -74,13 +74,14 @@ camera is also the viewer, so moving the camera needs a new buffer.
 
 from __future__ import annotations
 
+import os
 import threading
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import pipelines
-from .lighting import Material, ShadeOptions, Viewer, normalize_rows, shade_points, shade_rows
+from .lighting import Material, ShadeOptions, Viewer, check_inputs, normalize_rows, shade_points, shade_rows
 from .tolerances import MIN_NORMAL_LENGTH
 
 METHODS = ("FLAT", "GOURAUD", "PHONG")
@@ -90,6 +91,15 @@ FLAT, GOURAUD, PHONG = 0, 1, 2
 #: Channels interpolated per sample, by method: PHONG position and normal,
 #: GOURAUD the three corner weights, FLAT none.
 CHANNELS = (0, 3, 6)
+
+#: Most worker threads a bake, a render or a relight uses.
+MAX_THREADS = 8
+
+
+def worker_threads(threads: int | None) -> int:
+    """The worker threads of a bake, a render or a relight: ``threads``, or
+    the machine's cores when None, from 1 to :data:`MAX_THREADS`."""
+    return max(1, min(int(threads if threads is not None else (os.cpu_count() or 1)), MAX_THREADS))
 
 
 @dataclass
@@ -180,7 +190,7 @@ class Shader:
     The FLAT face colours ``(F, 3) float32`` and GOURAUD corner colours
     ``(9, T) float32`` (row ``3 v + c``: corner ``v``, channel ``c``) are
     evaluated on first use, once per orientation,
-    for all faces (triangles) of the method given by ``methods_of`` (a
+    for all faces (triangles) of the method given by ``tri_methods`` (a
     ``(T,) int8`` method per global triangle, or None: all)."""
 
     def __init__(self, geometry: SurfaceGeometry, lighting: Lighting, tri_methods=None):
@@ -425,9 +435,15 @@ class SurfaceBuffer:
     def shader(self, lighting: Lighting) -> Shader:
         return Shader(self.geometry, lighting, self.tri_methods)
 
+    def lighting(self, material: Material, lights, viewer: Viewer | None,
+                 options: ShadeOptions | None = None) -> Lighting:
+        """New lighting for the kept samples, checked (``lighting.check_inputs``:
+        :class:`ShadingError` for bad coefficients or a missing viewer), with
+        the options' origin set to the geometry's."""
+        check_inputs(material, viewer)
+        return Lighting(material, list(lights), viewer, pipelines._with_origin(options, self.geometry.origin))
+
     def relight(self, material: Material, lights, viewer: Viewer | None, options: ShadeOptions | None = None):
         """Shade the kept samples under new lighting and resolve them again;
         returns what the target's resolve returns."""
-        material.validate()
-        options = pipelines._with_origin(options, self.geometry.origin)
-        return self.resolve(self, self.shader(Lighting(material, list(lights), viewer, options)))
+        return self.resolve(self, self.shader(self.lighting(material, lights, viewer, options)))

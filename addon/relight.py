@@ -51,6 +51,8 @@ import bpy
 from ..lib_shading import pipelines
 from ..lib_shading import relight as lib_relight
 from . import blender_io, shade
+from .image_store import show_in_image_editor, store_image
+from .render import _cull, camera_from_scene, visible_meshes
 
 #: Shade modes whose live shades can be kept and relit.
 RELIT_MODES = ("FLAT", "GOURAUD", "PHONG")
@@ -139,8 +141,6 @@ def rebuild_key(context, obj, params) -> tuple:
         mesh = read_mesh(obj, depsgraph, params)
         return (settings + (params.resolution, params.margin, params.image_name),
                 _mesh_arrays(mesh, uv=True)), mesh
-    from .render import _cull, camera_from_scene, visible_meshes
-
     camera = camera_from_scene(context.scene, depsgraph)
     arrays = {f"camera.{f.name}": np.asarray(getattr(camera, f.name)) for f in fields(camera)}
     objects = []
@@ -199,8 +199,6 @@ def _output_intact(kept: Kept, params) -> bool:
 
 def _relight(context, obj, params, kept: Kept, t0: float):
     """Shade the kept data with the scene's lights and viewer now, and write it."""
-    from .render import show_in_image_editor, store_image
-
     scene = context.scene
     depsgraph = context.evaluated_depsgraph_get()
     result = shade.ShadeResult(object=obj.name, mode=params.mode, target=params.target,
@@ -213,8 +211,6 @@ def _relight(context, obj, params, kept: Kept, t0: float):
             image = lib_relight.relight_texture(kept.data, params.material(), lights, viewer, params.options())
             result.pixels = kept.data.n_samples
         else:
-            from .render import camera_from_scene
-
             camera = camera_from_scene(scene, depsgraph)          # the kept one (it is in the key)
             image = lib_relight.relight_render(kept.data, params.material(), lights, params.options(),
                                                camera.viewer())

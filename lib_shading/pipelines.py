@@ -73,7 +73,7 @@ def world_geometry(mesh: Mesh, normals_method: str | None = None, need_faces: bo
             cn, cvalid = normals_mod.transform_normals(on, mesh.matrix_world, ovalid)
         else:
             cn, cvalid = np.take(vn, mesh.corner_verts, axis=0), np.take(vvalid, mesh.corner_verts)
-    # The origin from the object-space positions, as shade_vertex_rows finds it (the same bits).
+    # The origin from the object-space positions, as vertex_rows finds it (the same bits).
     return WorldGeometry(world_pos, fn, fvalid, centers, cn, cvalid, _origin(mesh.positions, mesh.matrix_world),
                          vn, vvalid)
 
@@ -263,15 +263,6 @@ def vertex_rows(mesh: Mesh, options: ShadeOptions | None = None) -> ShadingPoint
     else:
         N = np.zeros((3, n), dtype=dt)
     return ShadingPoints(P, N, None, options, mesh.corner_verts)
-
-
-def shade_vertex_rows(mesh: Mesh, material: Material, lights, viewer: Viewer | None,
-                      options: ShadeOptions | None = None) -> np.ndarray:
-    """The model once per vertex with Blender's per-vertex normals: ``(v, 3)
-    float32`` (a transposed view of the kernel's ``(3, v)`` rows; see
-    :func:`vertex_rows`)."""
-    check_inputs(material, viewer)
-    return shade_at(vertex_rows(mesh, options), material, lights, viewer)
 
 
 def face_colors_to_corners(mesh: Mesh, face_colors: np.ndarray) -> np.ndarray:

@@ -440,10 +440,7 @@ def facing_faces(mesh: Mesh, camera) -> np.ndarray:
     if not mesh.n_triangles:
         return np.zeros(mesh.n_faces, dtype=bool)
     signed, ok = _screen_triangles(mesh, camera)
-    det = np.linalg.det(mesh.matrix_world[:3, :3])
-    if np.isfinite(det) and det < 0:
-        signed = -signed
-    ok &= signed > 0
+    ok &= signed * mesh.handedness > 0
     out = np.zeros(mesh.n_faces, dtype=bool)
     out[mesh.tri_faces[ok]] = True
     return out

@@ -134,6 +134,14 @@ class Mesh:
         """``(v, 3) float64``: positions transformed by ``matrix_world``."""
         return transform_points(self.positions, self.matrix_world)
 
+    @property
+    def handedness(self) -> float:
+        """-1.0 where ``matrix_world`` mirrors (a negative determinant), else
+        1.0 (a singular or non-finite one included): the sign that turns the
+        winding's normal into the world's front."""
+        det = np.linalg.det(np.asarray(self.matrix_world, dtype=np.float64)[:3, :3])
+        return -1.0 if np.isfinite(det) and det < 0 else 1.0
+
 
 def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """Apply a 4x4 affine matrix. ``(n, 3) float`` -> ``(n, 3) float64``.

@@ -455,8 +455,7 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
             proj_v = camera.project_camera(cam_v)                         # (v, 3) x, y, depth
         tv = mesh.corner_verts[mesh.tri_corners]                          # (t, 3)
         cam = [np.take(cam_v[:, c], tv) for c in range(3)]                 # X, Y, Z: (t, 3) each
-        det = np.linalg.det(mesh.matrix_world[:3, :3])
-        handed = 1.0 if not np.isfinite(det) or det >= 0 else -1.0
+        handed = mesh.handedness
         with np.errstate(invalid="ignore", over="ignore"):
             finite = np.isfinite(cam[0]).all(axis=1) & np.isfinite(cam[1]).all(axis=1) \
                 & np.isfinite(cam[2]).all(axis=1)
@@ -912,8 +911,7 @@ def rows_top_first(rgba: np.ndarray) -> np.ndarray:
 def _facing(mesh: Mesh, world, camera: Camera) -> np.ndarray:
     """``(t,) bool``: True where the triangle faces the camera (spec 6 back-face rule)."""
     pw = world.positions[mesh.corner_verts[mesh.tri_corners]]
-    det = np.linalg.det(mesh.matrix_world[:3, :3])
-    handed = -1.0 if np.isfinite(det) and det < 0 else 1.0
+    handed = mesh.handedness
     with np.errstate(invalid="ignore", over="ignore"):
         geo = np.cross(pw[:, 1] - pw[:, 0], pw[:, 2] - pw[:, 0]) * handed
         if camera.orthographic:

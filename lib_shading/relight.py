@@ -34,9 +34,10 @@ The texture's resolve, kept too (:class:`LiveTexture`):
   margin texel and the covered texel it copies (:func:`bake.fill_margin`,
   run once on the texel indices), so a relight's margin is one gather.
 
-Memory: the buffer (about 36 bytes per covered texel or visible render
-sample for PHONG, 36 GOURAUD, 16 FLAT), the texture's image (16 bytes per
-texel) and 16 bytes per margin texel; :func:`nbytes` counts it.
+Memory: the buffer (40 bytes per covered texel for PHONG, 28 GOURAUD, 16
+FLAT, as ``bake_texture`` says, and one more per visible render sample for
+its back-facing flag), the texture's image (16 bytes per texel) and 16
+bytes per margin texel; :func:`nbytes` counts it.
 """
 
 from __future__ import annotations

@@ -144,6 +144,13 @@ class RenderResult:
       pixels with any coverage; ``samples``: covered samples; ``hidden``:
       back faces not rasterized because they are provably hidden
       (:func:`hidden_back_faces`; not counted in ``triangles``).
+    - ``seconds``: wall time of the set-up, of the bands and in total;
+      ``stages``: where it went, in seconds of one thread: ``geometry``
+      (world geometry, lighting), ``screen`` (cull, clip, project, hidden
+      back faces), then summed over the bands' threads ``rasterize``
+      (rasterizer set-up and runs), ``depth`` (1/z along the runs, the depth
+      test), ``interpolate`` (the visible samples' attributes), ``shade``,
+      ``resolve`` (box filter) and ``masks`` (interior masks).
     - ``surface``: with ``keep=True``, the visible surface samples
       (:class:`surface.SurfaceBuffer`; ``surface.relight(...)`` gives a new
       ``rgba``), else None.
@@ -157,6 +164,7 @@ class RenderResult:
     samples: int = 0
     hidden: int = 0
     seconds: dict = field(default_factory=dict)
+    stages: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
     surface: object = None
 
@@ -601,6 +609,7 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
         tri_methods = np.concatenate([pipelines.face_methods(o.face_modes, o.mesh.n_faces)[o.mesh.tri_faces]
                                       for o in objects]) if objects else np.zeros(0, np.int8)
     shader = surface.Shader(geometry, lighting, tri_methods)
+    t_geometry = time.perf_counter()
     drawn = _screen_triangles(objects, geometry, camera, s)
     t1 = time.perf_counter()
 
@@ -624,10 +633,11 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     def do_band(rows):
         r0, r1 = rows
         lo, hi = r0 * s, r1 * s
+        clock = _Clock()
         sel = np.flatnonzero((ymax >= lo - 1.0) & (ymin <= hi + 1.0))
         hidden = np.flatnonzero((h_ymax >= lo - 1.0) & (h_ymin <= hi + 1.0)) if len(h_ymin) else None
-        chunks, win = band.visible(sel, lo, hi, hidden)
-        rgba[r0:r1] = _box_filter(chunks, shader, lo, hi, Ws, s)
+        chunks, win = band.visible(sel, lo, hi, hidden, clock)
+        rgba[r0:r1] = _box_filter(chunks, shader, lo, hi, Ws, s, clock)
         # Interior masks: every sample of the pixel on the same object / face.
         if s == 1:
             int_obj[r0:r1] = int_face[r0:r1] = (win >= 0).reshape(r1 - r0, W)
@@ -640,22 +650,27 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
                 k = key.reshape(shape)
                 ref = k[:, :1, :, :1]
                 out[r0:r1] = np.all(k == ref, axis=(1, 3)) & (ref[:, 0, :, 0] >= 0)
-        return chunks
+        clock.lap("masks")
+        return chunks, clock.seconds
 
     # Bands depend on the image size alone, so the image does not depend on
     # the number of threads.
     bands = [(r, min(H, r + band_rows)) for r in range(0, H, band_rows)]
     results = _map_bands(do_band, bands, threads, progress, H)
     covered_total = 0
-    for (r0, r1), chunks in zip(bands, results):
+    stages = {}
+    for (r0, r1), (chunks, band_seconds) in zip(bands, results):
         covered_total += sum(len(c) for c in chunks)
+        for stage, sec in band_seconds.items():
+            stages[stage] = stages.get(stage, 0.0) + sec
         if keep:
             kept.extra["bands"].append((r0, r1, len(kept.chunks), len(kept.chunks) + len(chunks)))
             kept.chunks.extend(chunks)
     t2 = time.perf_counter()
     return RenderResult(rgba, int_obj, int_face, triangles=len(drawn.src), hidden=len(drawn.hidden),
                         pixels=int(np.count_nonzero(rgba[..., 3])), samples=covered_total,
-                        seconds={"setup": t1 - t0, "raster_shade": t2 - t1, "total": t2 - t0}, surface=kept)
+                        seconds={"setup": t1 - t0, "raster_shade": t2 - t1, "total": t2 - t0},
+                        stages={"geometry": t_geometry - t0, "screen": t1 - t_geometry, **stages}, surface=kept)
 
 
 def _map_bands(fn, bands, threads, progress, height):
@@ -694,24 +709,43 @@ _EMPTY = np.iinfo(np.int64).max    # the depth key of a sample nothing covers
 _INF_BITS = np.array(np.inf).view(np.int64)[()]
 
 
-def _box_filter(chunks, shader, lo, hi, Ws, s) -> np.ndarray:
+def _box_filter(chunks, shader, lo, hi, Ws, s, clock=None) -> np.ndarray:
     """The render's resolve for one band (sample rows ``lo .. hi``): the
     chunks shaded and written into the band's samples, then averaged over
     ``s x s`` samples per pixel. Returns ``((hi - lo) / s, Ws / s, 4) float32``
-    premultiplied RGBA, alpha the coverage."""
+    premultiplied RGBA, alpha the coverage. ``clock``: a :class:`_Clock`."""
+    clock = clock or _Clock()
     n_band = (hi - lo) * Ws
     samples = np.zeros((n_band, 4), np.float32)
     flat = samples.reshape(-1).view(_SAMPLE)
     base = lo * Ws
     for chunk in chunks:
-        flat[chunk.index - base] = shader.shade(chunk).reshape(-1).view(_SAMPLE)
+        clock.lap("resolve")
+        rgba = shader.shade(chunk)
+        clock.lap("shade")
+        flat[chunk.index - base] = rgba.reshape(-1).view(_SAMPLE)
     if s == 1:
         out = samples.reshape(hi - lo, Ws, 4)
     else:
         out = samples.reshape((hi - lo) // s, s, Ws // s, s, 4).mean(axis=(1, 3), dtype=np.float32)
     if out.size and not np.isfinite(out.max()):          # the shading stage gives finite colours; a guard
         out[~np.isfinite(out)] = 0.0
+    clock.lap("resolve")
     return out
+
+
+class _Clock:
+    """Seconds per stage of one thread's work: :meth:`lap` adds the time
+    since the previous lap (or since it was made) to a stage."""
+
+    def __init__(self):
+        self.seconds = {}
+        self._last = time.perf_counter()
+
+    def lap(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.seconds[stage] = self.seconds.get(stage, 0.0) + (now - self._last)
+        self._last = now
 
 
 def _resolve_render(buffer: surface.SurfaceBuffer, shader: surface.Shader, threads: int | None = None) -> np.ndarray:
@@ -750,12 +784,14 @@ class _Band:
     def _methods(self, src):
         return np.full(len(src), self.code, np.int8) if self.tri_methods is None else self.tri_methods[src]
 
-    def visible(self, sel: np.ndarray, lo: int, hi: int, hidden: np.ndarray | None = None):
+    def visible(self, sel: np.ndarray, lo: int, hi: int, hidden: np.ndarray | None = None, clock=None):
         """``(chunks, win)``: the band's visible surface samples (list of
         :class:`surface.SurfaceSamples`) and ``win ((hi - lo) * Ws,) int64``
         the winning drawn triangle of each sample (an index into ``sel``; -1
         where none). ``hidden``: the hidden back faces that reach the band
-        (indices into ``drawn.hidden``), counted in the keys and the snap."""
+        (indices into ``drawn.hidden``), counted in the keys and the snap.
+        ``clock``: a :class:`_Clock` that the stages' seconds are added to."""
+        clock = clock or _Clock()
         Ws = self.Ws
         n_band = (hi - lo) * Ws
         base = lo * Ws
@@ -777,22 +813,26 @@ class _Band:
         tb = int(len(sel) + n_hidden).bit_length()
         keys = np.full(n_band, _EMPTY, np.int64)
         parts = []
+        clock.lap("rasterize")
         for sp in rast.spans((lo, hi), CHUNK_SAMPLES):
+            clock.lap("rasterize")
             run_method = methods[sp.tri]
             codes = np.unique(run_method).tolist()
             for code in codes:
                 part = sp if len(codes) == 1 else sp.subset(run_method == code)
                 sr = part.rows(Ws)
                 tri = sr.spread(sr.tri)
+                clock.lap("rasterize")
                 start = depth[0:1, sr.tri] * sr.i0
                 start += depth[1:2, sr.tri] * sr.j0
                 start += depth[2:3, sr.tri]
-                step = depth[1:2 if sr.vertical else 0:1][:, sr.tri] if False else                     (depth[1:2, sr.tri] if sr.vertical else depth[0:1, sr.tri])
+                step = depth[1:2, sr.tri] if sr.vertical else depth[0:1, sr.tri]
                 dv = sr.expand(start, step, np.empty((1, sr.k)))[0]
                 key = self._keys(dv, tri, tb)
                 pix = sr.pixel - base
                 _scatter_min(keys, pix, key)
                 parts.append((code, part, sr, tri, pix))
+                clock.lap("depth")
         covered = keys != _EMPTY
         mask = (1 << tb) - 1
         win = np.where(covered, keys & mask, -1)
@@ -835,6 +875,7 @@ class _Band:
                 chunks.append(surface.phong_samples(values, index, t_src))
             else:
                 chunks.append(surface.SurfaceSamples(code, index, t_src, b, bc=values))
+        clock.lap("interpolate")
         return chunks, win
 
     def _keys(self, dv: np.ndarray, tri: np.ndarray, tb: int) -> np.ndarray:

@@ -7,6 +7,10 @@ pipeline a user runs and the error of its result against the truth.
 
 What is timed (each point: the best of ``repeats`` runs, ``time.perf_counter``)
 --------------------------------------------------------------------------
+The modes of one scene, tessellation and size take turns: each round runs
+every mode once (:func:`best_interleaved`), so that Auto and Phong at a point
+are timed under the same conditions of the machine, not minutes apart.
+
 - target ``texture``: :func:`lib_shading.bake.bake_texture` at N x N with the
   product's default margin (:data:`bake.DEFAULT_MARGIN`) and thread count.
   AUTO is what the add-on's texture target runs: :func:`auto.choose` with
@@ -67,7 +71,7 @@ AUTO_COST_GOAL = 1.15
 
 FULL = dict(segments=(8, 16, 32, 64, 128, 256, 512), resolution=1024, tolerances=(0.005, 0.02, 0.05),
             scaling=(512, 1024, 2048, 4096), scaling_segments=64, render_size=384,
-            render_segments=(8, 16, 32, 64, 128, 256), repeats=3)
+            render_segments=(8, 16, 32, 64, 128, 256), repeats=5)
 QUICK = dict(segments=(8, 16, 32, 64, 128), resolution=512, tolerances=(0.02,),
              scaling=(512, 1024), scaling_segments=32, render_size=160, render_segments=(8, 32, 128), repeats=1)
 
@@ -93,6 +97,22 @@ def load_average() -> list | None:
         return [round(x, 2) for x in os.getloadavg()]
     except (AttributeError, OSError):
         return None
+
+
+def best_interleaved(jobs: dict, repeats: int) -> dict:
+    """``{name: (output, seconds)}`` for ``jobs`` ``{name: fn}``: the fastest of
+    ``repeats`` calls of each ``fn()``, the jobs taking turns (round ``r``
+    calls every job once, in order), and the output of its last call (the
+    jobs are deterministic)."""
+    best = {name: math.inf for name in jobs}
+    out = {}
+    for _ in range(max(1, int(repeats))):
+        for name, fn in jobs.items():
+            out.pop(name, None)                     # the previous output is freed before the next run
+            t0 = time.perf_counter()
+            out[name] = fn()
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return {name: (out[name], best[name]) for name in jobs}
 
 
 def best_of(fn, repeats: int):
@@ -131,6 +151,14 @@ def bake_job(scene, resolution: int, mode: str, tolerance=None, material=None, m
     return baked, choice
 
 
+def _without_image(job):
+    """A :func:`bake_job` output without its image (the scaling rows keep
+    only the statistics), so that the interleaved runs hold no image each."""
+    baked, choice = job
+    baked.image = None
+    return baked, choice
+
+
 def scene_truth(scene, resolution: int):
     """``(rgb, spec)``: ``(N * N, 3) float64`` truth at every texel centre, rows
     bottom-up (NaN off the surface), with the full material and with the
@@ -140,12 +168,14 @@ def scene_truth(scene, resolution: int):
 
 
 def texture_point(scene, resolution: int, mode: str, tolerance=None, truth=None, repeats: int = 1,
-                  phong_rgb=None) -> tuple[dict, np.ndarray | None]:
+                  phong_rgb=None, timed=None) -> tuple[dict, np.ndarray | None]:
     """One texture point: ``(row, rgb)``. ``row`` holds the time and, with
     ``truth`` (from :func:`scene_truth`), the errors; ``rgb (k, 3) float32`` is
     the colour at the covered texels (None without ``truth``). AUTO compares
-    with ``phong_rgb``, the PHONG point's ``rgb``, when it is given."""
-    (baked, choice), dt = best_of(lambda: bake_job(scene, resolution, mode, tolerance), repeats)
+    with ``phong_rgb``, the PHONG point's ``rgb``, when it is given.
+    ``timed``: ``(bake_job output, seconds)`` already measured (by
+    :func:`best_interleaved`); else the best of ``repeats`` runs here."""
+    (baked, choice), dt = timed or best_of(lambda: bake_job(scene, resolution, mode, tolerance), repeats)
     st = baked.stats
     row = {"scene": scene.name, "segments": scene.segments, "triangles": scene.mesh.n_triangles,
            "faces": scene.mesh.n_faces, "target": "texture", "resolution": resolution, "mode": mode,
@@ -276,11 +306,12 @@ def render_job(scene, camera, mode: str, tolerance=None, material=None, face_mod
     return render_mod.render(objects, camera, material, scene.lights, None, settings), choice
 
 
-def render_point(scene, size, mode, truth, tolerance=None, repeats: int = 1, phong_rgb=None):
+def render_point(scene, size, mode, truth, tolerance=None, repeats: int = 1, phong_rgb=None, timed=None):
     """One render point: ``(row, rgb (h * w, 3) float32)``; AUTO compares with
-    ``phong_rgb``, the PHONG point's ``rgb``, on the fully covered pixels."""
+    ``phong_rgb``, the PHONG point's ``rgb``, on the fully covered pixels.
+    ``timed``: as for :func:`texture_point`."""
     camera = render_camera(scene, size)
-    (result, choice), dt = best_of(lambda: render_job(scene, camera, mode, tolerance), repeats)
+    (result, choice), dt = timed or best_of(lambda: render_job(scene, camera, mode, tolerance), repeats)
     spec, _ = render_job(scene, camera, mode, analytic.specular_only(scene.material),
                          face_modes=None if choice is None else choice.face_method)
     full = result.rgba[..., 3].ravel() >= 0.999
@@ -401,9 +432,9 @@ def run(quick: bool = False, progress=None, scenes=analytic.SCENES, with_render:
     with_render = render_available() if with_render is None else with_render
     texture_modes = [(m, None) for m in MODES] + [("AUTO", t) for t in cfg["tolerances"]]
     render_scenes = [s for s in scenes if s in RENDER_SCENES]
-    jobs = len(scenes) * len(cfg["segments"]) * len(texture_modes) + len(cfg["scaling"]) * (len(MODES) + 1)
+    jobs = len(scenes) * len(cfg["segments"]) * (1 + len(texture_modes)) + len(cfg["scaling"])
     if with_render:
-        jobs += len(render_scenes) * len(cfg["render_segments"]) * (len(MODES) + 1)
+        jobs += len(render_scenes) * len(cfg["render_segments"]) * (2 + len(MODES))
     done = 0
 
     def tell(text):
@@ -417,10 +448,14 @@ def run(quick: bool = False, progress=None, scenes=analytic.SCENES, with_render:
             scene = analytic.make_scene(name, seg)
             if truth is None:
                 truth = scene_truth(scene, res)
+            tell(f"texture {res}: {name} {seg} segments, timing "
+                 + ", ".join(m.lower() + (f" {t:g}" if t else "") for m, t in texture_modes))
+            timed = best_interleaved({(m, t): (lambda m=m, t=t: bake_job(scene, res, m, t))
+                                      for m, t in texture_modes}, reps)
             phong_rgb = None
             for mode, tol in texture_modes:
                 tell(f"texture {res}: {name} {seg} segments, {mode.lower()}" + (f" (tolerance {tol:g})" if tol else ""))
-                row, rgb = texture_point(scene, res, mode, tol, truth, reps, phong_rgb)
+                row, rgb = texture_point(scene, res, mode, tol, truth, reps, phong_rgb, timed.pop((mode, tol)))
                 if mode == "PHONG":
                     phong_rgb = rgb
                 rows.append(row)
@@ -428,10 +463,12 @@ def run(quick: bool = False, progress=None, scenes=analytic.SCENES, with_render:
         del truth
     scale_scene = analytic.make_scene("sphere", cfg["scaling_segments"])
     for r in cfg["scaling"]:
-        for mode in MODES + ("AUTO",):
-            tell(f"scaling: sphere {cfg['scaling_segments']} segments, texture {r}, {mode.lower()}")
-            row, _ = texture_point(scale_scene, r, mode, auto.DEFAULT_TOLERANCE if mode == "AUTO" else None,
-                                   repeats=reps)
+        tell(f"scaling: sphere {cfg['scaling_segments']} segments, texture {r}")
+        tolerance_of = {m: auto.DEFAULT_TOLERANCE if m == "AUTO" else None for m in MODES + ("AUTO",)}
+        timed = best_interleaved({m: (lambda m=m: _without_image(bake_job(scale_scene, r, m, tolerance_of[m])))
+                                  for m in tolerance_of}, reps)
+        for mode in tolerance_of:
+            row, _ = texture_point(scale_scene, r, mode, tolerance_of[mode], repeats=reps, timed=timed.pop(mode))
             row["target"] = "texture-scaling"
             rows.append(row)
     if with_render:
@@ -442,11 +479,16 @@ def run(quick: bool = False, progress=None, scenes=analytic.SCENES, with_render:
                 scene = analytic.make_scene(name, seg)
                 if truth is None:
                     truth = render_truth(scene, render_camera(scene, size))
+                tolerance_of = {m: auto.DEFAULT_TOLERANCE if m == "AUTO" else None for m in MODES + ("AUTO",)}
+                camera = render_camera(scene, size)
+                tell(f"render {size}x{size}: {name} {seg} segments, timing flat, gouraud, phong, auto")
+                timed = best_interleaved({m: (lambda m=m: render_job(scene, camera, m, tolerance_of[m]))
+                                          for m in tolerance_of}, reps)
                 phong_rgb = None
-                for mode in MODES + ("AUTO",):
+                for mode in tolerance_of:
                     tell(f"render {size}x{size}: {name} {seg} segments, {mode.lower()}")
-                    row, rgb = render_point(scene, size, mode, truth,
-                                            auto.DEFAULT_TOLERANCE if mode == "AUTO" else None, reps, phong_rgb)
+                    row, rgb = render_point(scene, size, mode, truth, tolerance_of[mode], reps, phong_rgb,
+                                            timed.pop(mode))
                     if mode == "PHONG":
                         phong_rgb = rgb
                     rows.append(row)
@@ -521,7 +563,9 @@ def markdown(result: dict, images: str = "images/bench") -> str:
            f"{_load(result.get('load_average_after'))} after (the sweep itself keeps up to {m['nproc']} CPUs busy; "
            "more than that is other work sharing the machine, and it lengthens every time).", "",
            "**Time** is the wall time of the pipeline a user runs, the best of "
-           f"{reps} run{'s' if reps != 1 else ''} per point: the texture target's bake "
+           f"{reps} run{'s' if reps != 1 else ''} per point, the modes of a scene, tessellation and size taking "
+           "turns (each round runs every mode once, so Auto and Phong are timed under the same conditions): "
+           "the texture target's bake "
            f"(`bake.bake_texture`, {cfg['resolution']}^2, the default margin of {bake.DEFAULT_MARGIN} texels, "
            "default threads) or the camera render (`render.render`, "
            f"{cfg['render_size']}^2, 1 sample per pixel). Auto includes its choice (`auto.choose`) and then one "

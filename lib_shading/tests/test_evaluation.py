@@ -153,3 +153,23 @@ def test_the_chart_check_finds_overlapping_labels_missing_units_and_cut_text():
     assert any("x axis has no label with a unit" in p for p in problems)
     assert any("'beyond the edge' is cut off" in p for p in problems)
     assert not any("y axis" in p for p in problems)
+
+
+def test_the_modes_of_a_point_take_turns_and_each_keeps_its_fastest_run(monkeypatch):
+    # A clock that each job advances by its own scripted duration.
+    now = [0.0]
+    monkeypatch.setattr(sweep.time, "perf_counter", lambda: now[0])
+    calls = []
+    durations = {"PHONG": iter([0.30, 0.10, 0.20]), "AUTO": iter([0.05, 0.40, 0.25])}
+
+    def job(name):
+        def run():
+            calls.append(name)
+            now[0] += next(durations[name])
+            return f"{name} output {calls.count(name)}"
+        return run
+
+    timed = sweep.best_interleaved({"PHONG": job("PHONG"), "AUTO": job("AUTO")}, 3)
+    assert calls == ["PHONG", "AUTO"] * 3
+    assert timed["PHONG"] == ("PHONG output 3", pytest.approx(0.10))
+    assert timed["AUTO"] == ("AUTO output 3", pytest.approx(0.05))

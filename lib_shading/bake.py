@@ -636,17 +636,16 @@ def _select(chunk: surface.SurfaceSamples, keep: np.ndarray) -> surface.SurfaceS
 
 
 def _resolve_texture(buffer: surface.SurfaceBuffer, shader: surface.Shader) -> np.ndarray:
-    """The texture's resolve for a kept buffer: every chunk shaded and written
-    into a new ``(N, N, 4) float32`` image, then the margin. Returns the image."""
-    n = buffer.width
-    image = _zeros((n, n, 4), np.float32)
-    texels = image.reshape(-1).view(_TEXEL)
-    for chunk in buffer.chunks:
-        texels[chunk.index] = shader.shade(chunk).reshape(-1).view(_TEXEL)
-    margin = buffer.extra.get("margin", 0)
-    if margin > 0:
-        fill_margin(image, image[..., 3] == 1.0, margin, threads=buffer.extra.get("threads", 1))
-    return image
+    """The texture's resolve for a kept buffer (``buffer.relight``): the one of
+    live relighting (:meth:`relight.LiveTexture.resolve`, made on first use
+    and kept in ``buffer.extra``), into a new ``(N, N, 4) float32`` image."""
+    from .relight import LiveTexture                      # relight builds on this module
+
+    live = buffer.extra.get("live")
+    if live is None:
+        live = buffer.extra["live"] = LiveTexture.from_buffer(buffer, buffer.extra.get("margin", 0),
+                                                              buffer.extra.get("threads", 1))
+    return live.resolve(shader).copy()
 
 
 _TEXEL = np.dtype("V16")   # one RGBA float32 texel

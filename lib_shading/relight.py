@@ -99,10 +99,17 @@ class LiveTexture:
     @classmethod
     def from_bake(cls, baked, margin: int, threads: int | None = None) -> "LiveTexture":
         """From a :class:`bake.BakeResult` of ``bake_texture(..., keep=True)``
-        with that ``margin``."""
-        buffer = baked.surface
-        if buffer is None:
+        with that ``margin``; it rewrites the bake's image."""
+        if baked.surface is None:
             raise ValueError("the bake kept no surface samples: call bake_texture with keep=True")
+        return cls.from_buffer(baked.surface, margin, threads, baked.image)
+
+    @classmethod
+    def from_buffer(cls, buffer: surface.SurfaceBuffer, margin: int, threads: int | None = None,
+                    image: np.ndarray | None = None) -> "LiveTexture":
+        """From a bake's kept buffer, with that ``margin``; ``image`` ``(N, N,
+        4) float32`` the image it rewrites (None: a new one, zero where no
+        texel is covered or copied by the margin)."""
         n = buffer.width
         covered = np.zeros(n * n, bool)
         for chunk in buffer.chunks:
@@ -118,7 +125,29 @@ class LiveTexture:
             src = ids[dst, 0].astype(np.int64)
         chunks, starts = _in_texel_order(buffer.chunks)
         buffer = dataclasses.replace(buffer, chunks=chunks)
-        return cls(buffer, baked.image, dst, src, surface.worker_threads(threads), starts)
+        if image is None:
+            image = np.zeros((n, n, 4), np.float32)
+        return cls(buffer, image, dst, src, surface.worker_threads(threads), starts)
+
+    def resolve(self, shader: surface.Shader) -> np.ndarray:
+        """The texture's resolve: the kept texels shaded by ``shader`` into
+        :attr:`image` (in place, runs straight into the image, the rest
+        scattered), then the margin's copies. Returns :attr:`image`."""
+        buffer = self.buffer
+        texels = self.image.reshape(-1).view(_TEXEL)
+        flat = self.image.reshape(-1, 4)
+
+        def chunk(k):
+            c, start = buffer.chunks[k], self.starts[k]
+            if start >= 0:
+                shader.shade(c, out=flat[start:start + len(c)])
+            else:
+                texels[c.index] = shader.shade(c).reshape(-1).view(_TEXEL)
+
+        _map(chunk, len(buffer.chunks), self.threads)
+        if len(self.margin_dst):
+            texels[self.margin_dst] = texels[self.margin_src]
+        return self.image
 
 
 def _in_texel_order(chunks):
@@ -181,21 +210,7 @@ def relight_texture(live: LiveTexture, material: Material, lights, viewer: Viewe
     bottom-up). Raises :class:`ShadingError` for bad coefficients or a
     missing viewer."""
     buffer = live.buffer
-    shader = buffer.shader(buffer.lighting(material, lights, viewer, options))     # (its tables: thread-safe)
-    texels = live.image.reshape(-1).view(_TEXEL)
-    flat = live.image.reshape(-1, 4)
-
-    def chunk(k):
-        c, start = buffer.chunks[k], live.starts[k]
-        if start >= 0:
-            shader.shade(c, out=flat[start:start + len(c)])
-        else:
-            texels[c.index] = shader.shade(c).reshape(-1).view(_TEXEL)
-
-    _map(chunk, len(buffer.chunks), live.threads)
-    if len(live.margin_dst):
-        texels[live.margin_dst] = texels[live.margin_src]
-    return live.image
+    return live.resolve(buffer.shader(buffer.lighting(material, lights, viewer, options)))   # (tables: thread-safe)
 
 
 def relight_render(buffer: surface.SurfaceBuffer, material: Material, lights, options: ShadeOptions | None = None,

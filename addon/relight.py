@@ -211,10 +211,10 @@ def _relight(context, obj, params, kept: Kept, t0: float):
             image = lib_relight.relight_texture(kept.data, params.material(), lights, viewer, params.options())
             result.pixels = kept.data.n_samples
         else:
-            camera = camera_from_scene(scene, depsgraph)          # the kept one (it is in the key)
-            image = lib_relight.relight_render(kept.data, params.material(), lights, params.options(),
-                                               camera.viewer())
-            result.pixels = int(camera.width * camera.height)
+            # The viewer is the scene camera's, the one the buffer was rendered with (it is in the key).
+            image = lib_relight.relight_render(kept.data, params.material(), lights, params.options(), viewer)
+            width, height = kept.data.extra["size"]
+            result.pixels = int(width * height)
         t2 = time.perf_counter()
         img = store_image(kept.output, image, params.overwrite)
         show_in_image_editor(bpy.context, img)

@@ -14,6 +14,9 @@ rings), two point lights, a perspective camera. In one run it prints
   (``lib_shading.render.render``) against the bake's shaded texels per
   second (``lib_shading.bake.bake_texture``, PHONG, 2048^2) on the same
   mesh, and the render's peak extra memory (tracemalloc);
+- where the render's time goes: its stages on one thread
+  (``RenderResult.stages``), and its rate over the stages the bake has too
+  against the bake's, both on one thread;
 
 and the goals' ratios: Cycles / ours (goal >= 5), 4x4 / 1x1 (goal <= 16),
 bake texels/s / render samples/s (goal <= 1.5), Auto / PHONG (goal <= 1.15).
@@ -127,8 +130,20 @@ def lib_rates(obj, width, height, repeat):
     render.render(objs, cam, mat, lights)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
+    # Where the time goes: the render's stages on one thread (no thread
+    # waits on another), and the bake on one thread, medians.
+    stages, one = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        stages.append(render.render(objs, cam, mat, lights, threads=1).stages)
+        one.append(time.perf_counter() - t0)
+        b1 = bake.bake_texture(mesh, "PHONG", mat, lights, cam.viewer(), resolution=2048, margin=0, threads=1)
+        one.append(b1.stats.seconds["total"])
+    stage_s = {k: float(np.median([st[k] for st in stages])) for k in stages[0]}
+    one_thread = (float(np.median(one[0::2])), float(np.median(one[1::2])), b1.stats.covered)
     return (res.samples / float(np.median(r_times)), float(np.median(r_times)),
-            b.stats.covered / float(np.median(b_times)), float(np.median(b_times)), peak, res.samples)
+            b.stats.covered / float(np.median(b_times)), float(np.median(b_times)), peak, res.samples,
+            stage_s, one_thread)
 
 
 def coarse_auto(width, height, repeat):
@@ -200,10 +215,14 @@ def main():
         engine_s[engine] = float(np.median(times))
         print(f"  {engine} 1 sample (median of {args.repeat}): {engine_s[engine]:.3f} s")
 
-    r_rate, r_s, b_rate, b_s, peak, samples = lib_rates(obj, w, h, args.repeat)
+    r_rate, r_s, b_rate, b_s, peak, samples, stage_s, one_thread = lib_rates(obj, w, h, args.repeat)
     print(f"  lib render PHONG s=1: {r_s:.3f} s, {samples} samples, {r_rate / 1e6:.2f} M samples/s; "
           f"peak extra memory {peak / 1e6:.0f} MB ({peak / (w * h):.1f} B/pixel)")
     print(f"  lib bake PHONG 2048^2 (margin 0): {b_s:.3f} s, {b_rate / 1e6:.2f} M texels/s")
+    breakdown = stage_lines(stage_s, one_thread, samples)
+    print("  where the render's time goes, one thread:")
+    for line in breakdown[2:]:
+        print("    " + line)
     a_s, p_s, counts = coarse_auto(w, h, args.repeat)
     print(f"  lib coarse sphere (32 x 16, {counts}): Auto {a_s:.3f} s (choose + MIXED render), PHONG {p_s:.3f} s, "
           f"ratio {a_s / p_s:.2f}")
@@ -224,10 +243,40 @@ def main():
               f"{'met' if met else 'NOT met'}")
     print(f"  load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     report(args, w, h, tris, secs, engine_s, rss, (r_rate, r_s, b_rate, b_s, peak, samples), (a_s, p_s, counts),
-           ratios, names)
+           ratios, names, breakdown)
 
 
-def report(args, w, h, tris, secs, engine_s, rss, rates, coarse, ratios, names):
+#: The render's stages (``RenderResult.stages``) that the bake has too, and
+#: what each is.
+SHARED = ("rasterize", "interpolate", "shade", "resolve")
+STAGE_TEXT = {
+    "geometry": "world geometry and lighting tables",
+    "screen": "cull, clip, project; the hidden back faces (closed-surface test)",
+    "rasterize": "per band: rasterizer set-up, runs",
+    "depth": "1/z along the runs, the depth test (int64 keys)",
+    "interpolate": "the visible samples' position and normal over z, divided by 1/z",
+    "shade": "the lighting stage",
+    "resolve": "box filter into the image",
+    "masks": "interior masks (for the comparison)",
+}
+
+
+def stage_lines(stage_s, one_thread, samples):
+    """Markdown lines: the render's stages on one thread, and its rate over
+    the stages the bake has too against the bake's on one thread."""
+    r_total, b_total, b_texels = one_thread
+    total = sum(stage_s.values())
+    lines = ["| stage | seconds | share | what |", "|---|---|---|---|"]
+    for k, v in stage_s.items():
+        lines.append(f"| {k} | {v:.3f} s | {100 * v / total:.0f}% | {STAGE_TEXT.get(k, '')} |")
+    shared = sum(stage_s.get(k, 0.0) for k in SHARED)
+    lines += ["", f"One thread: the render {r_total:.3f} s ({samples / r_total / 1e6:.2f} M samples/s), of which "
+              f"the stages the bake has too ({', '.join(SHARED)}) {shared:.3f} s ({samples / shared / 1e6:.2f} M "
+              f"samples/s); the PHONG bake at 2048² {b_total:.3f} s ({b_texels / b_total / 1e6:.2f} M texels/s)."]
+    return lines
+
+
+def report(args, w, h, tris, secs, engine_s, rss, rates, coarse, ratios, names, breakdown):
     """This run's figures into docs/performance.md and README's table (``benchmarks/_report.py``)."""
     import _report
 
@@ -252,6 +301,8 @@ def report(args, w, h, tris, secs, engine_s, rss, rates, coarse, ratios, names):
         up = key == "cycles_over_ours"
         met = value >= goal if up else value <= goal
         lines.append(f"| {names[key]} | {value:.2f} | {'>=' if up else '<='} {goal:g} | {'met' if met else 'not met'} |")
+    lines += ["", "Where the render's time goes (in this process, without Blender, PHONG at 1 sample, one thread "
+              "so that no stage waits on another; `RenderResult.stages`, medians):", ""] + breakdown
     _report.record(
         "render", "Render: PHONG camera view against Cycles", lines,
         f"{_report.python()} benchmarks/bench_render.py --size {w}x{h} --repeat {args.repeat}",

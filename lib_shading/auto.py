@@ -452,11 +452,11 @@ def expected_texels(mesh: Mesh, resolution: int) -> int:
     estimate for a texture uses it before the bake (0 without a UV map)."""
     if mesh.uv is None or not mesh.n_triangles:
         return 0
-    uv = mesh.uv[mesh.tri_corners]
+    corners = np.ascontiguousarray(mesh.tri_corners.T)                       # (3, t): one row per corner
+    u, v = (np.take(np.ascontiguousarray(mesh.uv[:, c]), corners) for c in range(2))
     with np.errstate(invalid="ignore", over="ignore"):
-        e1, e2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
-        area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
-    area = float(np.sum(area[np.isfinite(area)]))
+        twice = np.abs((u[1] - u[0]) * (v[2] - v[0]) - (v[1] - v[0]) * (u[2] - u[0]))
+    area = 0.5 * float(np.sum(twice[np.isfinite(twice)]))
     return int(round(min(area, 1.0) * int(resolution) ** 2))
 
 

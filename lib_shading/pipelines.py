@@ -57,11 +57,12 @@ def world_geometry(mesh: Mesh, normals_method: str | None = None, need_faces: bo
     """Face (and, if ``normals_method`` is given, corner) normals computed in
     object space and carried to world space (spec 4).
 
-    With ``need_faces=False`` and BLENDER normals the face fields are None
-    (the faces are then computed only if a corner normal needs a fallback)."""
+    With ``need_faces=False`` and BLENDER normals, or no normals, the face
+    fields are None (the faces are then computed only if a corner normal
+    needs a fallback): a GOURAUD bake needs the positions alone."""
     world_pos = mesh.world_positions()
     faces = fn = fvalid = centers = None
-    if need_faces or normals_method is None or normals_method.upper() != "BLENDER":
+    if need_faces or (normals_method is not None and normals_method.upper() != "BLENDER"):
         faces = geometry.face_geometry(mesh.positions, mesh)
         fn, fvalid = normals_mod.transform_normals(faces.normals, mesh.matrix_world, faces.valid)
         centers = geometry.transform_points(faces.centers, mesh.matrix_world)

@@ -248,12 +248,13 @@ def main():
 
 #: The render's stages (``RenderResult.stages``) that the bake has too, and
 #: what each is.
-SHARED = ("rasterize", "interpolate", "shade", "resolve")
+SHARED = ("rasterize", "select", "interpolate", "shade", "resolve")
 STAGE_TEXT = {
     "geometry": "world geometry and lighting tables",
     "screen": "cull, clip, project; the hidden back faces (closed-surface test)",
     "rasterize": "per band: rasterizer set-up, runs",
     "depth": "1/z along the runs, the depth test (int64 keys)",
+    "select": "the samples each run won in the depth test",
     "interpolate": "the visible samples' position and normal over z, divided by 1/z",
     "shade": "the lighting stage",
     "resolve": "box filter into the image",

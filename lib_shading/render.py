@@ -149,7 +149,8 @@ class RenderResult:
       (world geometry, lighting), ``screen`` (cull, clip, project, hidden
       back faces), then summed over the bands' threads ``rasterize``
       (rasterizer set-up and runs), ``depth`` (1/z along the runs, the depth
-      test), ``interpolate`` (the visible samples' attributes), ``shade``,
+      test), ``select`` (each run's samples that won the depth test),
+      ``interpolate`` (the visible samples' attributes), ``shade``,
       ``resolve`` (box filter) and ``masks`` (interior masks).
     - ``surface``: with ``keep=True``, the visible surface samples
       (:class:`surface.SurfaceBuffer`; ``surface.relight(...)`` gives a new
@@ -798,6 +799,16 @@ class _Band:
         if not len(sel):
             return [], np.full(n_band, -1, np.int64)
         d = self.drawn
+        # MIXED: the triangles rasterized grouped by method, so that a chunk
+        # of runs (in triangle order) mostly has one method and needs no
+        # split; ``rank`` maps the grouped order back to ``sel``'s, which the
+        # depth test's keys keep (ties go to the earlier triangle as drawn).
+        rank = None
+        if self.tri_methods is not None:
+            grouped = self._methods(d.src[sel])
+            if np.any(grouped[1:] < grouped[:-1]):
+                rank = np.argsort(grouped, kind="stable")
+                sel = sel[rank]
         n_hidden = 0 if hidden is None else len(hidden)
         bits = subpixel_bits(d.hidden[hidden], Ws, self.Hs) if n_hidden else None
         rast = Rasterizer(d.xy[sel], Ws, self.Hs, bits=bits)
@@ -821,7 +832,7 @@ class _Band:
             for code in codes:
                 part = sp if len(codes) == 1 else sp.subset(run_method == code)
                 sr = part.rows(Ws)
-                tri = sr.spread(sr.tri)
+                tri = sr.spread(sr.tri if rank is None else np.take(rank, sr.tri))   # as in sel's order
                 clock.lap("rasterize")
                 start = depth[0:1, sr.tri] * sr.i0
                 start += depth[1:2, sr.tri] * sr.j0
@@ -840,8 +851,10 @@ class _Band:
         # triangles with no visible sample are dropped first (by runs).
         alive = np.zeros(len(sel) + 1, bool)
         alive[win] = True                                                   # win = -1 marks the spare last
-        alive = alive[:-1]
+        alive = alive[:-1] if rank is None else alive[rank]
+        clock.lap("select")
         planes = self._planes(rast, sel, z, alive)
+        clock.lap("interpolate")
         back = d.back[sel]
         back_any = bool(back.any())
         chunks = []
@@ -851,17 +864,21 @@ class _Band:
                 continue
             if not keep.all() and np.count_nonzero(keep) < PASS_AGAIN * len(keep):
                 sr = part.subset(keep).rows(Ws)
-                tri = sr.spread(sr.tri)
+                tri = sr.spread(sr.tri if rank is None else np.take(rank, sr.tri))
                 pix = sr.pixel - base
             vis = np.take(win, pix) == tri
+            if rank is not None:
+                tri = sr.spread(sr.tri)                                     # grouped order again
             idx = np.flatnonzero(vis)
             if not len(idx):
+                clock.lap("select")
                 continue
             whole = len(idx) == sr.k
             index = sr.pixel if whole else sr.pixel[idx]
             t_local = tri if whole else tri[idx]
             t_src = np.take(src, t_local)
             b = np.take(back, t_local) if back_any and code != surface.PHONG else None
+            clock.lap("select")
             if code == surface.FLAT:
                 chunks.append(surface.SurfaceSamples(code, index, t_src, b))
                 continue
@@ -875,7 +892,7 @@ class _Band:
                 chunks.append(surface.phong_samples(values, index, t_src))
             else:
                 chunks.append(surface.SurfaceSamples(code, index, t_src, b, bc=values))
-        clock.lap("interpolate")
+            clock.lap("interpolate")
         return chunks, win
 
     def _keys(self, dv: np.ndarray, tri: np.ndarray, tb: int) -> np.ndarray:

@@ -45,3 +45,22 @@ def test_mixed_without_face_modes_is_an_error():
         _render(sc, MIXED)
     with pytest.raises(ShadingError, match="needs face_modes"):
         _render(sc, MIXED, np.full(sc.mesh.n_faces, 3))
+
+
+def test_a_depth_tie_goes_to_the_earlier_object_whatever_the_methods():
+    # Two copies of one surface, the first in PHONG and GOURAUD face by face,
+    # the second in FLAT: every sample ties in depth, and the first object
+    # wins each, though the render rasterizes a band's triangles grouped by
+    # method (FLAT first, then GOURAUD, then PHONG).
+    sc = analytic.make_scene("sphere", 12)
+    cam = sweep.render_camera(sc, 64)
+    modes = np.where(np.arange(sc.mesh.n_faces) % 3 == 0, 1, 2)
+    first = SceneObject(sc.mesh, "first", face_modes=modes)
+    second = SceneObject(sc.mesh, "second", face_modes=np.zeros(sc.mesh.n_faces, int))
+    settings = RenderSettings(MIXED, supersample=2)
+    both = render([first, second], cam, sc.material, sc.lights, None, settings)
+    alone = render([SceneObject(sc.mesh, "alone", face_modes=modes)], cam, sc.material, sc.lights, None, settings)
+    np.testing.assert_array_equal(both.rgba[..., 3], alone.rgba[..., 3])
+    np.testing.assert_allclose(both.rgba, alone.rgba, rtol=REORDERED_SUM_RTOL, atol=0)
+    flat = render([SceneObject(sc.mesh, "flat")], cam, sc.material, sc.lights, None, RenderSettings("FLAT", supersample=2))
+    assert not np.allclose(flat.rgba, alone.rgba, rtol=0.01, atol=0.01)

@@ -141,17 +141,20 @@ def lib_rates(obj, width, height, repeat):
         one.append(b1.stats.seconds["total"])
     stage_s = {k: float(np.median([st[k] for st in stages])) for k in stages[0]}
     one_thread = (float(np.median(one[0::2])), float(np.median(one[1::2])), b1.stats.covered)
+    one_thread += (res.hidden, res.hidden + res.triangles)
     return (res.samples / float(np.median(r_times)), float(np.median(r_times)),
             b.stats.covered / float(np.median(b_times)), float(np.median(b_times)), peak, res.samples,
             stage_s, one_thread)
 
 
 def coarse_auto(width, height, repeat):
-    """bpy-free: Auto (``auto.choose`` + the MIXED render) against PHONG on a
-    coarse sphere (32 x 16 segments), where most faces need no Phong.
-    Returns ``(auto seconds, phong seconds, counts)``, medians, in turns."""
+    """bpy-free: Auto against PHONG on a coarse sphere (32 x 16 segments),
+    where many faces need no Phong, through ``lib_shading.jobs.render``, the
+    add-on's render job (Auto: ``auto.choose`` over the faces that face the
+    camera, then the MIXED render). Returns ``(auto seconds, phong seconds,
+    counts)``, medians, the two taking turns."""
     import bench_raster
-    from lib_shading import auto, render
+    from lib_shading import jobs, render
     from lib_shading.camera import Camera
     from lib_shading.lighting import Light, Material
 
@@ -163,17 +166,14 @@ def coarse_auto(width, height, repeat):
     t_auto, t_phong = [], []
     for r in range(repeat + 1):
         t0 = time.perf_counter()
-        choice = auto.choose(mesh, mat, lights, cam.viewer(), 0.02, texels=auto.expected_pixels(mesh, cam),
-                             target="RENDER")
-        render.render([render.SceneObject(mesh, "coarse", face_modes=choice.face_method, world=choice.world)],
-                      cam, mat, lights, settings=render.RenderSettings("MIXED"))
+        done = jobs.render([render.SceneObject(mesh, "coarse")], cam, lights, jobs.Job("AUTO", mat))
         t1 = time.perf_counter()
-        render.render([render.SceneObject(mesh, "coarse")], cam, mat, lights)
+        jobs.render([render.SceneObject(mesh, "coarse")], cam, lights, jobs.Job("PHONG", mat))
         t2 = time.perf_counter()
         if r:                                                       # the first round warms up
             t_auto.append(t1 - t0)
             t_phong.append(t2 - t1)
-    return float(np.median(t_auto)), float(np.median(t_phong)), choice.report.counts
+    return float(np.median(t_auto)), float(np.median(t_phong)), done.auto["counts"]
 
 
 def main():
@@ -265,7 +265,7 @@ STAGE_TEXT = {
 def stage_lines(stage_s, one_thread, samples):
     """Markdown lines: the render's stages on one thread, and its rate over
     the stages the bake has too against the bake's on one thread."""
-    r_total, b_total, b_texels = one_thread
+    r_total, b_total, b_texels, hidden, tris = one_thread
     total = sum(stage_s.values())
     lines = ["| stage | seconds | share | what |", "|---|---|---|---|"]
     for k, v in stage_s.items():
@@ -273,7 +273,8 @@ def stage_lines(stage_s, one_thread, samples):
     shared = sum(stage_s.get(k, 0.0) for k in SHARED)
     lines += ["", f"One thread: the render {r_total:.3f} s ({samples / r_total / 1e6:.2f} M samples/s), of which "
               f"the stages the bake has too ({', '.join(SHARED)}) {shared:.3f} s ({samples / shared / 1e6:.2f} M "
-              f"samples/s); the PHONG bake at 2048² {b_total:.3f} s ({b_texels / b_total / 1e6:.2f} M texels/s)."]
+              f"samples/s); the PHONG bake at 2048² {b_total:.3f} s ({b_texels / b_total / 1e6:.2f} M texels/s). "
+              f"Back faces proven hidden and not rasterized: {hidden:,} of the {tris:,} triangles."]
     return lines
 
 
@@ -295,7 +296,8 @@ def report(args, w, h, tris, secs, engine_s, rss, rates, coarse, ratios, names, 
     lines += ["", f"Peak RSS of the command-line runs: {rss:.0f} MB. In this process, without Blender: the render "
               f"{r_s:.3f} s for {samples:,} samples ({r_rate / 1e6:.2f} M samples/s, peak extra memory "
               f"{peak / 1e6:.0f} MB), the PHONG bake at 2048² {b_s:.3f} s ({b_rate / 1e6:.2f} M texels/s); on a "
-              f"coarse 32 x 16 sphere ({counts}) Auto {a_s:.3f} s against PHONG {p_s:.3f} s.", "",
+              f"coarse 32 x 16 sphere ({counts}, the render job of `lib_shading.jobs`) Auto {a_s:.3f} s against PHONG "
+              f"{p_s:.3f} s ({a_s / p_s:.2f}).", "",
               "| goal | measured | target | |", "|---|---|---|---|"]
     for key, value in ratios.items():
         goal = GOALS[key]

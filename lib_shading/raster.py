@@ -283,16 +283,25 @@ def subpixel_bits(pixel_tris, width: int, height: int) -> int:
 
 def cull(pixel_tris, width: int, height: int):
     """``(candidates (m,) int64, s)``: the triangles of ``pixel_tris (t, 3,
-    2)`` that can touch the image (finite, their bounding box reaching it)
-    and the snap precision of them all (:func:`subpixel_bits`, which raises
-    the same ``ValueError``). A :class:`Rasterizer` of candidates only, with
+    2)`` that can cover a sample (finite, their bounding box reaching the
+    image and holding a sample centre, widened by more than the snap) and
+    the snap precision of all that touch the image (:func:`subpixel_bits`,
+    which raises the same ``ValueError``). A :class:`Rasterizer` of candidates only, with
     ``bits=s, culled=True``, skips its own cull."""
     return _prepare(np.asarray(pixel_tris, dtype=np.float64).reshape(-1, 3, 2), int(width), int(height))
 
 
 def _prepare(tris: np.ndarray, width: int, height: int, bits: int | None = None):
-    """Cull triangles that cannot touch the image; choose the snap precision
-    (``bits``, when given, is taken as it is: the bound pass is skipped).
+    """Cull triangles that cannot cover a sample; choose the snap precision
+    (``bits``, when given, is taken as it is: the bound pass is skipped) from
+    those that touch the image.
+
+    A triangle can cover a sample only if its bounding box holds a sample
+    centre ``(i + 0.5, j + 0.5)``; the snap moves a vertex by at most
+    ``2**-(s + 1)``, so the box is widened by ``2**-s`` for the test, and the
+    rasterizer's exact test on the snapped triangle decides. Triangles
+    smaller than a sample spacing that miss every centre (a dense mesh in a
+    small image) are dropped here, before any per-triangle set-up.
 
     Returns ``(candidates (m,) int64, s)``.
     """
@@ -308,7 +317,7 @@ def _prepare(tris: np.ndarray, width: int, height: int, bits: int | None = None)
             & (np.minimum(np.minimum(y[0], y[1]), y[2]) <= height)
     candidates = np.flatnonzero(near).astype(np.int64)
     if bits is not None:
-        return candidates, int(bits)
+        return _holding_a_sample(candidates, x, y, int(bits)), int(bits)
     bound = float(max(width, height, 1))
     if len(candidates) and len(candidates) == len(tris):
         bound = max(bound, max(float(np.abs(c).max()) for c in x + y))
@@ -321,7 +330,29 @@ def _prepare(tris: np.ndarray, width: int, height: int, bits: int | None = None)
             f"triangle coordinates reach {bound:.3g} px, too far outside the "
             f"{width}x{height} image to rasterize exactly"
         )
-    return candidates, s
+    return _holding_a_sample(candidates, x, y, s), s
+
+
+def _holding_a_sample(candidates: np.ndarray, x, y, s: int) -> np.ndarray:
+    """The ``candidates`` whose bounding box (over the vertex coordinates
+    ``x``, ``y``, three ``(t,)`` arrays each), widened by ``2**-s``, holds a
+    sample centre in x and in y."""
+    if not len(candidates):
+        return candidates
+    widen = 2.0 ** -s
+    whole = len(candidates) == len(x[0])
+    cx = x if whole else [np.take(c, candidates) for c in x]
+    cy = y if whole else [np.take(c, candidates) for c in y]
+    holds = None
+    for c in (cx, cy):
+        lo = np.minimum(np.minimum(c[0], c[1]), c[2])
+        hi = np.maximum(np.maximum(c[0], c[1]), c[2])
+        lo -= 0.5 + widen
+        hi -= 0.5 - widen
+        # A whole number (sample index) in [lo, hi].
+        ok = np.ceil(lo) <= np.floor(hi)
+        holds = ok if holds is None else holds & ok
+    return candidates if holds.all() else candidates[holds]
 
 
 class Rasterizer:

@@ -292,6 +292,39 @@ def test_candidates_of_cull_rasterized_without_their_own_cull_cover_what_all_do(
     assert got == list(zip(ref[0].tolist(), ref[1].tolist()))
 
 
+def test_cull_drops_the_triangles_that_hold_no_sample_centre_and_keeps_every_one_that_covers():
+    # Triangles smaller than the sample spacing, half with a vertex exactly
+    # on a sample centre or on the edge of a box around one: cull drops those
+    # whose box holds no centre, and what it keeps covers what the lecture's
+    # scanline oracle says all of them cover.
+    rng = np.random.default_rng(17)
+    tris = random_triangles(rng, "tiny", 400) * 0.5
+    tris[::2, 0] = np.floor(tris[::2, 0]) + 0.5                   # a vertex on a centre
+    tris[1::4, :, 0] = np.clip(tris[1::4, :, 0], None, np.floor(tris[1::4, :1, 0]) + 0.5)   # box ends on one
+    # Fans around points a quarter of a snap step off sample centres: the
+    # snap puts each apex on its centre, which one triangle of the fan then
+    # covers, though the centre lies outside the boxes of some of them
+    # before the snap.
+    s = raster.subpixel_bits(tris, W, H)
+    off = 2.0 ** -(s + 2)
+    fans = []
+    for k, (i, j) in enumerate(rng.integers([1, 1], [W - 1, H - 1], size=(12, 2))):
+        apex = np.array([i + 0.5 + off * (1 - 2 * (k & 1)), j + 0.5 + off * (1 - (k & 2))])
+        ang = rng.uniform(0, 2 * np.pi) + np.linspace(0, 2 * np.pi, 7)
+        ring = apex + 0.3 * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        fans += [[apex, ring[a], ring[a + 1]] for a in range(6)]
+    tris = np.concatenate([tris, np.array(fans)])
+    cand, s = raster.cull(tris, W, H)
+    assert s == raster.subpixel_bits(tris, W, H)
+    assert len(cand) < 0.8 * len(tris)
+    oracle = {(p, t) for p, t, _ in scanline.scanline_gouraud(tris.tolist(), np.zeros((len(tris), 3, 1)).tolist(),
+                                                           W, H, s)}
+    assert len(oracle) > 20
+    part = raster.Rasterizer(tris[cand], W, H, bits=s, culled=True)
+    got = {(int(p), int(cand[t])) for fr in part.fragments(max_samples=64) for p, t in zip(fr.pixel, fr.tri)}
+    assert got == oracle
+
+
 # --------------------------------------------------- chunks, bands, order
 
 def test_chunks_and_row_bands_give_the_same_fragments():

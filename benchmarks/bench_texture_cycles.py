@@ -31,9 +31,8 @@ seconds by ``_scene.uv_sphere_mesh``) at 4096^2: ours (the full path) and
 Cycles' bake, each in its own child process so that each one's peak RSS is
 its own, with the goals' ratios (Cycles / ours >= 10, ours' peak RSS below
 Cycles') and each side's CPU seconds (all threads: where they equal the
-wall time, the side had about one core to itself), and, after ours' peak
-RSS is taken, ours again at 256^2, whose time is what the triangles cost
-(the rest of the 4096^2 bake's is the texels'); written to its own section
+wall time, the side had about one core to itself), and where ours' bake
+goes (its bands' stages, ``BakeStats.stages``); written to its own section
 of docs/performance.md. ``--segments``,
 ``--rings`` and ``--size`` change the dense case (then nothing is written).
 
@@ -238,41 +237,30 @@ def dense_child(which, segments, rings, n):
               f"write {s['write']:.3f} s, total {s['total']:.3f} s; covered {covered} texels, "
               f"{covered / s['total'] / 1e6:.2f} M texels/s (full path)")
         seconds = s["total"]
+        stages = {k: float(v) for k, v in recorder.last.stages.items()}
         out.update(phases={k: float(v) for k, v in s.items()}, bake={k: float(v) for k, v in b.items()},
-                   covered=int(covered), rss=maxrss_mb())
-        # Per triangle or per texel: the same path at FLOOR_SIZE^2, where the
-        # texels are few, costs what the triangles cost (after the peak RSS).
-        small = shade.shade_object(bpy.context, obj, params.with_overrides(resolution=FLOOR_SIZE).validate())
-        fb = recorder.last.seconds
-        out["floor"] = {"size": FLOOR_SIZE, "phases": {k: float(v) for k, v in small.seconds.items()},
-                        "bake": {k: float(v) for k, v in fb.items()}, "covered": int(recorder.last.covered)}
-        print(f"ours PHONG {FLOOR_SIZE}^2, same mesh: total {small.seconds['total']:.3f} s (bake setup "
-              f"{fb['setup']:.3f}, shade {fb['shade']:.3f})")
+                   covered=int(covered), stages=stages)
+        print("ours, the bands' stages (seconds summed over the threads): "
+              + ", ".join(f"{k} {v:.3f}" for k, v in stages.items()))
     else:
         cpu = {}
         seconds = bench_cycles(scene, obj, n, cpu)
         out["cpu"] = cpu["seconds"]
-    out.setdefault("rss", maxrss_mb())
-    out["seconds"] = seconds
+    out.update(seconds=seconds, rss=maxrss_mb())
     print("RESULT " + json.dumps(out))
 
 
-#: The dense case's second, small bake: its time is what the triangles cost.
-FLOOR_SIZE = 256
-
-
-def floor_lines(ours, n):
-    """Where the dense bake's time goes: per triangle (the same path at
-    FLOOR_SIZE^2) or per texel (the rest)."""
-    f = ours["floor"]
-    fs, fb = f["phases"], f["bake"]
-    per_texel = ours["seconds"] - fs["total"]
-    return [f"Per triangle or per texel: the same path at {f['size']}² ({f['covered']:,} texels) takes "
-            f"{fs['total']:.2f} s (read {fs['read']:.2f} s, bake set-up {fb['setup']:.2f} s, shade "
-            f"{fb['shade']:.2f} s, write {fs['write']:.2f} s): that much of the {n}² bake is the triangles' cost "
-            f"({ours['triangles']:,} of them, {1e6 * fs['total'] / ours['triangles']:.2f} µs each); the other "
-            f"{per_texel:.2f} s goes to the {ours['covered'] - f['covered']:,} more texels "
-            f"({(ours['covered'] - f['covered']) / max(per_texel, 1e-9) / 1e6:.1f} M texels/s)."]
+def stage_lines(ours):
+    """Where the dense bake's shade phase goes: the bands' stages
+    (``BakeStats.stages``, seconds summed over the threads)."""
+    st = ours["stages"]
+    total = sum(st.values())
+    tris = ours["triangles"]
+    parts = ", ".join(f"{k} {v:.2f} s ({100 * v / total:.0f}%)" for k, v in st.items())
+    per_tri = st.get("setup", 0.0) + st.get("rasterize", 0.0)
+    return [f"The bands' stages, summed over the threads ({total:.2f} thread-seconds): {parts}. The per-band set-up "
+            f"and the runs are per-triangle work: {per_tri:.2f} s, {1e6 * per_tri / tris:.2f} µs per triangle, "
+            f"against {st.get('shade', 0.0):.2f} s of shading {ours['covered']:,} texels."]
 
 
 def dense(args):
@@ -333,7 +321,7 @@ def dense(args):
             f"{ours['covered']:,} texels covered, {ours['covered'] / ours['seconds'] / 1e6:.2f} M texels/s over "
             "the full path.",
             "",
-            *floor_lines(ours, n)],
+            *stage_lines(ours)],
         f"{_report.python()} benchmarks/bench_texture_cycles.py --dense",
         [{"target": "Texture", "workload": f"PHONG, {tris:,} triangles, {n}²", "ours": f"{ours['seconds']:.2f} s",
           "engine": f"Cycles bake {cyc['seconds']:.2f} s", "ratio": f"{ratio:.1f}x", "headline": False}])

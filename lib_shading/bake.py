@@ -133,6 +133,12 @@ class BakeStats:
     - ``samples``: covered texels counted with multiplicity (>= covered).
     - ``seconds``: ``setup`` (normals, corner shading, raster set-up),
       ``shade`` (rasterize, interpolate, shade), ``margin``, ``total``.
+    - ``stages``: where the bands' time went, in seconds summed over the
+      bands' threads: ``setup`` (a band's rasterizer, interpolation planes
+      and corner tables, for the triangles that reach it), ``rasterize``
+      (runs), ``shade`` (interpolated and shaded from the runs),
+      ``interpolate`` (the kept surface samples, ``keep=True``), ``write``
+      (into the image), ``overlap`` (overlapping UVs resolved).
     - ``warnings``: messages for the user (overlapping UVs).
     - ``mode_texels``: with ``face_modes``, the covered texels shaded by
       each method (``{"FLAT": n, "GOURAUD": n, "PHONG": n}``); else empty.
@@ -146,6 +152,7 @@ class BakeStats:
     margin_filled: int = 0
     samples: int = 0
     seconds: dict = field(default_factory=dict)
+    stages: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
     subpixel_bits: int = 0
     threads: int = 1
@@ -354,6 +361,9 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     bands = [(r, min(r + band_rows, n)) for r in range(0, n, band_rows)]
     results = _run(bands, baker, threads, report, lambda done: 0.9 * done / n)
     stats.samples = sum(r[0] for r in results)
+    for r in results:
+        for stage, sec in r[4].items():
+            stats.stages[stage] = stats.stages.get(stage, 0.0) + sec
     stats.overlapping = sum(r[1] for r in results)
     stats.covered = int(np.count_nonzero(covered))
     if tri_modes is not None:
@@ -531,15 +541,17 @@ class _BandBaker:
         (3,) covered texels per method, kept chunks)`` (the per-method count
         only with ``tri_modes``; the chunks only with ``keep``)."""
         r0, r1 = rows
+        clock = surface.StageClock()
         setup = self._setup(rows)
+        clock.lap("setup")
         # One pass that shades every sample. Where UV triangles overlap, its
         # writes have no defined winner (tile order, duplicate indices);
         # overlaps show as fewer covered texels (alpha 1) than samples, and
         # send the band through a careful pass: the coverage resolved (later
         # triangle wins), then the owned texels shaded again.
-        samples, per_mode, kept = self._pass(rows, cancelled, setup)
+        samples, per_mode, kept = self._pass(rows, cancelled, setup, clock=clock)
         if cancelled.is_set():
-            return samples, 0, per_mode, kept
+            return samples, 0, per_mode, kept, clock.seconds
         overlap = 0
         covered = np.equal(self.image[r0:r1, :, 3], 1.0, out=self.covered[r0:r1])
         if int(np.count_nonzero(covered)) != samples:
@@ -547,15 +559,17 @@ class _BandBaker:
             owner = np.full((r1 - r0, rast.width), -1, dtype=np.int32)   # this band only
             cov = rast.coverage(rows, owner=owner, max_samples=self.chunk)
             overlap = cov.overlap
-            _, per_mode, kept = self._pass(rows, cancelled, setup, owner)
-        return samples, overlap, per_mode, kept
+            clock.lap("overlap")
+            _, per_mode, kept = self._pass(rows, cancelled, setup, owner, clock)
+        return samples, overlap, per_mode, kept, clock.seconds
 
-    def _pass(self, rows, cancelled, setup, owner=None):
+    def _pass(self, rows, cancelled, setup, owner=None, clock=None):
         """Shade the samples of rows ``rows``; only those of the triangle in
         ``owner ((r1 - r0, W) int32``, local triangles) if given. Returns the
         number of samples, ``(3,)`` the texels written per method (with
         ``tri_modes``) and the chunks of surface samples written (with
-        ``keep``)."""
+        ``keep``). ``clock``: a :class:`surface.StageClock`."""
+        clock = clock or surface.StageClock()
         rast, sel, planes = setup
         n = rast.width
         base = rows[0] * n
@@ -572,33 +586,40 @@ class _BandBaker:
             for code, part in self._parts(sp, sel):
                 sr = part.rows(n)
                 samples += sr.k
+                clock.lap("rasterize")
                 if not self.keep:
-                    per_mode[code] += self._shade_runs(sr, code, sel, planes.get(code), texels, owner_flat, base)
+                    per_mode[code] += self._shade_runs(sr, code, sel, planes.get(code), texels, owner_flat, base,
+                                                       clock)
                     continue
                 chunk = texture_samples(sr, code, planes.get(code))           # local triangles
                 if owner_flat is not None:
                     keep = owner_flat[chunk.index - base] == chunk.tri
                     chunk = _select(chunk, keep)
                 chunk.tri = np.take(sel, chunk.tri)                           # global triangles
+                clock.lap("interpolate")
                 rgba = self.shader.shade(chunk)
+                clock.lap("shade")
                 texels[chunk.index] = rgba.reshape(-1).view(_TEXEL)
+                clock.lap("write")
                 if self.tri_modes is not None:
                     per_mode[code] += len(chunk)
                 if self.keep:
                     kept.append(chunk)
         return samples, per_mode, kept
 
-    def _shade_runs(self, sr, code, sel, planes, texels, owner_flat, base) -> int:
+    def _shade_runs(self, sr, code, sel, planes, texels, owner_flat, base, clock) -> int:
         """Shade the samples of ``sr`` straight from the runs
         (:meth:`surface.Shader.shade_runs`) and write them into ``texels``;
         with ``owner_flat``, only those of the owning triangle. Returns the
         number of texels written."""
         rgba = self.shader.shade_runs(sr, code, np.take(sel, sr.tri), planes).reshape(-1).view(_TEXEL)
+        clock.lap("shade")
         index = sr.pixel
         if owner_flat is not None:
             mine = owner_flat[index - base] == sr.spread(sr.tri)
             index, rgba = index[mine], rgba[mine]
         texels[index] = rgba
+        clock.lap("write")
         return len(index)
 
     def _parts(self, sp, sel):

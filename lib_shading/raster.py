@@ -301,7 +301,8 @@ def _prepare(tris: np.ndarray, width: int, height: int, bits: int | None = None)
     ``2**-(s + 1)``, so the box is widened by ``2**-s`` for the test, and the
     rasterizer's exact test on the snapped triangle decides. Triangles
     smaller than a sample spacing that miss every centre (a dense mesh in a
-    small image) are dropped here, before any per-triangle set-up.
+    small image) are dropped here, before any per-triangle set-up, when
+    there are many triangles for the samples (:data:`SMALL_TRIANGLES`).
 
     Returns ``(candidates (m,) int64, s)``.
     """
@@ -310,45 +311,48 @@ def _prepare(tris: np.ndarray, width: int, height: int, bits: int | None = None)
         y = [np.ascontiguousarray(tris[:, v, 1]) for v in range(3)]
         finite = np.isfinite(x[0]) & np.isfinite(x[1]) & np.isfinite(x[2])
         finite &= np.isfinite(y[0]) & np.isfinite(y[1]) & np.isfinite(y[2])
+        box = [np.minimum(np.minimum(x[0], x[1]), x[2]), np.maximum(np.maximum(x[0], x[1]), x[2]),
+               np.minimum(np.minimum(y[0], y[1]), y[2]), np.maximum(np.maximum(y[0], y[1]), y[2])]
         # Conservative: exact culling happens on the snapped coordinates.
-        near = finite & (np.maximum(np.maximum(x[0], x[1]), x[2]) >= 0.0) \
-            & (np.minimum(np.minimum(x[0], x[1]), x[2]) <= width) \
-            & (np.maximum(np.maximum(y[0], y[1]), y[2]) >= 0.0) \
-            & (np.minimum(np.minimum(y[0], y[1]), y[2]) <= height)
+        near = finite & (box[1] >= 0.0) & (box[0] <= width) & (box[3] >= 0.0) & (box[2] <= height)
     candidates = np.flatnonzero(near).astype(np.int64)
-    if bits is not None:
-        return _holding_a_sample(candidates, x, y, int(bits)), int(bits)
-    bound = float(max(width, height, 1))
-    if len(candidates) and len(candidates) == len(tris):
-        bound = max(bound, max(float(np.abs(c).max()) for c in x + y))
-    elif len(candidates):
-        bound = max(bound, float(np.abs(np.take(tris, candidates, axis=0)).max()))
-    e = math.frexp(bound)[1]  # bound < 2**e
-    s = min(MAX_SUBPIXEL_BITS, _L_MAX - e)
-    if s < 1:
-        raise ValueError(
-            f"triangle coordinates reach {bound:.3g} px, too far outside the "
-            f"{width}x{height} image to rasterize exactly"
-        )
-    return _holding_a_sample(candidates, x, y, s), s
+    if bits is None:
+        bound = float(max(width, height, 1))
+        if len(candidates) and len(candidates) == len(tris):
+            bound = max(bound, max(float(np.abs(c).max()) for c in x + y))
+        elif len(candidates):
+            bound = max(bound, float(np.abs(np.take(tris, candidates, axis=0)).max()))
+        e = math.frexp(bound)[1]  # bound < 2**e
+        bits = min(MAX_SUBPIXEL_BITS, _L_MAX - e)
+        if bits < 1:
+            raise ValueError(
+                f"triangle coordinates reach {bound:.3g} px, too far outside the "
+                f"{width}x{height} image to rasterize exactly"
+            )
+    bits = int(bits)
+    if len(candidates) * SMALL_TRIANGLES > width * height:
+        candidates = _holding_a_sample(candidates, box, bits)
+    return candidates, bits
 
 
-def _holding_a_sample(candidates: np.ndarray, x, y, s: int) -> np.ndarray:
-    """The ``candidates`` whose bounding box (over the vertex coordinates
-    ``x``, ``y``, three ``(t,)`` arrays each), widened by ``2**-s``, holds a
-    sample centre in x and in y."""
+#: The sample test of :func:`_prepare` runs when there are more triangles
+#: than the samples over this (so that many may be smaller than a sample);
+#: with fewer, nearly every triangle holds a sample and the test is skipped.
+SMALL_TRIANGLES = 4
+
+
+def _holding_a_sample(candidates: np.ndarray, box, s: int) -> np.ndarray:
+    """The ``candidates`` whose bounding box (``box``: x min, x max, y min,
+    y max, ``(t,)`` arrays over all triangles), widened by ``2**-s``, holds
+    a sample centre in x and in y."""
     if not len(candidates):
         return candidates
     widen = 2.0 ** -s
-    whole = len(candidates) == len(x[0])
-    cx = x if whole else [np.take(c, candidates) for c in x]
-    cy = y if whole else [np.take(c, candidates) for c in y]
+    whole = len(candidates) == len(box[0])
     holds = None
-    for c in (cx, cy):
-        lo = np.minimum(np.minimum(c[0], c[1]), c[2])
-        hi = np.maximum(np.maximum(c[0], c[1]), c[2])
-        lo -= 0.5 + widen
-        hi -= 0.5 - widen
+    for lo, hi in ((box[0], box[1]), (box[2], box[3])):
+        lo = (lo if whole else np.take(lo, candidates)) - (0.5 + widen)
+        hi = (hi if whole else np.take(hi, candidates)) - (0.5 - widen)
         # A whole number (sample index) in [lo, hi].
         ok = np.ceil(lo) <= np.floor(hi)
         holds = ok if holds is None else holds & ok

@@ -634,7 +634,7 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     def do_band(rows):
         r0, r1 = rows
         lo, hi = r0 * s, r1 * s
-        clock = _Clock()
+        clock = surface.StageClock()
         sel = np.flatnonzero((ymax >= lo - 1.0) & (ymin <= hi + 1.0))
         hidden = np.flatnonzero((h_ymax >= lo - 1.0) & (h_ymin <= hi + 1.0)) if len(h_ymin) else None
         chunks, win = band.visible(sel, lo, hi, hidden, clock)
@@ -714,8 +714,8 @@ def _box_filter(chunks, shader, lo, hi, Ws, s, clock=None) -> np.ndarray:
     """The render's resolve for one band (sample rows ``lo .. hi``): the
     chunks shaded and written into the band's samples, then averaged over
     ``s x s`` samples per pixel. Returns ``((hi - lo) / s, Ws / s, 4) float32``
-    premultiplied RGBA, alpha the coverage. ``clock``: a :class:`_Clock`."""
-    clock = clock or _Clock()
+    premultiplied RGBA, alpha the coverage. ``clock``: a :class:`surface.StageClock`."""
+    clock = clock or surface.StageClock()
     n_band = (hi - lo) * Ws
     samples = np.zeros((n_band, 4), np.float32)
     flat = samples.reshape(-1).view(_SAMPLE)
@@ -733,20 +733,6 @@ def _box_filter(chunks, shader, lo, hi, Ws, s, clock=None) -> np.ndarray:
         out[~np.isfinite(out)] = 0.0
     clock.lap("resolve")
     return out
-
-
-class _Clock:
-    """Seconds per stage of one thread's work: :meth:`lap` adds the time
-    since the previous lap (or since it was made) to a stage."""
-
-    def __init__(self):
-        self.seconds = {}
-        self._last = time.perf_counter()
-
-    def lap(self, stage: str) -> None:
-        now = time.perf_counter()
-        self.seconds[stage] = self.seconds.get(stage, 0.0) + (now - self._last)
-        self._last = now
 
 
 def _resolve_render(buffer: surface.SurfaceBuffer, shader: surface.Shader, threads: int | None = None) -> np.ndarray:
@@ -791,8 +777,8 @@ class _Band:
         the winning drawn triangle of each sample (an index into ``sel``; -1
         where none). ``hidden``: the hidden back faces that reach the band
         (indices into ``drawn.hidden``), counted in the keys and the snap.
-        ``clock``: a :class:`_Clock` that the stages' seconds are added to."""
-        clock = clock or _Clock()
+        ``clock``: a :class:`surface.StageClock` that the stages' seconds are added to."""
+        clock = clock or surface.StageClock()
         Ws = self.Ws
         n_band = (hi - lo) * Ws
         base = lo * Ws

@@ -76,6 +76,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -447,3 +448,18 @@ class SurfaceBuffer:
         """Shade the kept samples under new lighting and resolve them again;
         returns what the target's resolve returns."""
         return self.resolve(self, self.shader(self.lighting(material, lights, viewer, options)))
+
+
+class StageClock:
+    """Seconds per stage of one thread's work (a band of a bake or a
+    render): :meth:`lap` adds the time since the previous lap (or since it
+    was made) to a stage; ``seconds`` ``{stage: float}``."""
+
+    def __init__(self):
+        self.seconds = {}
+        self._last = time.perf_counter()
+
+    def lap(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.seconds[stage] = self.seconds.get(stage, 0.0) + (now - self._last)
+        self._last = now

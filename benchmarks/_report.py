@@ -5,9 +5,10 @@ That replaces the benchmark's own section of docs/performance.md (one per
 benchmark and Blender version) with the last run's figures, the machine it
 ran on (CPU model, cores, Python, NumPy and Blender versions) and the command
 that reproduces it; other sections are left as they are. The summary table
-at the top of docs/performance.md, and the performance table of README.md
-(between its ``performance`` markers), are rebuilt from the sections'
-summary rows. Earlier runs live in git history, not in the file.
+at the top of docs/performance.md, the performance table of README.md
+(between its ``performance`` markers) and the render table of
+docs/compare.md (between its ``render table`` markers) are rebuilt from the
+sections' summary rows. Earlier runs live in git history, not in the file.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PERFORMANCE = os.path.join(ROOT, "docs", "performance.md")
 README = os.path.join(ROOT, "README.md")
+COMPARE = os.path.join(ROOT, "docs", "compare.md")
 
 HEADER = """# Performance
 
@@ -36,6 +38,8 @@ read them as rough.
 SUMMARY_COLUMNS = ("Target", "Workload", "Ours", "Blender engine", "Ratio", "Blender", "Machine")
 README_BEGIN = "<!-- performance table: written by benchmarks/_report.py -->"
 README_END = "<!-- end of performance table -->"
+COMPARE_BEGIN = "<!-- render table: written by benchmarks/_report.py -->"
+COMPARE_END = "<!-- end of render table -->"
 _SECTION = re.compile(r"<!-- bench (?P<key>[\w.-]+) -->\n(?P<body>.*?)<!-- end bench -->\n", re.S)
 _SUMMARY = re.compile(r"<!-- summary (?P<json>\{.*?\}) -->")
 
@@ -83,7 +87,7 @@ def _blender_series(m: dict) -> str:
 
 
 def record(name: str, title: str, lines, command: str, summary=(), path: str = PERFORMANCE,
-           readme: str | None = README) -> str:
+           readme: str | None = README, compare: str | None = None) -> str:
     """Replace the section of benchmark ``name`` for this Blender version in
     ``path`` (created if missing) and rebuild the summary tables.
 
@@ -93,6 +97,8 @@ def record(name: str, title: str, lines, command: str, summary=(), path: str = P
     - ``summary``: rows for the summary table, dicts with ``target``,
       ``workload``, ``ours``, ``engine`` and ``ratio`` (text as printed), and
       ``headline`` (True for the row README.md shows for its target).
+    - ``compare``: the file whose render table is rebuilt (docs/compare.md
+      when ``path`` is docs/performance.md, else none unless given).
 
     Returns the section's key.
     """
@@ -113,7 +119,7 @@ def record(name: str, title: str, lines, command: str, summary=(), path: str = P
         with open(path, encoding="utf-8") as f:
             sections = {mm["key"]: mm.group(0) for mm in _SECTION.finditer(f.read())}
     sections[key] = section
-    _rebuild(sections, path, readme)
+    _rebuild(sections, path, readme, compare or (COMPARE if path == PERFORMANCE else None))
     return key
 
 
@@ -125,9 +131,10 @@ def _target_order(row: dict):
     return (TARGETS.index(t) if t in TARGETS else len(TARGETS), t)
 
 
-def _rebuild(sections: dict, path: str, readme: str | None) -> list:
+def _rebuild(sections: dict, path: str, readme: str | None, compare: str | None = None) -> list:
     """Write ``path`` from its sections (by key) with the summary table (by
-    target), and README's table; returns the summary rows."""
+    target), README's table and the render table of ``compare``; returns
+    the summary rows."""
     rows = [json.loads(s["json"]) for k in sorted(sections) for s in _SUMMARY.finditer(sections[k])]
     rows.sort(key=_target_order)                                   # stable: by Blender within a target
     text = HEADER + "\n## Summary\n\n" + _table(rows, SUMMARY_COLUMNS) + "\n" + "\n".join(
@@ -135,6 +142,8 @@ def _rebuild(sections: dict, path: str, readme: str | None) -> list:
     _write(path, text)
     if readme and os.path.exists(readme):
         update_readme(rows, readme, os.path.relpath(path, os.path.dirname(readme)))
+    if compare and os.path.exists(compare):
+        update_render_table(rows, compare)
     return rows
 
 
@@ -183,6 +192,21 @@ def update_readme(rows, readme: str = README, link: str = "docs/performance.md")
     return True
 
 
+def update_render_table(rows, path: str = COMPARE) -> bool:
+    """Rewrite the table between the ``render table`` markers of ``path``:
+    the render rows of every Blender, with the machine; False (and nothing
+    written) if the markers are not there."""
+    with open(path, encoding="utf-8") as f:
+        text = f.read()
+    a, b = text.find(COMPARE_BEGIN), text.find(COMPARE_END)
+    if a < 0 or b < a:
+        return False
+    picked = [r for r in rows if r.get("target") == "Render"]
+    table = _table(picked, ("Workload", "Ours", "Blender engine", "Ratio", "Blender", "Machine"))
+    _write(path, text[:a + len(COMPARE_BEGIN)] + "\n" + table + text[b:])
+    return True
+
+
 def _write(path: str, text: str) -> None:
     tmp = path + ".tmp"
     with open(tmp, "w", encoding="utf-8") as f:
@@ -190,12 +214,13 @@ def _write(path: str, text: str) -> None:
     os.replace(tmp, path)
 
 
-def refresh(path: str = PERFORMANCE, readme: str = README) -> int:
-    """Rebuild the summary tables (docs/performance.md's and README's) from
-    the sections as they are; returns the number of summary rows."""
+def refresh(path: str = PERFORMANCE, readme: str = README, compare: str | None = COMPARE) -> int:
+    """Rebuild the summary tables (docs/performance.md's, README's and
+    docs/compare.md's render table) from the sections as they are; returns
+    the number of summary rows."""
     with open(path, encoding="utf-8") as f:
         sections = {mm["key"]: mm.group(0) for mm in _SECTION.finditer(f.read())}
-    return len(_rebuild(sections, path, readme))
+    return len(_rebuild(sections, path, readme, compare))
 
 
 if __name__ == "__main__":

@@ -64,3 +64,29 @@ def test_the_repository_readme_shows_what_docs_performance_holds():
     for line in rows:
         target, _workload, ours, engine, ratio = [c.strip() for c in line.strip("|").split("|")][:5]
         assert ours in perf and engine.split()[-2] in perf and ratio in perf, line
+
+
+def test_the_render_rows_go_into_the_comparison_guide(tmp_path):
+    perf, readme, guide = (str(tmp_path / n) for n in ("performance.md", "README.md", "compare.md"))
+    with open(readme, "w", encoding="utf-8") as f:
+        f.write(README)
+    with open(guide, "w", encoding="utf-8") as f:
+        f.write(f"# C\n\nbefore\n{_report.COMPARE_BEGIN}\nold\n{_report.COMPARE_END}\nafter\n")
+    _report.record("render", "Render", ["r"], "cmd", [_row("Render", "0.300 s")], perf, readme, guide)
+    _report.record("texture", "Texture", ["t"], "cmd", [_row("Texture", "1.000 s")], perf, readme, guide)
+    out = open(guide, encoding="utf-8").read()
+    table = out.split(_report.COMPARE_BEGIN)[1].split(_report.COMPARE_END)[0]
+    assert out.endswith("after\n") and "old" not in table
+    assert "0.300 s" in table and "1.000 s" not in table and _report.cpu_model() in table
+
+
+def test_the_comparison_guide_shows_what_docs_performance_holds():
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    guide = open(os.path.join(root, "docs", "compare.md"), encoding="utf-8").read()
+    perf = open(os.path.join(root, "docs", "performance.md"), encoding="utf-8").read()
+    table = guide.split(_report.COMPARE_BEGIN)[1].split(_report.COMPARE_END)[0]
+    rows = [line for line in table.splitlines() if line.startswith("| ") and not line.startswith("| Workload")]
+    assert len(rows) >= 1
+    for line in rows:
+        _workload, ours, engine, ratio = [c.strip() for c in line.strip("|").split("|")][:4]
+        assert ours in perf and engine.split()[-2] in perf and ratio in perf, line

@@ -175,3 +175,31 @@ def test_timer_is_debounced(scene, live):
     live.state.due = 0.0
     assert live._on_timer() is None            # due: runs, and does not repeat
     assert live.pending() is None
+
+
+@pytest.mark.parametrize("setting, value", [("resolution", 32), ("margin", 2), ("supersample", 2)])
+def test_a_size_setting_change_reshades_at_the_new_size(scene, live, setting, value):
+    # Resolution, margin and supersampling have their live callback too: the
+    # change schedules a shade, which rebuilds what is kept at the new size.
+    s = scene.shading_lab
+    s.target = "RENDER" if setting == "supersample" else "TEXTURE"
+    s.mode = "PHONG"
+    s.resolution, s.margin, s.supersample = 64, 0, 1
+    s.live_update = True
+    assert live.process_pending()
+    name = "ShadingLab Render" if s.target == "RENDER" else next(
+        i.name for i in bpy.data.images if i.name.startswith("ShadingLab") and i.name != "ShadingLab Render")
+    before = np.empty(len(bpy.data.images[name].pixels), np.float32)
+    bpy.data.images[name].pixels.foreach_get(before)
+    live.cancel()
+    setattr(s, setting, value)
+    assert live.pending() == scene.name
+    assert live.process_pending()
+    img = bpy.data.images[name]
+    if setting == "resolution":
+        assert tuple(img.size) == (32, 32)
+    else:
+        after = np.empty(len(img.pixels), np.float32)
+        img.pixels.foreach_get(after)
+        assert after.shape == before.shape and not np.array_equal(after, before)
+    assert s.last_error == ""

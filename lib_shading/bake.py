@@ -79,7 +79,7 @@ import math
 import mmap
 import threading
 import time
-from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -333,7 +333,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     tri_modes = _tri_modes(mesh, face_modes) if face_modes is not None else None
     options = options or ShadeOptions()
     threads = surface.worker_threads(threads)
-    report = _Progress(progress)
+    report = surface.Progress(progress, lambda: Cancelled("the bake was cancelled"))
     report(0.0)
 
     pixel_tris = uv_to_pixel(np.take(mesh.uv, mesh.tri_corners, axis=0), n, n)   # (t, 3, 2) float64
@@ -359,7 +359,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     # on the number of threads (column runs start at band edges).
     band_rows = min(n, max(MIN_BAND_ROWS, BAND_TEXELS // n))
     bands = [(r, min(r + band_rows, n)) for r in range(0, n, band_rows)]
-    results = _run(bands, baker, threads, report, lambda done: 0.9 * done / n)
+    results = surface.run_bands(bands, baker, threads, report, lambda done: 0.9 * done / n, "shading_lab_bake")
     stats.samples = sum(r[0] for r in results)
     for r in results:
         for stage, sec in r[4].items():
@@ -426,53 +426,6 @@ def is_mapped(array: np.ndarray) -> bool:
     while isinstance(base, np.ndarray):
         base = base.base
     return isinstance(base, memoryview) and isinstance(base.obj, mmap.mmap)
-
-
-class _Progress:
-    """Calls the user's progress callback; ``False`` from it cancels."""
-
-    def __init__(self, callback):
-        self.callback = callback
-        self.cancelled = threading.Event()
-
-    def __call__(self, fraction: float) -> None:
-        if self.callback is not None and self.callback(min(max(float(fraction), 0.0), 1.0)) is False:
-            self.cancelled.set()
-            raise Cancelled("the bake was cancelled")
-
-    def check(self, fraction: float) -> None:
-        self(fraction)
-
-
-def _run(tasks, fn, threads, report: _Progress, fraction_of):
-    """Run ``fn(task, cancelled_event)`` for every ``(r0, r1)`` task; report
-    progress (``fraction_of(rows done)``) from this thread. Returns the list
-    of results in task order."""
-    results = [None] * len(tasks)
-    done_rows = 0
-    if threads == 1 or len(tasks) == 1:
-        for k, task in enumerate(tasks):
-            results[k] = fn(task, report.cancelled)
-            done_rows += task[1] - task[0]
-            report(fraction_of(done_rows))
-        return results
-    with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="shading_lab_bake") as pool:
-        futures = {pool.submit(fn, task, report.cancelled): k for k, task in enumerate(tasks)}
-        pending = set(futures)
-        try:
-            while pending:
-                finished, pending = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
-                for f in finished:
-                    k = futures[f]
-                    results[k] = f.result()
-                    done_rows += tasks[k][1] - tasks[k][0]
-                report(fraction_of(done_rows))
-        except BaseException:
-            report.cancelled.set()
-            for f in pending:
-                f.cancel()
-            raise
-    return results
 
 
 class _BandBaker:

@@ -64,7 +64,6 @@ through in chunks of :data:`CHUNK_SAMPLES` candidate samples.
 from __future__ import annotations
 
 import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -631,8 +630,10 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     int_face = np.zeros((H, W), bool)
     kept = surface.SurfaceBuffer(geometry, Ws, H * s, [], tri_methods, _resolve_render,
                                  {"s": s, "bands": [], "size": (W, H)}) if keep else None
-    def do_band(rows):
+    def do_band(rows, cancelled):
         r0, r1 = rows
+        if cancelled.is_set():
+            return [], {}
         lo, hi = r0 * s, r1 * s
         clock = surface.StageClock()
         sel = np.flatnonzero((ymax >= lo - 1.0) & (ymin <= hi + 1.0))
@@ -657,7 +658,8 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     # Bands depend on the image size alone, so the image does not depend on
     # the number of threads.
     bands = [(r, min(H, r + band_rows)) for r in range(0, H, band_rows)]
-    results = _map_bands(do_band, bands, threads, progress, H)
+    report = surface.Progress(progress, lambda: ShadingError("the render was cancelled"))
+    results = surface.run_bands(bands, do_band, threads, report, lambda done: done / H, "shading_lab_render")
     covered_total = 0
     stages = {}
     for (r0, r1), (chunks, band_seconds) in zip(bands, results):
@@ -672,37 +674,6 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
                         pixels=int(np.count_nonzero(rgba[..., 3])), samples=covered_total,
                         seconds={"setup": t1 - t0, "raster_shade": t2 - t1, "total": t2 - t0},
                         stages={"geometry": t_geometry - t0, "screen": t1 - t_geometry, **stages}, surface=kept)
-
-
-def _map_bands(fn, bands, threads, progress, height):
-    """``[fn(band) for band in bands]`` on ``threads`` threads, reporting
-    ``progress(rows done / height)`` from this thread; a False from it
-    cancels (:class:`ShadingError`)."""
-    def report(done):
-        if progress is not None and progress(done / height) is False:
-            raise ShadingError("the render was cancelled")
-
-    results = [None] * len(bands)
-    done = 0
-    if threads == 1 or len(bands) == 1:
-        for k, rows in enumerate(bands):
-            results[k] = fn(rows)
-            done += rows[1] - rows[0]
-            report(done)
-        return results
-    with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="shading_lab_render") as pool:
-        futures = {pool.submit(fn, rows): k for k, rows in enumerate(bands)}
-        try:
-            for f in as_completed(futures):
-                k = futures[f]
-                results[k] = f.result()
-                done += bands[k][1] - bands[k][0]
-                report(done)
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
-    return results
 
 
 _SAMPLE = np.dtype("V16")          # one RGBA float32 sample
@@ -744,11 +715,12 @@ def _resolve_render(buffer: surface.SurfaceBuffer, shader: surface.Shader, threa
     rgba = np.zeros((H, W, 4), np.float32)
     chunks_of = {(r0, r1): (c0, c1) for r0, r1, c0, c1 in buffer.extra["bands"]}
 
-    def band(rows):
+    def band(rows, _cancelled):
         c0, c1 = chunks_of[rows]
         rgba[rows[0]:rows[1]] = _box_filter(buffer.chunks[c0:c1], shader, rows[0] * s, rows[1] * s, W * s, s)
 
-    _map_bands(band, list(chunks_of), surface.worker_threads(threads), None, H)
+    surface.run_bands(list(chunks_of), band, surface.worker_threads(threads), surface.Progress(None, None),
+                      lambda done: done / H, "shading_lab_render")
     return rgba
 
 

@@ -77,6 +77,7 @@ from __future__ import annotations
 import os
 import threading
 import time
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -463,3 +464,54 @@ class StageClock:
         now = time.perf_counter()
         self.seconds[stage] = self.seconds.get(stage, 0.0) + (now - self._last)
         self._last = now
+
+
+class Progress:
+    """Calls the user's progress callback with a fraction in [0, 1]; a False
+    from it sets :attr:`cancelled` (which the bands running on other threads
+    watch) and raises ``error()``, the target's exception."""
+
+    def __init__(self, callback, error):
+        self.callback = callback
+        self.error = error
+        self.cancelled = threading.Event()
+
+    def __call__(self, fraction: float) -> None:
+        if self.callback is not None and self.callback(min(max(float(fraction), 0.0), 1.0)) is False:
+            self.cancelled.set()
+            raise self.error()
+
+    check = __call__
+
+
+def run_bands(tasks, fn, threads: int, report: Progress, fraction_of, name: str = "shading_lab"):
+    """Run ``fn(task, cancelled_event)`` for every ``(r0, r1)`` band of rows
+    ``tasks``, on ``threads`` threads, reporting progress
+    (``fraction_of(rows done)``) from this thread, at least every 0.1 s.
+    Returns the results in task order. The bake's and the render's bands
+    both run here."""
+    results = [None] * len(tasks)
+    done_rows = 0
+    if threads == 1 or len(tasks) == 1:
+        for k, task in enumerate(tasks):
+            results[k] = fn(task, report.cancelled)
+            done_rows += task[1] - task[0]
+            report(fraction_of(done_rows))
+        return results
+    with ThreadPoolExecutor(max_workers=threads, thread_name_prefix=name) as pool:
+        futures = {pool.submit(fn, task, report.cancelled): k for k, task in enumerate(tasks)}
+        pending = set(futures)
+        try:
+            while pending:
+                finished, pending = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    k = futures[f]
+                    results[k] = f.result()
+                    done_rows += tasks[k][1] - tasks[k][0]
+                report(fraction_of(done_rows))
+        except BaseException:
+            report.cancelled.set()
+            for f in pending:
+                f.cancel()
+            raise
+    return results

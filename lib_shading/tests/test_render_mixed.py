@@ -64,3 +64,26 @@ def test_a_depth_tie_goes_to_the_earlier_object_whatever_the_methods():
     np.testing.assert_allclose(both.rgba, alone.rgba, rtol=REORDERED_SUM_RTOL, atol=0)
     flat = render([SceneObject(sc.mesh, "flat")], cam, sc.material, sc.lights, None, RenderSettings("FLAT", supersample=2))
     assert not np.allclose(flat.rgba, alone.rgba, rtol=0.01, atol=0.01)
+
+
+def test_progress_runs_to_one_and_a_false_cancels(monkeypatch):
+    from lib_shading import render as render_mod
+
+    monkeypatch.setattr(render_mod, "BAND_SAMPLES", 1 << 12)            # a few bands at 96 x 96
+    sc = analytic.make_scene("sphere", 12)
+    cam = sweep.render_camera(sc, 96)
+    for threads in (1, 2):
+        seen = []
+        render([SceneObject(sc.mesh, "s")], cam, sc.material, sc.lights, progress=seen.append, threads=threads)
+        # One call per band on one thread; on two, per batch of finished bands (and every 0.1 s).
+        assert len(seen) >= (3 if threads == 1 else 1) and seen[-1] == 1.0
+        assert all(b >= a for a, b in zip(seen, seen[1:]))
+        calls = []
+
+        def cancel(fraction):
+            calls.append(fraction)
+            return fraction < 0.2
+
+        with pytest.raises(ShadingError, match="the render was cancelled"):
+            render([SceneObject(sc.mesh, "s")], cam, sc.material, sc.lights, progress=cancel, threads=threads)
+        assert calls[-1] >= 0.2

@@ -217,70 +217,6 @@ def _check_inputs(mesh: Mesh, mode: str, material: Material, viewer, mixed: bool
     return mode
 
 
-# --------------------------------------------------------------------------
-# Per-triangle corner tables
-
-
-def _corner_table(mesh: Mesh, code: int, world: pipelines.WorldGeometry, origin, tris=None,
-                  vertex_table=None) -> np.ndarray | None:
-    """``(t, 3, ch) float64``: what the corners of the triangles ``tris``
-    (indices; all if None) interpolate into their surface samples
-    (:mod:`lib_shading.surface`): PHONG the position minus ``origin``, then
-    the normal (``ch = 6``); GOURAUD the corner weights, the identity
-    (``ch = 3``); FLAT None. ``vertex_table``: :func:`_vertex_table` of
-    ``world`` and ``origin``, when the corners take their vertices' normals
-    (PHONG's table is then one gather of it)."""
-    tc = mesh.tri_corners if tris is None else np.take(mesh.tri_corners, tris, axis=0)
-    if code == surface.FLAT:
-        return None
-    if code == surface.GOURAUD:
-        return np.broadcast_to(np.eye(3), (len(tc), 3, 3))
-    if vertex_table is not None:
-        # np.take: several times faster than fancy indexing for these gathers.
-        return np.take(vertex_table, np.take(mesh.corner_verts, tc), axis=0)   # (t, 3, 6)
-    with np.errstate(invalid="ignore", over="ignore"):
-        pos = np.take(world.positions, mesh.corner_verts[tc], axis=0)       # (t, 3, 3)
-        pos -= origin
-        nrm = np.take(world.corner_normals, tc, axis=0)                     # (t, 3, 3)
-        _clear_bad(pos, nrm)
-    invalid = ~np.take(world.corner_valid, tc)
-    if invalid.any():
-        nrm[invalid] = 0.0
-    return np.concatenate([pos, nrm], axis=2)                                # (t, 3, 6)
-
-
-def _clear_bad(pos: np.ndarray, nrm: np.ndarray) -> None:
-    """Non-finite (or float32-overflowing) positions ``pos (..., 3)`` get the
-    ambient term only: their position and normal ``nrm (..., 3)`` become
-    zero, as do non-finite normals; in place. Checked on the whole arrays
-    first, per row only if needed."""
-    with np.errstate(invalid="ignore", over="ignore"):
-        if not (np.abs(pos).max(initial=0.0) < 1e37 and np.isfinite(nrm).all()):
-            bad = ~np.all(np.isfinite(pos) & (np.abs(pos) < 1e37), axis=-1)
-            pos[bad] = 0.0
-            nrm[bad] = 0.0
-            nrm[~np.all(np.isfinite(nrm), axis=-1)] = 0.0
-
-
-def _vertex_table(world: pipelines.WorldGeometry, origin) -> np.ndarray | None:
-    """``(v, 6) float64``: per vertex the world position minus ``origin`` and
-    the world normal (zero where invalid or not finite), what PHONG's
-    :func:`_corner_table` gathers, when the corners take their vertices'
-    normals (``world.vertex_normals``); else None. The same values as the
-    per-corner table, computed once per vertex instead of per triangle
-    corner and band."""
-    if world.vertex_normals is None:
-        return None
-    table = np.empty((len(world.positions), 6))
-    with np.errstate(invalid="ignore", over="ignore"):
-        np.subtract(world.positions, origin, out=table[:, :3])
-    table[:, 3:] = world.vertex_normals
-    pos, nrm = table[:, :3], table[:, 3:]
-    _clear_bad(pos, nrm)
-    nrm[~world.vertex_valid] = 0.0
-    return table
-
-
 def _tri_modes(mesh: Mesh, face_modes) -> np.ndarray:
     """``face_modes (f,)`` (0 FLAT, 1 GOURAUD, 2 PHONG) -> ``(t,) int8`` per triangle."""
     return pipelines.face_methods(face_modes, mesh.n_faces)[mesh.tri_faces]
@@ -463,7 +399,7 @@ class _BandBaker:
         self.covered = covered
         self.chunk = chunk_samples
         self.keep = keep
-        self.vertex_table = _vertex_table(world, world.origin) if surface.PHONG in codes else None
+        self.vertex_table = surface.vertex_table(world, world.origin) if surface.PHONG in codes else None
 
     def _setup(self, rows):
         """``(rast, sel, planes)`` for rows ``rows``: the triangles ``sel``
@@ -485,7 +421,7 @@ class _BandBaker:
                     corner = self.shader.corner_colors(sel).astype(np.float64)
                     planes[c] = surface.colour_planes(local, reference, corner)
                     continue
-                corner = _corner_table(self.mesh, c, self.world, self.world.origin, sel, self.vertex_table)
+                corner = surface.corner_table(self.mesh, c, self.world, self.world.origin, sel, self.vertex_table)
                 planes[c] = surface.Planes.build(local, reference, corner)
         return rast, sel, planes
 

@@ -536,31 +536,27 @@ def _to_camera(camera: Camera, points: np.ndarray) -> np.ndarray:
 
 class _Corners:
     """Per source triangle corner values that the PHONG samples interpolate:
-    ``(n, 3, 6) float64`` (world position minus the origin, then the normal)
-    for any global triangles, gathered from the objects' world geometry on
-    demand (per band, for the triangles that reach it)."""
+    ``(n, 3, 6) float64`` (world position minus the origin, then the normal;
+    :func:`surface.corner_table`, as the bake's) for any global triangles,
+    gathered from the objects' world geometry on demand (per band, for the
+    triangles that reach it)."""
 
     def __init__(self, geometry: surface.SurfaceGeometry):
         self.geometry = geometry
         self.offsets = np.array([o.tri_offset for o in geometry.objects] + [geometry.n_triangles])
+        self._vertex_tables = {}         # per object, made on first use (by any band: the same values)
 
     def phong(self, src: np.ndarray) -> np.ndarray:
         out = np.zeros((len(src), 3, 6))
-        obj = np.searchsorted(self.offsets, src, side="right") - 1
+        obj = self.object_of(src)
+        origin = self.geometry.origin
         for k in np.unique(obj).tolist():
             sel = np.flatnonzero(obj == k)
             sob = self.geometry.objects[k]
-            mesh, world = sob.mesh, sob.world
-            tc = mesh.tri_corners[src[sel] - sob.tri_offset]                 # (n, 3) corners
-            with np.errstate(invalid="ignore", over="ignore"):
-                pos = np.take(world.positions, mesh.corner_verts[tc], axis=0) - self.geometry.origin
-                nrm = np.take(world.corner_normals, tc, axis=0)
-            ok = np.take(world.corner_valid, tc) & np.all(np.isfinite(pos) & (np.abs(pos) < 1e37), axis=2) \
-                & np.all(np.isfinite(nrm), axis=2)
-            pos[~ok] = 0.0
-            nrm[~ok] = 0.0
-            out[sel, :, :3] = pos
-            out[sel, :, 3:] = nrm
+            if k not in self._vertex_tables:
+                self._vertex_tables[k] = surface.vertex_table(sob.world, origin)
+            out[sel] = surface.corner_table(sob.mesh, surface.PHONG, sob.world, origin, src[sel] - sob.tri_offset,
+                                            self._vertex_tables[k])
         return out
 
     def object_of(self, src: np.ndarray) -> np.ndarray:

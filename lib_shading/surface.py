@@ -354,6 +354,70 @@ def reference_samples(rast) -> np.ndarray:
     return ref
 
 
+# --------------------------------------------------------------------------
+# Per-triangle corner tables: what the corners of the triangles interpolate
+
+
+def corner_table(mesh, code: int, world: pipelines.WorldGeometry, origin, tris=None,
+                 vertex_table=None) -> np.ndarray | None:
+    """``(t, 3, ch) float64``: what the corners of the triangles ``tris``
+    (indices; all if None) interpolate into their surface samples
+    (the bake's and the render's): PHONG the position minus ``origin``, then
+    the normal (``ch = 6``); GOURAUD the corner weights, the identity
+    (``ch = 3``); FLAT None. ``vertex_table``: :func:`vertex_table` of
+    ``world`` and ``origin``, when the corners take their vertices' normals
+    (PHONG's table is then one gather of it)."""
+    tc = mesh.tri_corners if tris is None else np.take(mesh.tri_corners, tris, axis=0)
+    if code == FLAT:
+        return None
+    if code == GOURAUD:
+        return np.broadcast_to(np.eye(3), (len(tc), 3, 3))
+    if vertex_table is not None:
+        # np.take: several times faster than fancy indexing for these gathers.
+        return np.take(vertex_table, np.take(mesh.corner_verts, tc), axis=0)   # (t, 3, 6)
+    with np.errstate(invalid="ignore", over="ignore"):
+        pos = np.take(world.positions, mesh.corner_verts[tc], axis=0)       # (t, 3, 3)
+        pos -= origin
+        nrm = np.take(world.corner_normals, tc, axis=0)                     # (t, 3, 3)
+        _clear_bad(pos, nrm)
+    invalid = ~np.take(world.corner_valid, tc)
+    if invalid.any():
+        nrm[invalid] = 0.0
+    return np.concatenate([pos, nrm], axis=2)                                # (t, 3, 6)
+
+
+def _clear_bad(pos: np.ndarray, nrm: np.ndarray) -> None:
+    """Non-finite (or float32-overflowing) positions ``pos (..., 3)`` get the
+    ambient term only: their position and normal ``nrm (..., 3)`` become
+    zero, as do non-finite normals; in place. Checked on the whole arrays
+    first, per row only if needed."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        if not (np.abs(pos).max(initial=0.0) < 1e37 and np.isfinite(nrm).all()):
+            bad = ~np.all(np.isfinite(pos) & (np.abs(pos) < 1e37), axis=-1)
+            pos[bad] = 0.0
+            nrm[bad] = 0.0
+            nrm[~np.all(np.isfinite(nrm), axis=-1)] = 0.0
+
+
+def vertex_table(world: pipelines.WorldGeometry, origin) -> np.ndarray | None:
+    """``(v, 6) float64``: per vertex the world position minus ``origin`` and
+    the world normal (zero where invalid or not finite), what PHONG's
+    :func:`corner_table` gathers, when the corners take their vertices'
+    normals (``world.vertex_normals``); else None. The same values as the
+    per-corner table, computed once per vertex instead of per triangle
+    corner and band."""
+    if world.vertex_normals is None:
+        return None
+    table = np.empty((len(world.positions), 6))
+    with np.errstate(invalid="ignore", over="ignore"):
+        np.subtract(world.positions, origin, out=table[:, :3])
+    table[:, 3:] = world.vertex_normals
+    pos, nrm = table[:, :3], table[:, 3:]
+    _clear_bad(pos, nrm)
+    nrm[~world.vertex_valid] = 0.0
+    return table
+
+
 @dataclass
 class Planes:
     """Per-triangle interpolation planes of one rasterizer's triangles:

@@ -287,22 +287,24 @@ def cull(pixel_tris, width: int, height: int):
     image and holding a sample centre, widened by more than the snap) and
     the snap precision of all that touch the image (:func:`subpixel_bits`,
     which raises the same ``ValueError``). A :class:`Rasterizer` of candidates only, with
-    ``bits=s, culled=True``, skips its own cull."""
-    return _prepare(np.asarray(pixel_tris, dtype=np.float64).reshape(-1, 3, 2), int(width), int(height))
+    ``bits=s, culled=True``, skips its own cull.
+
+    The sample test: the snap moves a vertex by at most ``2**-(s + 1)``, so
+    a box widened by ``2**-s`` that holds no sample centre ``(i + 0.5, j +
+    0.5)`` belongs to a triangle that covers no sample. Triangles smaller
+    than the sample spacing that miss every centre (a dense mesh in a small
+    image) are so dropped before any per-triangle set-up, when there are
+    many triangles for the samples (:data:`SMALL_TRIANGLES`)."""
+    return _prepare(np.asarray(pixel_tris, dtype=np.float64).reshape(-1, 3, 2), int(width), int(height),
+                    holding=True)
 
 
-def _prepare(tris: np.ndarray, width: int, height: int, bits: int | None = None):
-    """Cull triangles that cannot cover a sample; choose the snap precision
-    (``bits``, when given, is taken as it is: the bound pass is skipped) from
-    those that touch the image.
-
-    A triangle can cover a sample only if its bounding box holds a sample
-    centre ``(i + 0.5, j + 0.5)``; the snap moves a vertex by at most
-    ``2**-(s + 1)``, so the box is widened by ``2**-s`` for the test, and the
-    rasterizer's exact test on the snapped triangle decides. Triangles
-    smaller than a sample spacing that miss every centre (a dense mesh in a
-    small image) are dropped here, before any per-triangle set-up, when
-    there are many triangles for the samples (:data:`SMALL_TRIANGLES`).
+def _prepare(tris: np.ndarray, width: int, height: int, bits: int | None = None, holding: bool = False):
+    """Cull triangles that cannot touch the image; choose the snap precision
+    (``bits``, when given, is taken as it is: the bound pass is skipped).
+    ``holding``: also drop those whose box holds no sample centre
+    (:func:`cull`'s sample test; the rasterizer's exact test on the snapped
+    triangles needs none).
 
     Returns ``(candidates (m,) int64, s)``.
     """
@@ -330,12 +332,12 @@ def _prepare(tris: np.ndarray, width: int, height: int, bits: int | None = None)
                 f"{width}x{height} image to rasterize exactly"
             )
     bits = int(bits)
-    if len(candidates) * SMALL_TRIANGLES > width * height:
+    if holding and len(candidates) * SMALL_TRIANGLES > width * height:
         candidates = _holding_a_sample(candidates, box, bits)
     return candidates, bits
 
 
-#: The sample test of :func:`_prepare` runs when there are more triangles
+#: The sample test of :func:`cull` runs when there are more triangles
 #: than the samples over this (so that many may be smaller than a sample);
 #: with fewer, nearly every triangle holds a sample and the test is skipped.
 SMALL_TRIANGLES = 4

@@ -1,4 +1,5 @@
-"""Settings: ``scene.shading_lab`` and ``light.shading_lab`` (spec 7)."""
+"""Settings: ``scene.shading_lab``, ``light.shading_lab`` (spec 7) and
+``material.shading_lab`` (spec 10)."""
 
 import bpy
 from bpy.props import (
@@ -123,6 +124,45 @@ def shade_properties(update=None) -> dict:
     }
 
 
+BASE_COLOR_FROM_ITEMS = (
+    ("SETTING", "Setting", "The Base Color set here"),
+    ("MATERIAL", "Material", "The Principled BSDF's Base Color (its value where nothing is linked), "
+                             "else the material's viewport display colour"),
+    ("IMAGE", "Image", "The image of the Image Texture node linked to the Principled BSDF's Base Color, "
+                       "with that node's UV map (else the active render UV map), converted to linear"),
+    ("ATTRIBUTE", "Attribute", "A colour attribute of the mesh, by name (linear)"),
+)
+
+
+class SHADINGLAB_PG_material(PropertyGroup):
+    """``Material.shading_lab`` (spec 10): with Use Scene Settings on (the
+    default) the material's faces shade with the scene's coefficients."""
+
+    use_scene_settings: BoolProperty(
+        name="Use Scene Settings", default=True, update=_live_update,
+        description="Shade this material's faces with the scene's coefficients and base colour; "
+                    "off: with the ones below")
+    ka: FloatProperty(name="Ka", description="Ambient coefficient, in [0, 1]", default=_D.ka,
+                      soft_min=0.0, soft_max=1.0, update=_live_update)
+    kd: FloatProperty(name="Kd", description="Diffuse coefficient, in [0, 1]", default=_D.kd,
+                      soft_min=0.0, soft_max=1.0, update=_live_update)
+    ks: FloatProperty(name="Ks", description="Specular coefficient, in [0, 1]", default=_D.ks,
+                      soft_min=0.0, soft_max=1.0, update=_live_update)
+    shininess: FloatProperty(name="Shininess", description="Specular exponent n, in [0, 10000]",
+                             default=_D.shininess, soft_min=0.0, soft_max=512.0, update=_live_update)
+    kr: FloatProperty(name="Kr", description="Mirror reflectance, in [0, 1] (used once reflections are traced)",
+                      default=0.0, soft_min=0.0, soft_max=1.0, update=_live_update)
+    base_color: FloatVectorProperty(name="Base Color", subtype="COLOR", size=3, default=_D.base_color,
+                                    soft_min=0.0, soft_max=1.0, update=_live_update)
+    specular_color: FloatVectorProperty(name="Specular Color", subtype="COLOR", size=3,
+                                        default=_D.specular_color, soft_min=0.0, soft_max=1.0,
+                                        update=_live_update)
+    base_color_from: EnumProperty(name="Base Color From", items=BASE_COLOR_FROM_ITEMS, default="SETTING",
+                                  update=_live_update, description="Where Cd comes from")
+    attribute_name: StringProperty(name="Color Attribute", default="Color", update=_live_update,
+                                   description="The colour attribute that gives Cd (Base Color From: Attribute)")
+
+
 class SHADINGLAB_PG_settings(PropertyGroup):
     live_update: BoolProperty(name="Live Update", default=False, update=_live_update,
                               description="Re-shade the active object when a setting, light, "
@@ -155,7 +195,7 @@ class SHADINGLAB_PG_settings(PropertyGroup):
 
 SHADINGLAB_PG_settings.__annotations__.update(shade_properties(_live_update))
 
-classes = (SHADINGLAB_PG_light, SHADINGLAB_PG_settings)
+classes = (SHADINGLAB_PG_light, SHADINGLAB_PG_material, SHADINGLAB_PG_settings)
 _register, _unregister = bpy.utils.register_classes_factory(classes)
 
 
@@ -163,9 +203,11 @@ def register():
     _register()
     bpy.types.Scene.shading_lab = PointerProperty(type=SHADINGLAB_PG_settings)
     bpy.types.Light.shading_lab = PointerProperty(type=SHADINGLAB_PG_light)
+    bpy.types.Material.shading_lab = PointerProperty(type=SHADINGLAB_PG_material)
 
 
 def unregister():
+    del bpy.types.Material.shading_lab
     del bpy.types.Light.shading_lab
     del bpy.types.Scene.shading_lab
     _unregister()

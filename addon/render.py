@@ -17,7 +17,7 @@ from ..lib_shading import camera as camera_mod
 from ..lib_shading import jobs
 from ..lib_shading import render as render_mod
 from ..lib_shading.lighting import ShadingError
-from . import blender_io
+from . import blender_io, materials
 from .image_store import check_image_writable, show_in_image_editor, store_image
 from .steps import Heavy, run_inline
 
@@ -83,15 +83,24 @@ def render_arrays_steps(context, params, progress=None):
         if o.mode == "EDIT":
             raise ShadingError(f"object '{o.name}' is in Edit Mode: switch to Object Mode (Tab) and shade again")
     scene_objects = []
+    job = params.job()
+    # Materials (spec 10): a table over every drawn triangle, when some object has a material of its own.
+    table_warnings = []
+    reader = materials.TableReader(job.material, table_warnings) \
+        if any(materials.object_uses_materials(o) for o in objs) else None
     for o in objs:
-        with blender_io.EvaluatedMesh(o, depsgraph) as (mesh, _me):
+        with blender_io.EvaluatedMesh(o, depsgraph) as (mesh, me):
             scene_objects.append(render_mod.SceneObject(mesh, o.name, _cull(o)))
+            if reader is not None:
+                reader.add(o, me, mesh)
+    if reader is not None:
+        job.materials = reader.table()
     lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
     t1 = time.perf_counter()
-    job = params.job()
     # Live relighting (addon.relight) asks for the render's surface samples: it gets the RenderResult.
     keep = params.extra.get("keep") if params.mode != "AUTO" else None
     done = yield Heavy(lambda: jobs.render(scene_objects, camera, lights, job, progress, keep=keep is not None))
+    done.rendered.warnings[:0] = table_warnings
     if keep is not None:
         keep(done.rendered)
     return done.rendered, camera, scene_objects, lights, t1 - t0, done.auto

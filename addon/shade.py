@@ -24,7 +24,7 @@ import bpy
 
 from ..lib_shading import jobs
 from ..lib_shading.lighting import ShadingError, needs_viewer
-from . import blender_io, render, texture
+from . import blender_io, materials, render, texture
 from .params import ShadeParams
 from .steps import Heavy, run_inline
 
@@ -119,11 +119,15 @@ def shade_steps(context, obj, params: ShadeParams, progress=None):
 
     # Faces are read only if the shading needs them (not for Gouraud with
     # Blender's per-vertex normals): everything that uses them is in this block.
-    with blender_io.EvaluatedMesh(obj, depsgraph, need_triangles=params.mode == "AUTO",
+    own = materials.object_uses_materials(obj)
+    with blender_io.EvaluatedMesh(obj, depsgraph, need_triangles=params.mode == "AUTO" or own,
                                   lazy_faces=True) as (mesh, me_eval):
         lights, viewer = blender_io.scene_inputs(scene, depsgraph, params, mesh, result)
+        job = params.job()
+        if own:
+            job.materials = materials.read_table([(obj, me_eval, mesh)], job.material, result.warnings)
         t1 = time.perf_counter()
-        done = jobs.shade_corners(mesh, lights, viewer, params.job())
+        done = jobs.shade_corners(mesh, lights, viewer, job)
         rgb, index = done.values, done.index
         result.warnings.extend(done.warnings)
         result.auto = done.auto

@@ -9,7 +9,7 @@ import bpy
 
 from ..lib_shading import bake, jobs
 from ..lib_shading.lighting import ShadingError
-from . import blender_io
+from . import blender_io, materials
 from .image_store import check_image_writable, show_in_image_editor, store_image
 from .steps import Heavy
 
@@ -28,10 +28,12 @@ def bake_texture_steps(context, obj, params, result, progress=None):
     name = image_name(obj, params)
     check_image_writable(name, params.overwrite)
     depsgraph = context.evaluated_depsgraph_get()
-    with blender_io.EvaluatedMesh(obj, depsgraph, need_uv=True) as (mesh, _me_eval):
-        lights, viewer = blender_io.scene_inputs(scene, depsgraph, params, mesh, result)
-    t1 = time.perf_counter()
     job = params.job()
+    with blender_io.EvaluatedMesh(obj, depsgraph, need_uv=True) as (mesh, me_eval):
+        lights, viewer = blender_io.scene_inputs(scene, depsgraph, params, mesh, result)
+        if materials.object_uses_materials(obj):
+            job.materials = materials.read_table([(obj, me_eval, mesh)], job.material, result.warnings)
+    t1 = time.perf_counter()
     # Live relighting (addon.relight) asks for the bake's surface samples: it gets the BakeResult.
     keep = params.extra.get("keep")
     try:

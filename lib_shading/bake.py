@@ -197,7 +197,7 @@ def validate_margin(margin) -> int:
     return value
 
 
-def _check_inputs(mesh: Mesh, mode: str, material: Material, viewer, mixed: bool = False):
+def _check_inputs(mesh: Mesh, mode: str, material: Material, viewer, mixed: bool = False, needs_viewer_=None):
     mode = str(mode).upper()
     if mixed:
         mode = MIXED
@@ -212,7 +212,7 @@ def _check_inputs(mesh: Mesh, mode: str, material: Material, viewer, mixed: bool
     if len(mesh.uv) != mesh.n_corners:
         raise ShadingError(f"the UV map has {len(mesh.uv)} entries for {mesh.n_corners} face corners")
     material.validate()
-    if needs_viewer(material) and viewer is None:
+    if (needs_viewer(material) if needs_viewer_ is None else needs_viewer_) and viewer is None:
         raise ShadingError("Ks > 0 needs a viewer: add a camera to the scene (or set Ks to 0)")
     return mode
 
@@ -230,7 +230,8 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
                  normals_method: str = "BLENDER", options: ShadeOptions | None = None,
                  resolution: int = DEFAULT_RESOLUTION, margin: int = DEFAULT_MARGIN, *,
                  progress=None, threads: int | None = None, margin_filler=None,
-                 chunk_samples: int = CHUNK_SAMPLES, face_modes=None, keep: bool = False) -> BakeResult:
+                 chunk_samples: int = CHUNK_SAMPLES, face_modes=None, keep: bool = False,
+                 materials=None) -> BakeResult:
     """Bake ``mesh`` shaded in ``mode`` into an ``(N, N, 4) float32`` texture.
 
     - ``mesh``: a :class:`Mesh` with ``uv (c, 2)`` per corner (the active
@@ -257,6 +258,10 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
       (``result.surface.relight(material, lights, viewer, options)`` gives a
       new image) without rasterizing again. They take 40 bytes per covered
       texel for PHONG, 28 for GOURAUD, 16 for FLAT.
+    - ``materials``: a :class:`materials.MaterialTable` over the mesh's
+      triangles (spec 10), or None (``material`` everywhere). With more than
+      one material, or a varying Cd, texels are shaded as surface-sample
+      chunks (as with ``keep``), with their corner weights where Cd varies.
 
     Returns a :class:`BakeResult` ``(image, stats)``. Raises
     :class:`ShadingError` for a bad resolution, margin or mode, a mesh with no
@@ -265,7 +270,8 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     t_start = time.perf_counter()
     n = validate_resolution(resolution)
     margin = validate_margin(margin)
-    mode = _check_inputs(mesh, mode, material, viewer, mixed=face_modes is not None)
+    mode = _check_inputs(mesh, mode, material, viewer, mixed=face_modes is not None,
+                         needs_viewer_=None if materials is None else materials.needs_viewer())
     tri_modes = _tri_modes(mesh, face_modes) if face_modes is not None else None
     options = options or ShadeOptions()
     threads = surface.worker_threads(threads)
@@ -282,7 +288,8 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     world = pipelines.world_geometry(mesh, normals_method if surface.PHONG in codes else None,
                                      need_faces=surface.FLAT in codes)
     geometry = surface.SurfaceGeometry.build([mesh], normals_method, world.origin, [world])
-    lighting = surface.Lighting(material, list(lights), viewer, pipelines._with_origin(options, world.origin))
+    lighting = surface.Lighting(material, list(lights), viewer, pipelines._with_origin(options, world.origin),
+                                materials)
     shader = surface.Shader(geometry, lighting, tri_modes)
     stats = BakeStats(resolution=n, mode=mode, triangles=mesh.n_triangles, subpixel_bits=bits, threads=threads)
     t_setup = time.perf_counter()
@@ -399,6 +406,10 @@ class _BandBaker:
         self.covered = covered
         self.chunk = chunk_samples
         self.keep = keep
+        # Shaded as surface-sample chunks (not straight from the runs): kept
+        # ones, or with a material table (the general path of the Shader).
+        self.chunked = keep or shader.table is not None
+        self.with_bc = shader.with_bc
         self.vertex_table = surface.vertex_table(world, world.origin) if surface.PHONG in codes else None
 
     def _setup(self, rows):
@@ -412,16 +423,20 @@ class _BandBaker:
         rast = Rasterizer(np.take(self.pixel_tris, sel, axis=0), n, n, "tiles", bits=self.bits,
                           culled=self.culled)
         planes = {}
-        smooth = [c for c in self.codes if c != surface.FLAT]
+        smooth = [c for c in self.codes if c != surface.FLAT or self.with_bc]
         if smooth:
             reference = surface.reference_samples(rast)
             local = surface.local_planes(rast.barycentric_planes(), reference)
             for c in smooth:
-                if c == surface.GOURAUD and not self.keep:       # the colours themselves along the runs
+                if c == surface.GOURAUD and not self.chunked:    # the colours themselves along the runs
                     corner = self.shader.corner_colors(sel).astype(np.float64)
                     planes[c] = surface.colour_planes(local, reference, corner)
                     continue
-                corner = surface.corner_table(self.mesh, c, self.world, self.world.origin, sel, self.vertex_table)
+                # FLAT (with a varying Cd) interpolates the corner weights, as GOURAUD.
+                corner = surface.corner_table(self.mesh, surface.GOURAUD if c == surface.FLAT else c, self.world,
+                                              self.world.origin, sel, self.vertex_table)
+                if c == surface.PHONG and self.with_bc:                 # the corner weights after them
+                    corner = np.concatenate([corner, np.broadcast_to(np.eye(3), (len(corner), 3, 3))], axis=2)
                 planes[c] = surface.Planes.build(local, reference, corner)
         return rast, sel, planes
 
@@ -476,7 +491,7 @@ class _BandBaker:
                 sr = part.rows(n)
                 samples += sr.k
                 clock.lap("rasterize")
-                if not self.keep:
+                if not self.chunked:
                     per_mode[code] += self._shade_runs(sr, code, sel, planes.get(code), texels, owner_flat, base,
                                                        clock)
                     continue
@@ -530,7 +545,8 @@ def texture_samples(sr, code: int, planes) -> surface.SurfaceSamples:
     None for FLAT)."""
     tri = sr.spread(sr.tri)
     if code == surface.FLAT:
-        return surface.SurfaceSamples(code, sr.pixel, tri)
+        bc = None if planes is None else surface.interpolate(sr, planes)    # a varying Cd: the corner weights
+        return surface.SurfaceSamples(code, sr.pixel, tri, bc=bc)
     values = surface.interpolate(sr, planes)
     if code == surface.PHONG:
         return surface.phong_samples(values, sr.pixel, tri)

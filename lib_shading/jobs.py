@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import auto, bake as bake_mod, pipelines, render as render_mod
-from .lighting import Material, ShadeOptions, Viewer
+from .lighting import Material, ShadeOptions, ShadingError, Viewer
 
 AUTO = "AUTO"
 
@@ -34,6 +34,10 @@ class Job:
     - ``tolerance``: Auto's largest error per channel (linear), > 0.
     - ``resolution``, ``margin``: the texture's size and margin in texels.
     - ``interpolation``, ``supersample``: the render's.
+    - ``materials``: a ``materials.MaterialTable`` over the triangles (the
+      render: of all objects, in order), or None: ``material`` everywhere.
+      Auto's estimate then uses ``materials.envelope()`` (Cd multiplies
+      every method alike, so the estimate compares the lighting with Cd = 1).
     """
 
     mode: str
@@ -45,6 +49,19 @@ class Job:
     margin: int = bake_mod.DEFAULT_MARGIN
     interpolation: str = "PERSPECTIVE"
     supersample: int = 1
+    materials: object = None
+
+    @property
+    def general(self) -> bool:
+        """A material table that is not one material with a constant Cd."""
+        return self.materials is not None and self.materials.uniform is None
+
+    def estimate_material(self) -> Material:
+        """The material of Auto's estimate: ``material``, or the table's
+        uniform one, or its envelope."""
+        if self.materials is None:
+            return self.material
+        return self.materials.uniform or self.materials.envelope()
 
 
 @dataclass
@@ -74,12 +91,42 @@ class JobResult:
 
 def shade_corners(mesh, lights, viewer: Viewer | None, job: Job) -> JobResult:
     """Vertex colours of ``mesh`` (a ``geometry.Mesh``)."""
+    if job.general:
+        return _corners_materials(mesh, lights, viewer, job)
+    material = job.material if job.materials is None else job.materials.uniform
     if job.mode != AUTO:
-        rgb, index = pipelines.shade_corners_indexed(mesh, job.mode, job.material, lights, viewer, job.normals,
+        rgb, index = pipelines.shade_corners_indexed(mesh, job.mode, material, lights, viewer, job.normals,
                                                      job.options)
         return JobResult(rgb, index)
-    rgb, choice = auto.shade_auto_corners(mesh, job.material, lights, viewer, job.tolerance, job.normals,
+    rgb, choice = auto.shade_auto_corners(mesh, material, lights, viewer, job.tolerance, job.normals,
                                           job.options)
+    rep = choice.report
+    rep.texels = {}
+    warnings = []
+    if rep.over_tolerance:
+        warnings.append(
+            f"Auto: {rep.over_tolerance} faces would need Phong to stay within the tolerance {rep.tolerance:g}, "
+            "which vertex colours cannot store: they are Gouraud; use the texture target for Phong there")
+    return JobResult(rgb, None, warnings, auto_dict(rep, "VERTEX_COLORS"))
+
+
+def _corners_materials(mesh, lights, viewer, job: Job) -> JobResult:
+    """Vertex colours with several materials or a varying Cd: FLAT or
+    GOURAUD per material (``pipelines.shade_corners_materials``); Auto
+    chooses per face with the table's envelope, then each face's corners
+    come from its method."""
+    if job.materials.needs_viewer() and viewer is None:
+        raise ShadingError("Ks > 0 needs a viewer: add a camera to the scene (or set Ks to 0)")
+    if job.mode != AUTO:
+        return JobResult(pipelines.shade_corners_materials(mesh, job.mode, job.materials, lights, viewer,
+                                                           job.normals, job.options))
+    choice = auto.choose(mesh, job.estimate_material(), lights, viewer, job.tolerance, job.normals, job.options,
+                         texels=None)
+    flat = pipelines.shade_corners_materials(mesh, "FLAT", job.materials, lights, viewer, job.normals, job.options)
+    gouraud = pipelines.shade_corners_materials(mesh, "GOURAUD", job.materials, lights, viewer, job.normals,
+                                                job.options)
+    use_flat = np.take(np.asarray(choice.face_method) == 0, mesh.corner_faces())
+    rgb = np.where(use_flat[:, None], flat, gouraud)
     rep = choice.report
     rep.texels = {}
     warnings = []
@@ -99,13 +146,13 @@ def bake(mesh, lights, viewer: Viewer | None, job: Job, progress=None, keep: boo
         # Per face the cheapest method within the tolerance, then one bake
         # with each face in its method. Without a UV map the bake below
         # stops with its own message.
-        choice = auto.choose(mesh, job.material, lights, viewer, job.tolerance, job.normals, job.options,
-                             texels=auto.expected_texels(mesh, job.resolution))
+        choice = auto.choose(mesh, job.estimate_material(), lights, viewer, job.tolerance, job.normals,
+                             job.options, texels=auto.expected_texels(mesh, job.resolution))
     mode = bake_mod.MIXED if choice is not None else "FLAT" if job.mode == AUTO else job.mode
     baked = bake_mod.bake_texture(mesh, mode, job.material, lights, viewer, normals_method=job.normals,
                                   options=job.options, resolution=job.resolution, margin=job.margin,
                                   progress=progress, face_modes=None if choice is None else choice.face_method,
-                                  keep=keep)
+                                  keep=keep, materials=job.materials)
     stats = baked.stats
     warnings = list(stats.warnings)
     if stats.covered == 0:
@@ -126,7 +173,8 @@ def render(objects, camera, lights, job: Job, progress=None, keep: bool = False)
         report = auto_dict(choose_face_methods(objects, camera, lights, job), "RENDER")
         mode = render_mod.MIXED
     settings = render_mod.RenderSettings(mode, job.normals, job.interpolation, job.supersample)
-    res = render_mod.render(objects, camera, job.material, lights, job.options, settings, progress, keep=keep)
+    res = render_mod.render(objects, camera, job.material, lights, job.options, settings, progress, keep=keep,
+                            materials=job.materials)
     return JobResult(res.rgba, None, list(res.warnings), report, rendered=res)
 
 
@@ -138,7 +186,7 @@ def choose_face_methods(objects, camera, lights, job: Job) -> auto.AutoReport:
     for all objects."""
     reports = []
     for so in objects:
-        choice = auto.choose(so.mesh, job.material, lights, camera.viewer(), job.tolerance, job.normals,
+        choice = auto.choose(so.mesh, job.estimate_material(), lights, camera.viewer(), job.tolerance, job.normals,
                              job.options, texels=auto.expected_pixels(so.mesh, camera), target="RENDER",
                              faces=auto.facing_faces(so.mesh, camera))
         so.face_modes = choice.face_method

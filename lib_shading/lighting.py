@@ -61,9 +61,12 @@ class Material:
     specular_color: tuple = (1.0, 1.0, 1.0)
     ambient_color: tuple = (1.0, 1.0, 1.0)
     specular_model: str = "PHONG"
+    #: Mirror reflectance (spec 11), in [0, 1]: stored and validated; no
+    #: effect until reflections are traced.
+    kr: float = 0.0
 
     def validate(self) -> "Material":
-        for name in ("ka", "kd", "ks"):
+        for name in ("ka", "kd", "ks", "kr"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise ShadingError(f"{name.capitalize()} must lie in [0, 1], got {value!r}")
@@ -274,7 +277,7 @@ def shade_soa(px, py, pz, nx, ny, nz, valid, material: Material, lights, viewer:
 
 def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
                options: ShadeOptions | None = None, *, finite: bool = False, out=None,
-               texels=None) -> np.ndarray:
+               texels=None, cd=None, split: bool = False) -> np.ndarray:
     """The kernel of :func:`shade_points`, on stacked rows.
 
     - ``P`` ``(3, n)``: world positions *minus* ``options.origin``, one row per
@@ -285,6 +288,10 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
     - ``finite``: the caller guarantees that all input is finite.
     - ``out`` ``(3, n)``: optional output array; or ``texels`` ``(n, 4)``:
       write RGBA texels (alpha 1) instead, and return them.
+    - ``cd`` ``(3, n) float32``: Cd per point, instead of the material's
+      (spec 10); ``split``: return the two factors instead, ``(6, n)``: rows
+      0-2 what Cd multiplies (``Ia Ka + diffuse light``), rows 3-5 the
+      specular term (see :func:`shade_cosines`).
 
     Both of ``options.dtype`` (converted otherwise; never modified). Returns
     ``(3, n)`` RGB of ``options.dtype``, finite. The material must be valid
@@ -335,7 +342,7 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
                 yield light, ndl, ldv, attenuation(light, d2, at_light, cos_spot, options)
 
         rgb = shade_cosines(P.shape[1], ndv, terms(), material, options, out=out, texels=texels,
-                            n_terms=len(shining))
+                            n_terms=len(shining), cd=cd, split=split)
     return rgb
 
 
@@ -386,7 +393,8 @@ SERIAL_PRODUCT = 1 << 18
 
 
 def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions | None = None,
-                  out=None, *, texels=None, n_terms: int | None = None) -> np.ndarray:
+                  out=None, *, texels=None, n_terms: int | None = None, cd=None,
+                  split: bool = False) -> np.ndarray:
     """The model of spec 1-3 from the cosines between unit vectors.
 
     - ``n``: the number of points.
@@ -412,17 +420,25 @@ def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions 
     ``att max(0, N.L)`` and specular factor ``att spec``) times their colour
     weights ``W (m, 3)`` (``Ia Ka Cd``, ``Il Kd Cd``, ``Il Ks Cs``). NumPy hands
     it to BLAS, which needs neither a pass per channel and term nor the GIL.
+
+    Per-point Cd (``cd (3, n)``) or ``split``: the weights ``W (m, 6)`` put
+    the Cd rows (with Cd = 1) in columns 0-2 and the specular rows in 3-5,
+    so one product gives both factors ``(6, n)`` (returned with ``split``;
+    ``out`` then ``(6, n)``); with ``cd`` the colour is
+    ``cd * factors[:3] + factors[3:]``.
     """
     options = options or ShadeOptions()
     dt = options.dtype
     with np.errstate(all="ignore"):
-        cd = np.asarray(material.base_color, dtype=np.float64)
+        per_point = cd is not None or split
+        cd_rows = np.ones(3) if per_point else np.asarray(material.base_color, dtype=np.float64)
         cs = np.asarray(material.specular_color, dtype=np.float64)
         ia = np.asarray(material.ambient_color, dtype=np.float64)
         per_light = 1 if ndv is None else 2
         factors = _Rows(1 + per_light * (1 if n_terms is None else max(int(n_terms), 0)), n, dt)
         np.copyto(factors.next(), dt(1.0))
-        weights = [ia * material.ka * cd]                  # (3,) per row of the factors
+        weights = [ia * material.ka * cd_rows]             # (3,) per row of the factors
+        spec_rows = []
         tmp = np.empty(n, dtype=dt)
         blinn = material.specular_model == "BLINN"
         for light, ndl, ldv, att in terms:
@@ -430,7 +446,7 @@ def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions 
             diffuse = np.maximum(ndl, dt(0.0), out=factors.next())
             if att is not None:
                 diffuse *= att
-            weights.append(il * material.kd * cd)
+            weights.append(il * material.kd * cd_rows)
             if ndv is None:
                 continue
             t = factors.next()
@@ -456,9 +472,12 @@ def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions 
                 np.copyto(t, spec)
             if att is not None:
                 t *= att
+            spec_rows.append(len(weights))
             weights.append(il * material.ks * cs)
         rows = factors.used()                                            # F (m, n)
         w = np.array(weights, dtype=dt)                                  # W (m, 3)
+        if per_point:
+            return _shade_split(rows, w, spec_rows, n, dt, out, texels, cd, split)
         block = max(1, SERIAL_PRODUCT // (4 * len(w)))
         if texels is not None:
             # (n, m) @ (m, 4): the fourth column gives alpha = 1 from the row of ones.
@@ -475,6 +494,34 @@ def shade_cosines(n: int, ndv, terms, material: Material, options: ShadeOptions 
         if rgb.size and not np.isfinite(rgb.max()):
             colour[~np.isfinite(colour)] = 0.0
     return rgb
+
+
+def _shade_split(rows, w, spec_rows, n, dt, out, texels, cd, split):
+    """The end of :func:`shade_cosines` with per-point Cd or ``split``."""
+    w6 = np.zeros((len(w), 6), dtype=dt)
+    is_spec = np.zeros(len(w), bool)
+    is_spec[spec_rows] = True
+    w6[~is_spec, :3] = w[~is_spec]
+    w6[is_spec, 3:] = w[is_spec]
+    six = out if split and out is not None else np.empty((6, n), dtype=dt)
+    block = max(1, SERIAL_PRODUCT // (4 * len(w)))
+    for a in range(0, n, block):
+        np.matmul(w6.T, rows[:, a:a + block], out=six[:, a:a + block])      # (6, m) @ (m, b)
+    if six.size and not np.isfinite(six.max()):
+        six[~np.isfinite(six)] = 0.0
+    if split:
+        return six
+    colour = six[:3]
+    colour *= np.asarray(cd, dtype=dt)
+    colour += six[3:]
+    if texels is not None:
+        texels[:, :3] = colour.T
+        texels[:, 3] = 1.0
+        return texels
+    if out is not None:
+        out[...] = colour
+        return out
+    return np.ascontiguousarray(colour)
 
 
 class _Rows:

@@ -288,6 +288,37 @@ def shade_corners_indexed(mesh: Mesh, mode: str, material: Material, lights, vie
     return shade_at(points, material, lights, viewer), points.index
 
 
+def shade_corners_materials(mesh: Mesh, mode: str, table, lights, viewer: Viewer | None,
+                            normals_method: str = "BLENDER", options: ShadeOptions | None = None) -> np.ndarray:
+    """The vertex-colour target with a ``materials.MaterialTable`` over the
+    mesh's triangles (spec 10): ``(c, 3) float32`` per corner. Each point
+    (FLAT: face, GOURAUD: vertex or corner) is lit with the material of the
+    corner's face, as the two factors (``shade_rows`` ``split``), and the
+    corner takes Cd at the corner: ``I = Cd * F + S``."""
+    points = corner_points(mesh, mode, normals_method, options)
+    tc = mesh.tri_corners
+    n_c = mesh.n_corners
+    face_mat = np.zeros(mesh.n_faces, np.int32)
+    face_mat[mesh.tri_faces] = table.tri_material
+    corner_mat = np.take(face_mat, mesh.corner_faces())
+    corner_tri = np.zeros(n_c, np.int64)
+    corner_slot = np.zeros(n_c, np.int64)
+    corner_tri[tc.ravel()] = np.repeat(np.arange(len(tc)), 3)
+    corner_slot[tc.ravel()] = np.tile(np.arange(3), len(tc))
+    cd = table.cd_at_corners(corner_tri, corner_slot) if len(tc) else np.ones((3, n_c), np.float32)
+    out = np.empty((n_c, 3), np.float32)
+    for m, sel in table.groups_of(corner_mat):
+        at = np.arange(n_c)[sel] if points.index is None else points.index[sel]
+        used, inverse = np.unique(at, return_inverse=True)
+        valid = None if points.valid is None else points.valid[used]
+        f = shade_rows(points.P[:, used], points.N[:, used], valid, table.entries[m].material, lights, viewer,
+                       points.options, split=True)[:, inverse.ravel()]
+        colour = f[:3] * cd[:, sel]
+        colour += f[3:]
+        out[sel] = colour.T
+    return out
+
+
 def corner_points(mesh: Mesh, mode: str, normals_method: str = "BLENDER",
                   options: ShadeOptions | None = None) -> ShadingPoints:
     """The points that the vertex-colour target shades in ``mode`` (FLAT:

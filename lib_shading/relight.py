@@ -204,20 +204,21 @@ def _blocks(index: np.ndarray) -> list:
 
 
 def relight_texture(live: LiveTexture, material: Material, lights, viewer: Viewer | None,
-                    options: ShadeOptions | None = None) -> np.ndarray:
+                    options: ShadeOptions | None = None, materials=None) -> np.ndarray:
     """Shade the kept texels under new lighting and resolve them: returns
     ``live.image`` ``(N, N, 4) float32``, rewritten in place (rows
     bottom-up). Raises :class:`ShadingError` for bad coefficients or a
-    missing viewer."""
+    missing viewer. ``materials``: a ``materials.MaterialTable`` (spec 10),
+    or None."""
     buffer = live.buffer
-    return live.resolve(buffer.shader(buffer.lighting(material, lights, viewer, options)))   # (tables: thread-safe)
+    return live.resolve(buffer.shader(buffer.lighting(material, lights, viewer, options, materials)))   # (tables: thread-safe)
 
 
 def relight_render(buffer: surface.SurfaceBuffer, material: Material, lights, options: ShadeOptions | None = None,
-                   viewer: Viewer | None = None, threads: int | None = None) -> np.ndarray:
+                   viewer: Viewer | None = None, threads: int | None = None, materials=None) -> np.ndarray:
     """Shade a render's kept samples under new lighting (the viewer is the
     render's camera, which the buffer was made for) and resolve them (box
     filter, coverage), band by band on ``threads`` threads: ``(h, w, 4)
     float32`` premultiplied RGBA, row 0 at the bottom, as ``render`` gives."""
-    shader = buffer.shader(buffer.lighting(material, lights, viewer, options))     # (its tables: thread-safe)
+    shader = buffer.shader(buffer.lighting(material, lights, viewer, options, materials))   # (tables: thread-safe)
     return _resolve_render(buffer, shader, threads)

@@ -565,7 +565,7 @@ class _Corners:
 
 def render(objects, camera: Camera, material: Material, lights, options: ShadeOptions | None = None,
            settings: RenderSettings | None = None, progress=None, *, keep: bool = False,
-           threads: int | None = None) -> RenderResult:
+           threads: int | None = None, materials=None) -> RenderResult:
     """Render ``objects`` (a sequence of :class:`SceneObject`) seen by ``camera``.
 
     The viewer of the lighting model is the camera (spec 3). ``progress``, if
@@ -573,7 +573,8 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     (raises :class:`ShadingError`). ``keep``: also return the visible surface
     samples (``result.surface``) for relighting. ``threads``: bands rendered
     in parallel (default: the number of CPUs, at most 8); the image does not
-    depend on it.
+    depend on it. ``materials``: a :class:`materials.MaterialTable` over the
+    objects' triangles (in order), or None (``material`` everywhere).
     """
     settings = (settings or RenderSettings()).validate()
     material.validate()
@@ -599,7 +600,7 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     geometry = surface.SurfaceGeometry.build([o.mesh for o in objects], normals, worlds=worlds)
     options = pipelines._with_origin(options, geometry.origin)
     geometry.origin = options.origin
-    lighting = surface.Lighting(material, list(lights), camera.viewer(), options)
+    lighting = surface.Lighting(material, list(lights), camera.viewer(), options, materials)
     tri_methods = None
     if settings.mode == MIXED:
         tri_methods = np.concatenate([pipelines.face_methods(o.face_modes, o.mesh.n_faces)[o.mesh.tri_faces]
@@ -621,6 +622,7 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
         # Every face in one method (Auto chose one): rendered as that mode, no split by method.
         band_settings, band_methods = replace(settings, mode=MODES[int(tri_methods[0])]), None
     band = _Band(drawn, camera, band_settings, geometry, band_methods)
+    band.with_bc = shader.with_bc          # a varying Cd: every sample carries its corner weights
     rgba = np.zeros((H, W, 4), np.float32)
     int_obj = np.zeros((H, W), bool)
     int_face = np.zeros((H, W), bool)
@@ -734,6 +736,7 @@ class _Band:
         self.code = None if settings.mode == MIXED else MODES.index(settings.mode)
         self.tri_methods = tri_methods
         self.corners = _Corners(geometry)
+        self.with_bc = False
         self.Ws, self.Hs = camera.width * settings.supersample, camera.height * settings.supersample
 
     def _methods(self, src):
@@ -833,19 +836,19 @@ class _Band:
             t_src = np.take(src, t_local)
             b = np.take(back, t_local) if back_any and code != surface.PHONG else None
             clock.lap("select")
-            if code == surface.FLAT:
+            if code == surface.FLAT and code not in planes:
                 chunks.append(surface.SurfaceSamples(code, index, t_src, b))
                 continue
             values = surface.interpolate(sr, planes[code])
             if not whole:
                 values = np.take(values, idx, axis=1)
-            ch = surface.CHANNELS[code]
+            ch = planes[code].ch - (0 if self.affine else 1)
             if not self.affine:
                 values = np.divide(values[:ch], values[ch], out=values[:ch])
             if code == surface.PHONG:
                 chunks.append(surface.phong_samples(values, index, t_src))
             else:
-                chunks.append(surface.SurfaceSamples(code, index, t_src, b, bc=values))
+                chunks.append(surface.SurfaceSamples(code, index, t_src, b, bc=values))   # FLAT, GOURAUD
             clock.lap("interpolate")
         return chunks, win
 
@@ -875,7 +878,9 @@ class _Band:
         ``1/z`` channel when perspective-correct), for the triangles
         ``alive ((m,) bool)`` (zero for the others)."""
         d = self.drawn
-        methods = set(np.unique(self._methods(d.src[sel])).tolist()) - {surface.FLAT}
+        methods = set(np.unique(self._methods(d.src[sel])).tolist())
+        if not self.with_bc:
+            methods -= {surface.FLAT}            # FLAT samples carry nothing unless Cd varies
         if not methods:
             return {}
         reference = surface.reference_samples(rast)
@@ -883,7 +888,7 @@ class _Band:
         w = d.w[sel]
         out = {}
         for code in methods:
-            if code == surface.GOURAUD:
+            if code != surface.PHONG:
                 corner = w                                                   # (m, 3, 3) weights on the source
             else:
                 live = np.flatnonzero(alive)
@@ -894,6 +899,8 @@ class _Band:
                     src_c[cut] = np.einsum("mkj,mjc->mkc", w[live[cut]], src_c[cut])
                 src_c[np.take(d.back[sel], live), :, 3:] *= -1.0              # back faces: normals flipped
                 corner[live] = src_c
+                if self.with_bc:                                             # the weights on the source after them
+                    corner = np.concatenate([corner, w], axis=2)
             if not self.affine:
                 inv = 1.0 / z
                 corner = np.concatenate([corner * inv[:, :, None], inv[:, :, None]], axis=2)

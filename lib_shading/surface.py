@@ -83,7 +83,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import pipelines
-from .lighting import Material, ShadeOptions, Viewer, check_inputs, normalize_rows, shade_points, shade_rows
+from .lighting import (Material, ShadeOptions, ShadingError, Viewer, check_inputs, normalize_rows, shade_points,
+                       shade_rows)
 from .tolerances import MIN_NORMAL_LENGTH
 
 METHODS = ("FLAT", "GOURAUD", "PHONG")
@@ -130,6 +131,10 @@ class Lighting:
     lights: list
     viewer: Viewer | None
     options: ShadeOptions
+    #: ``materials.MaterialTable`` or None: the materials per triangle
+    #: (spec 10); None, or one material with a constant Cd, is ``material``
+    #: everywhere.
+    materials: object = None
 
 
 @dataclass
@@ -196,9 +201,21 @@ class Shader:
     ``(T,) int8`` method per global triangle, or None: all)."""
 
     def __init__(self, geometry: SurfaceGeometry, lighting: Lighting, tri_methods=None):
+        table = lighting.materials
+        if table is not None and table.uniform is not None:
+            # One material with a constant Cd: today's shade, with its fast paths.
+            lighting = Lighting(table.uniform, lighting.lights, lighting.viewer, lighting.options)
+            table = None
         self.geometry = geometry
         self.lighting = lighting
         self.tri_methods = tri_methods
+        #: The material table when triangles differ in material or Cd varies
+        #: (the general path: the factors of :func:`lighting.shade_rows`
+        #: ``split``, Cd per sample), else None.
+        self.table = table
+        #: The samples carry their corner weights ``bc`` in every method (Cd
+        #: from an image or attribute is interpolated with them).
+        self.with_bc = table is not None and table.varying
         self._tables = {}
         self._lock = threading.Lock()
 
@@ -211,7 +228,7 @@ class Shader:
                 table = self._tables.get(key)
                 if table is None:
                     parts = [self._object_table(o, method, back) for o in self.geometry.objects]
-                    width = 3 if method == FLAT else 9
+                    width = (3 if method == FLAT else 9) * (1 if self.table is None else 2)
                     table = np.concatenate(parts) if parts else np.zeros((0, width), np.float32)
                     if method == GOURAUD:                 # (9, T): one contiguous row to gather from each
                         table = np.ascontiguousarray(table.T)
@@ -220,7 +237,10 @@ class Shader:
 
     def _object_table(self, obj: SurfaceObject, method: int, back: bool) -> np.ndarray:
         """FLAT: ``(f, 3) float32`` face colours; GOURAUD: ``(t, 9) float32``
-        the colours at each triangle's three corners."""
+        the colours at each triangle's three corners. With a material table:
+        the two factors instead (``(f, 6)``, ``(t, 18)``; :meth:`_object_split`)."""
+        if self.table is not None:
+            return self._object_split(obj, method, back)
         L = self.lighting
         mesh, world = obj.mesh, obj.world
         if method == FLAT and world.face_normals is None:
@@ -241,6 +261,54 @@ class Shader:
                                   L.material, L.lights, L.viewer, pipelines._with_origin(L.options, world.origin))
             at = tc
         return np.ascontiguousarray(np.take(values, at, axis=0).reshape(len(tc), 9), dtype=np.float32)
+
+    def _world(self, obj: SurfaceObject, method: int):
+        world = obj.world
+        if method == FLAT and world.face_normals is None:
+            world = obj.world = pipelines.world_geometry(obj.mesh, self.geometry.normals if world.corner_normals
+                                                         is not None else None)
+        return world
+
+    def _object_split(self, obj: SurfaceObject, method: int, back: bool) -> np.ndarray:
+        """The general path's tables: the two lighting factors (Cd = 1, then
+        the specular term; :func:`lighting.shade_rows` ``split``) of each
+        face (FLAT, ``(f, 6) float32``) or of each triangle's three corners
+        (GOURAUD, ``(t, 18) float32``, corner ``v`` channel ``c`` at
+        ``6 v + c``), each point lit with its face's material."""
+        L, table, mesh = self.lighting, self.table, obj.mesh
+        world = self._world(obj, method)
+        options = pipelines._with_origin(L.options, world.origin)
+        tri_mat = table.tri_material[obj.tri_offset:obj.tri_offset + mesh.n_triangles]
+        if method == FLAT:
+            face_mat = np.zeros(mesh.n_faces, np.int32)
+            face_mat[mesh.tri_faces] = tri_mat
+            points = pipelines._points(world.face_centers, -world.face_normals if back else world.face_normals,
+                                       world.face_valid, options)
+            out = np.zeros((mesh.n_faces, 6), np.float32)
+            for m, sel in table.groups_of(face_mat):
+                out[sel] = self._split(points, sel, table.entries[m].material).T
+            return out
+        tc = mesh.tri_corners
+        if not back:
+            points = pipelines.gouraud_points(mesh, self.geometry.normals, options, world)
+        else:
+            points = pipelines._points(world.positions[mesh.corner_verts], -world.corner_normals,
+                                       world.corner_valid, options)
+        at = tc if points.index is None else np.take(points.index, tc)      # (t, 3) point of each corner
+        out = np.zeros((len(tc), 3, 6), np.float32)
+        for m, sel in table.groups_of(tri_mat):
+            pts = at[sel]
+            used, inverse = np.unique(pts, return_inverse=True)
+            values = self._split(points, used, table.entries[m].material).T         # (u, 6)
+            out[sel] = np.take(values, inverse.reshape(pts.shape), axis=0)
+        return out.reshape(len(tc), 18)
+
+    def _split(self, points, sel, material) -> np.ndarray:
+        """``(6, n) float32``: the two factors at ``points`` (``pipelines.ShadingPoints``) ``sel``."""
+        L = self.lighting
+        P, N = points.P[:, sel], points.N[:, sel]
+        valid = None if points.valid is None else points.valid[sel]
+        return shade_rows(P, N, valid, material, L.lights, L.viewer, points.options, split=True)
 
     def corner_colors(self, tris: np.ndarray) -> np.ndarray:
         """``(m, 3, 3) float32``: the front GOURAUD colours at the corners of
@@ -281,6 +349,8 @@ class Shader:
         rgba = np.empty((k, 4), np.float32) if out is None else out
         if k == 0:
             return rgba
+        if self.table is not None:
+            return self._shade_general(samples, rgba)
         L = self.lighting
         if samples.method == PHONG:
             shade_rows(samples.position, samples.normal, None, L.material, L.lights, L.viewer, L.options,
@@ -308,6 +378,56 @@ class Shader:
                 value += np.take(table[3 + c], rows) * bc[1]
                 value += np.take(table[6 + c], rows) * bc[2]
                 rgba[:, c] = value
+        rgba[:, 3] = 1.0
+        return rgba
+
+
+    def _shade_general(self, samples: SurfaceSamples, rgba: np.ndarray) -> np.ndarray:
+        """:meth:`shade` with a material table: Cd per sample
+        (``MaterialTable.cd_at``, with the samples' ``bc`` where it varies);
+        PHONG lit per material group with Cd in the kernel; FLAT and GOURAUD
+        ``I = Cd * F + S`` from the per-face or interpolated corner factors
+        (spec 10)."""
+        L, table = self.lighting, self.table
+        tri = samples.tri
+        cd = table.cd_at(tri, samples.bc if self.with_bc else None)          # (3, k)
+        if samples.method == PHONG:
+            groups = table.groups(tri)
+            if len(groups) == 1:
+                shade_rows(samples.position, samples.normal, None, table.entries[groups[0][0]].material, L.lights,
+                           L.viewer, L.options, finite=True, texels=rgba, cd=cd)
+                return rgba
+            for m, sel in groups:
+                rgb = shade_rows(samples.position[:, sel], samples.normal[:, sel], None, table.entries[m].material,
+                                 L.lights, L.viewer, L.options, finite=True, cd=cd[:, sel])
+                rgba[sel, :3] = rgb.T
+            rgba[:, 3] = 1.0
+            return rgba
+        rows = tri
+        if samples.method == FLAT:
+            rows = np.take(self.geometry.tri_face, rows)
+        front = self._table(samples.method, False)
+        axis = 0 if samples.method == FLAT else 1
+        if samples.back is not None and samples.back.any():
+            table_ = np.concatenate([front, self._table(samples.method, True)], axis=axis)
+            rows = rows + samples.back * front.shape[axis]
+        else:
+            table_ = front
+        if samples.method == FLAT:
+            f = np.take(table_, rows, axis=0).T                              # (6, k)
+        else:
+            bc = samples.bc
+            f = np.empty((6, len(rows)), np.float32)
+            for c in range(6):
+                value = np.take(table_[c], rows)
+                value *= bc[0]
+                value += np.take(table_[6 + c], rows) * bc[1]
+                value += np.take(table_[12 + c], rows) * bc[2]
+                f[c] = value
+        colour = f[:3]
+        colour *= cd
+        colour += f[3:]
+        rgba[:, :3] = colour.T
         rgba[:, 3] = 1.0
         return rgba
 
@@ -465,11 +585,13 @@ def colour_planes(local: np.ndarray, reference: np.ndarray, corner: np.ndarray) 
 
 def phong_samples(values: np.ndarray, index, tri, back=None) -> SurfaceSamples:
     """PHONG samples from interpolated ``values (6, k) float32`` (position
-    minus origin, then normal): the normal is renormalised in place (zero
-    length: 0, ambient only)."""
-    normal = values[3:]
+    minus origin, then normal; ``(9, k)`` with the corner weights after
+    them): the normal is renormalised in place (zero length: 0, ambient
+    only)."""
+    normal = values[3:6]
     normalize_rows(normal, np.float32, MIN_NORMAL_LENGTH)
-    return SurfaceSamples(PHONG, index, tri, back, position=values[:3], normal=normal)
+    bc = values[6:9] if len(values) >= 9 else None           # the corner weights, where Cd varies
+    return SurfaceSamples(PHONG, index, tri, back, position=values[:3], normal=normal, bc=bc)
 
 
 @dataclass
@@ -502,17 +624,37 @@ class SurfaceBuffer:
         return Shader(self.geometry, lighting, self.tri_methods)
 
     def lighting(self, material: Material, lights, viewer: Viewer | None,
-                 options: ShadeOptions | None = None) -> Lighting:
+                 options: ShadeOptions | None = None, materials=None) -> Lighting:
         """New lighting for the kept samples, checked (``lighting.check_inputs``:
         :class:`ShadingError` for bad coefficients or a missing viewer), with
-        the options' origin set to the geometry's."""
-        check_inputs(material, viewer)
-        return Lighting(material, list(lights), viewer, pipelines._with_origin(options, self.geometry.origin))
+        the options' origin set to the geometry's. ``materials``: a
+        ``materials.MaterialTable`` over the geometry's triangles, or None;
+        where its Cd varies the kept samples must carry their corner weights
+        (:meth:`accepts`)."""
+        if materials is None:
+            check_inputs(material, viewer)
+        else:
+            material.validate()
+            if materials.needs_viewer() and viewer is None:
+                check_inputs(Material(ks=1.0), viewer)                 # the same message
+            if not self.accepts(materials):
+                raise ShadingError("the kept surface samples have no corner weights for an image or attribute "
+                                   "base colour: shade again")
+        return Lighting(material, list(lights), viewer, pipelines._with_origin(options, self.geometry.origin),
+                        materials)
 
-    def relight(self, material: Material, lights, viewer: Viewer | None, options: ShadeOptions | None = None):
+    def accepts(self, materials) -> bool:
+        """Whether a relight with ``materials`` can use these samples: a
+        varying Cd needs every chunk's corner weights ``bc``."""
+        if materials is None or materials.uniform is not None or not materials.varying:
+            return True
+        return all(c.bc is not None for c in self.chunks)
+
+    def relight(self, material: Material, lights, viewer: Viewer | None, options: ShadeOptions | None = None,
+                materials=None):
         """Shade the kept samples under new lighting and resolve them again;
         returns what the target's resolve returns."""
-        return self.resolve(self, self.shader(self.lighting(material, lights, viewer, options)))
+        return self.resolve(self, self.shader(self.lighting(material, lights, viewer, options, materials)))
 
 
 class StageClock:

@@ -29,7 +29,11 @@ A later live shade reads the evaluated meshes again (a bulk
   :mod:`addon.packing`). Everything the lighting model takes is a relight:
   Ka, Kd, Ks, the shininess, the colours, the specular model, attenuation,
   units, a light's intensity, colour, position or direction, and, for a
-  texture, the camera (only V changes).
+  texture, the camera (only V changes); and a material's settings, its
+  image's pixels and the faces' material slots (the material table is read
+  again for every relight; an image or attribute base colour where the kept
+  samples have no corner weights asks for a rebuild). Vertex colours of an
+  object with materials of its own are shaded in full each time.
 - another key: a **rebuild**, the full shade, which is kept in turn.
 
 The record is freed (:func:`free`) when live update turns off, when another
@@ -50,7 +54,7 @@ import bpy
 
 from ..lib_shading import pipelines
 from ..lib_shading import relight as lib_relight
-from . import blender_io, shade
+from . import blender_io, materials, shade
 from .image_store import show_in_image_editor, store_image
 from .render import _cull, camera_from_scene, visible_meshes
 
@@ -156,7 +160,8 @@ def live_shade(context, obj, params):
     holds, else a rebuild (kept in turn when the target and mode allow).
     Returns ``(ShadeResult, "relight" | "rebuild" | "full")`` ("full": a
     shade that cannot be kept, as Auto's)."""
-    if not relightable(params):
+    if not relightable(params) or (params.target == "VERTEX_COLORS" and materials.object_uses_materials(obj)):
+        # (Vertex colours with materials of their own: a full shade; their kept points are one material's.)
         free()
         return shade.shade_object(context, obj, params), "full"
     shade.check_can_shade(obj, context.scene, params)
@@ -164,7 +169,9 @@ def live_shade(context, obj, params):
     key, mesh = rebuild_key(context, obj, params)
     kept = state.kept
     if kept is not None and kept.matches(key) and _output_intact(kept, params):
-        return _relight(context, obj, params, kept, t0), "relight"
+        table = _material_table(context, kept, params)
+        if table is None or _buffer(kept).accepts(table[0]):
+            return _relight(context, obj, params, kept, t0, table), "relight"
     free()  # before the rebuild, so that the old buffers are gone while the new ones are made
     sink = []
     params.extra["keep"] = sink.append
@@ -197,22 +204,50 @@ def _output_intact(kept: Kept, params) -> bool:
     return me is not None and len(me.loops) == n_corners
 
 
-def _relight(context, obj, params, kept: Kept, t0: float):
-    """Shade the kept data with the scene's lights and viewer now, and write it."""
+def _buffer(kept: Kept):
+    return kept.data.buffer if kept.target == "TEXTURE" else kept.data
+
+
+def _material_table(context, kept: Kept, params):
+    """``(MaterialTable, warnings)`` for a relight of a texture or render,
+    read now (materials, their images and the faces' material indices may
+    have changed; the kept meshes give the triangles), or None when no
+    object has a material of its own."""
+    if kept.target == "VERTEX_COLORS":
+        return None
+    names = [kept.object] if kept.target == "TEXTURE" else [name for name, _cull in kept.key[0][-1]]
+    objs = [bpy.data.objects.get(n) for n in names]
+    if any(o is None for o in objs) or not any(materials.object_uses_materials(o) for o in objs):
+        return None
+    depsgraph = context.evaluated_depsgraph_get()
+    warnings = []
+    reader = materials.TableReader(params.material(), warnings)
+    for o, sob in zip(objs, _buffer(kept).geometry.objects):
+        reader.add(o, o.evaluated_get(depsgraph).data, sob.mesh)
+    return reader.table(), warnings
+
+
+def _relight(context, obj, params, kept: Kept, t0: float, table=None):
+    """Shade the kept data with the scene's lights and viewer now, and write it
+    (``table``: :func:`_material_table`'s, or None)."""
     scene = context.scene
     depsgraph = context.evaluated_depsgraph_get()
     result = shade.ShadeResult(object=obj.name, mode=params.mode, target=params.target,
                                blender_version=bpy.app.version_string)
     counts = SimpleNamespace(n_vertices=kept.vertices, n_triangles=kept.triangles)   # what scene_inputs reports
     lights, viewer = blender_io.scene_inputs(scene, depsgraph, params, counts, result)
+    table, table_warnings = table if table is not None else (None, [])
+    result.warnings.extend(table_warnings)
     t1 = time.perf_counter()
     if kept.target != "VERTEX_COLORS":
         if kept.target == "TEXTURE":
-            image = lib_relight.relight_texture(kept.data, params.material(), lights, viewer, params.options())
+            image = lib_relight.relight_texture(kept.data, params.material(), lights, viewer, params.options(),
+                                                materials=table)
             result.pixels = kept.data.n_samples
         else:
             # The viewer is the scene camera's, the one the buffer was rendered with (it is in the key).
-            image = lib_relight.relight_render(kept.data, params.material(), lights, params.options(), viewer)
+            image = lib_relight.relight_render(kept.data, params.material(), lights, params.options(), viewer,
+                                               materials=table)
             width, height = kept.data.extra["size"]
             result.pixels = int(width * height)
         t2 = time.perf_counter()

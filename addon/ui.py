@@ -9,6 +9,8 @@
   supersample, interpolation).
 - Last Run: time, triangles, pixels, the memory kept for live relighting,
   what Auto chose, warnings, error.
+- Material: the active object's active material's Shading Lab settings
+  (also in the Properties editor's Material tab).
 
 An option that does not apply is drawn in a row with ``enabled = False``
 and a label that gives the reason (:mod:`.availability`).
@@ -17,7 +19,7 @@ and a label that gives the reason (:mod:`.availability`).
 import bpy
 
 from . import availability as av
-from . import relight
+from . import materials, relight
 from .presets import SHADINGLAB_MT_presets
 from .viewport import has_records
 
@@ -274,6 +276,85 @@ class SHADINGLAB_PT_last_run(_SidebarPanel, bpy.types.Panel):
             col.label(text="No warnings", icon="CHECKMARK")
 
 
+def draw_material(layout, mat):
+    """A material's Shading Lab settings (``material.shading_lab``), or why
+    there are none; what does not apply greyed out with its reason."""
+    s = materials.settings_of(mat)
+    if s is None:
+        reason(layout, "No material: the faces use the scene settings")
+        return
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    layout.prop(s, "use_scene_settings")
+    body = layout.column()
+    if s.use_scene_settings:
+        body.enabled = False
+    col = body.column(align=True)
+    col.prop(s, "ka")
+    col.prop(s, "kd")
+    col.prop(s, "ks")
+    spec = body.column()
+    if s.ks == 0:
+        spec.enabled = False
+    spec.prop(s, "shininess")
+    spec.prop(s, "specular_color")
+    body.prop(s, "kr")
+    body.prop(s, "base_color_from")
+    colour = body.column()
+    if s.base_color_from != "SETTING":
+        colour.enabled = False
+    colour.prop(s, "base_color")
+    attr = body.column()
+    if s.base_color_from != "ATTRIBUTE":
+        attr.enabled = False
+    attr.prop(s, "attribute_name")
+    if s.use_scene_settings:
+        reason(layout, "Uses the scene's coefficients and base colour")
+    elif s.base_color_from == "IMAGE":
+        problems = []
+        node = materials.image_node(mat, problems)
+        if node is not None and node.image is None:
+            problems.append("The Image Texture node has no image")
+        for problem in problems:
+            for i, line in enumerate(_wrap(problem)):
+                reason(layout, line, "ERROR" if i == 0 else "BLANK1")
+        if node is not None and node.image is not None:
+            uv = materials.node_uv_map(node, [], mat) or "the active render UV map"
+            reason(layout, f"Image '{node.image.name}', {uv}")
+    if s.kr > 0:
+        reason(layout, "Kr is kept for reflections; it has no effect yet")
+
+
+class SHADINGLAB_PT_material(_SidebarPanel, bpy.types.Panel):
+    bl_label = "Material"
+    bl_idname = "SHADINGLAB_PT_material"
+    bl_parent_id = "SHADINGLAB_PT_main"
+
+    def draw(self, context):
+        obj = context.active_object
+        mat = obj.active_material if obj is not None else None
+        if mat is not None:
+            self.layout.label(text=mat.name, icon="MATERIAL")
+        draw_material(self.layout, mat)
+
+
+class SHADINGLAB_PT_material_properties(bpy.types.Panel):
+    """The same settings in the Properties editor's Material tab."""
+
+    bl_label = "Shading Lab"
+    bl_idname = "SHADINGLAB_PT_material_properties"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "material"
+
+    @classmethod
+    def poll(cls, context):
+        return getattr(context, "material", None) is not None
+
+    def draw(self, context):
+        draw_material(self.layout, context.material)
+
+
 def _wrap(text, width=48):
     """Split a long message into sidebar-sized lines."""
     words, lines, line = text.split(), [], ""
@@ -289,5 +370,5 @@ def _wrap(text, width=48):
 
 
 classes = (SHADINGLAB_PT_main, SHADINGLAB_PT_coefficients, SHADINGLAB_PT_lights, SHADINGLAB_PT_output,
-           SHADINGLAB_PT_last_run)
+           SHADINGLAB_PT_last_run, SHADINGLAB_PT_material, SHADINGLAB_PT_material_properties)
 register, unregister = bpy.utils.register_classes_factory(classes)

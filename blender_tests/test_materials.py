@@ -350,3 +350,64 @@ def test_material_index_beyond_the_slots_warns(two_material_cube, empty_scene):
     result = shade_mod.shade_object(bpy.context, cube, params)
     assert any("beyond" in w for w in result.warnings), result.warnings
     assert np.isfinite(read_attribute(cube.data)).all()
+
+
+# ------------------------------------------------------------------ live relighting
+
+def test_a_material_change_relights_and_equals_a_shade_from_scratch(empty_scene):
+    import importlib
+    from conftest import EXTENSION_MODULE
+
+    live = importlib.import_module(EXTENSION_MODULE + ".addon.live")
+    tol = importlib.import_module(EXTENSION_MODULE + ".lib_shading.tolerances").REORDERED_SUM_RTOL
+    live.cancel()
+    live.free()
+    sphere = scenes.sphere_scene(segments=12, rings=6)
+    img = bpy.data.images.new("Checker", 4, 4)
+    img.pixels.foreach_set(np.random.default_rng(2).random(64).astype(np.float32))
+    red, tex = new_material("Red"), textured_material("Tex", img)
+    own(red, ka=0.2, kd=0.6, ks=0.4, base_color=(0.9, 0.2, 0.1))
+    own(tex, ka=0.1, kd=0.8, ks=0.2, base_color_from="IMAGE")
+    sphere.data.materials.append(red)
+    sphere.data.materials.append(tex)
+    for k, poly in enumerate(sphere.data.polygons):
+        poly.material_index = k % 2
+    s = empty_scene.shading_lab
+    s.resolution, s.margin = 32, 2
+    r = empty_scene.render
+    r.resolution_x, r.resolution_y, r.resolution_percentage = 40, 30, 100
+    s.live_update = True
+    live.cancel()
+
+    def shade_live():
+        live.cancel()
+        assert live.reshade_now(empty_scene) is not None, s.last_error
+        return live.state.last_kind
+
+    def output(target):
+        return image_pixels("ShadingLab Render" if target == "RENDER" else "ShadingLab Sphere").copy()
+
+    try:
+        for target in ("TEXTURE", "RENDER"):
+            for mode in ("FLAT", "GOURAUD", "PHONG"):
+                s.target, s.mode = target, mode
+                assert shade_live() == "rebuild"
+                before = output(target)
+                red.shading_lab.kd = 0.2
+                tex.shading_lab.ka = 0.4
+                assert shade_live() == "relight", (target, mode)
+                relit = output(target)
+                live.free()
+                s.live_update = False
+                assert bpy.ops.shading_lab.shade() == {"FINISHED"}
+                s.live_update = True
+                live.cancel()
+                fresh = output(target)
+                assert not np.allclose(relit, before)
+                np.testing.assert_allclose(relit, fresh, rtol=tol, atol=tol)
+                red.shading_lab.kd, tex.shading_lab.ka = 0.6, 0.1
+                live.free()
+    finally:
+        s.live_update = False
+        live.cancel()
+        live.free()

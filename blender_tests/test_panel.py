@@ -267,3 +267,32 @@ def test_shade_operator_reports_progress(scene, extension, monkeypatch):
     assert bpy.ops.shading_lab.shade(mode="PHONG", target="TEXTURE", resolution=64) == {"FINISHED"}
     assert len(made) == 1 and made[0].calls > 0 and made[0].last == pytest.approx(1.0)
     assert not made[0].started
+
+
+def test_material_settings_in_the_panel_and_the_material_tab(scene):
+    from types import SimpleNamespace
+
+    sphere = bpy.context.active_object
+    side = draw(panel("SHADINGLAB_PT_material"))
+    assert side.has_label("No material")
+    mat = bpy.data.materials.new("Paint")
+    sphere.data.materials.append(mat)
+    s = mat.shading_lab
+    names = {"use_scene_settings", "ka", "kd", "ks", "shininess", "specular_color", "kr", "base_color_from",
+             "base_color", "attribute_name"}
+    side = draw(panel("SHADINGLAB_PT_material"))
+    assert names <= {i.name for i in side.find("prop", data=s)}
+    assert not side.one("prop", "ka", data=s).enabled                  # scene settings on: greyed out
+    assert side.has_label("scene's coefficients")
+    s.use_scene_settings = False
+    side = draw(panel("SHADINGLAB_PT_material"))
+    assert side.one("prop", "ka", data=s).enabled
+    assert not side.one("prop", "attribute_name", data=s).enabled     # only for Base Color From Attribute
+    s.base_color_from = "ATTRIBUTE"
+    assert draw(panel("SHADINGLAB_PT_material")).one("prop", "attribute_name", data=s).enabled
+    s.base_color_from = "IMAGE"
+    assert draw(panel("SHADINGLAB_PT_material")).has_label("Base Color")   # nothing linked: why there is no image
+    tab = panel("SHADINGLAB_PT_material_properties")
+    ctx = SimpleNamespace(material=mat)
+    assert tab.poll(ctx) and not tab.poll(SimpleNamespace(material=None))
+    assert names <= {i.name for i in draw(tab, context=ctx).find("prop", data=s)}

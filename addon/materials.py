@@ -340,6 +340,25 @@ class TableReader:
                                    self.corner_coords if self.varying else None, self.tri_corners)
 
 
+def reference_source(mat, scene_material: Material, warnings: list, cache: dict):
+    """What the comparison's node-tree reference builds for a slot's
+    material, resolved as a shade resolves it: ``(Material, kind, detail)``
+    with ``kind`` None (constant Cd), ``"IMAGE"`` (``detail`` the Image
+    Texture node) or ``"ATTRIBUTE"`` (``detail`` the attribute name)."""
+    if not uses_own_settings(mat):
+        return scene_material, None, None
+    s = settings_of(mat)
+    if s.base_color_from == "IMAGE":
+        node = image_node(mat, warnings)
+        if node is not None and image_pixels(node.image, warnings, f"material '{mat.name}'", cache) is not None:
+            return _own_material(mat, scene_material, fallback_colour(mat)), "IMAGE", node
+        return _own_material(mat, scene_material, fallback_colour(mat)), None, None
+    if s.base_color_from == "ATTRIBUTE":
+        return _own_material(mat, scene_material, fallback_colour(mat)), "ATTRIBUTE", s.attribute_name
+    colour = material_colour(mat) if s.base_color_from == "MATERIAL" else tuple(s.base_color)
+    return _own_material(mat, scene_material, colour), None, None
+
+
 def read_table(items, scene_material: Material, warnings: list) -> MaterialTable:
     """The table for ``items``, ``(obj, evaluated me, geometry.Mesh)`` each."""
     reader = TableReader(scene_material, warnings)

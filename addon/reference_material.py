@@ -38,7 +38,7 @@ import numpy as np
 import bpy
 
 from ..lib_shading.lighting import ShadingError
-from . import blender_io
+from . import blender_io, materials
 
 KINDS = ("FORMULA", "PHYSICAL")
 CENTER_ATTR = "shading_lab_center"
@@ -118,8 +118,28 @@ class _Nodes:
         return n.outputs[0]
 
 
-def _formula_tree(mat, params, lights, light_objs, flat: bool, camera=None):
-    """Build spec 1 into ``mat``'s node tree (Emission). ``camera``: the scene camera object (FLAT's V)."""
+def _cd_socket(b: _Nodes, m, source):
+    """Cd as a socket: the constant ``m.base_color``, or (``source = (kind,
+    detail)``, see ``materials.reference_source``) the same image (its
+    node's image, extension and UV map, Linear interpolation) or the colour
+    attribute that the shade samples."""
+    kind, detail = source if source is not None else (None, None)
+    if kind == "IMAGE":
+        tex = b.node("ShaderNodeTexImage", image=detail.image, extension=detail.extension, interpolation="Linear")
+        uv_name = materials.node_uv_map(detail, [], detail.id_data)
+        if uv_name:
+            uv = b.node("ShaderNodeUVMap", uv_map=uv_name)
+            b.links.new(uv.outputs["UV"], tex.inputs["Vector"])
+        return tex.outputs["Color"]
+    if kind == "ATTRIBUTE":
+        attr = b.node("ShaderNodeVertexColor", layer_name=detail)
+        return attr.outputs["Color"]
+    return b.vec(np.array(m.base_color)).outputs[0]
+
+
+def _formula_tree(mat, params, lights, light_objs, flat: bool, camera=None, material=None, source=None):
+    """Build spec 1 into ``mat``'s node tree (Emission). ``camera``: the scene camera object (FLAT's V).
+    ``material``: the coefficients (default the scene's), ``source``: a varying Cd (:func:`_cd_socket`)."""
     tree = mat.node_tree
     tree.nodes.clear()
     b = _Nodes(tree)
@@ -140,9 +160,13 @@ def _formula_tree(mat, params, lights, light_objs, flat: bool, camera=None):
     else:
         P = geo.outputs["Position"]
         N = geo.outputs["Normal"]
-    m = params.material().validate()
+    m = (material or params.material()).validate()
     cd, cs, ia = np.array(m.base_color), np.array(m.specular_color), np.array(m.ambient_color)
-    total = b.vec(ia * m.ka * cd).outputs[0]
+    cd_node = None if source is None else _cd_socket(b, m, source)
+    if cd_node is None:
+        total = b.vec(ia * m.ka * cd).outputs[0]
+    else:
+        total = b.vmath("MULTIPLY", b.vec(ia * m.ka).outputs[0], cd_node)
     ndv_ok = b.math("GREATER_THAN", b.vmath("DOT_PRODUCT", N, V), 0.0)
     inverse_square = params.attenuation == "INVERSE_SQUARE" or params.units == "PHYSICAL"
     for light, obj in zip(lights, light_objs):
@@ -186,7 +210,7 @@ def _formula_tree(mat, params, lights, light_objs, flat: bool, camera=None):
             diffuse = b.math("MULTIPLY", diffuse, att)
             if spec is not None:
                 spec = b.math("MULTIPLY", spec, att)
-        term = b.vmath("SCALE", b.vec(cd).outputs[0], scale=diffuse)
+        term = b.vmath("SCALE", b.vec(cd).outputs[0] if cd_node is None else cd_node, scale=diffuse)
         if spec is not None:
             term = b.vmath("ADD", term, b.vmath("SCALE", b.vec(cs).outputs[0], scale=spec))
         term = b.vmath("MULTIPLY", term, b.vec(light.color).outputs[0])
@@ -198,14 +222,17 @@ def _formula_tree(mat, params, lights, light_objs, flat: bool, camera=None):
     b.links.new(em.outputs[0], out.inputs["Surface"])
 
 
-def _physical_tree(mat, params):
+def _physical_tree(mat, params, material=None, source=None):
     tree = mat.node_tree
     tree.nodes.clear()
     b = _Nodes(tree)
-    m = params.material().validate()
+    m = (material or params.material()).validate()
     bsdf = b.node("ShaderNodeBsdfDiffuse")
-    col = np.array(m.base_color) * m.kd
-    bsdf.inputs["Color"].default_value = (*col, 1.0)
+    if source is None:
+        col = np.array(m.base_color) * m.kd
+        bsdf.inputs["Color"].default_value = (*col, 1.0)
+    else:
+        b.links.new(b.vmath("SCALE", _cd_socket(b, m, source), scale=m.kd), bsdf.inputs["Color"])
     bsdf.inputs["Roughness"].default_value = 0.0
     out = b.node("ShaderNodeOutputMaterial", target="ALL")
     b.links.new(bsdf.outputs[0], out.inputs["Surface"])
@@ -263,16 +290,12 @@ class ReferenceSetup:
         if params.ks > 0 and scene.camera is None:
             raise ShadingError("Ks > 0 needs a viewer: add a camera to the scene (or set Ks to 0)")
         flat = params.mode == "FLAT" and self.kind == "FORMULA"
-        mat = bpy.data.materials.new(MATERIAL_NAME)
-        mat[blender_io.OWNED_KEY] = "material"
-        if mat.node_tree is None:          # Blender 4.5; from 5.0 a material always has its node tree
-            mat.use_nodes = True
-        self.material = mat
-        self._undo.append(lambda: bpy.data.materials.remove(mat))
-        if self.kind == "FORMULA":
-            _formula_tree(mat, params, lights, lobjs, flat, scene.camera)
-        else:
-            _physical_tree(mat, params)
+        self.flat, self.lights, self.light_objs = flat, lights, lobjs
+        self._references = {}
+        self.warnings = []
+        self._pixels = {}
+        mat = self.material = self._reference(None)
+        if self.kind != "FORMULA":
             for obj in lobjs:
                 if obj.data.type in ("POINT", "SPOT"):
                     self._set(obj.data, "shadow_soft_size", 0.0)
@@ -314,6 +337,33 @@ class ReferenceSetup:
             self._set(mod, "show_render", False)
             self._set(mod, "show_viewport", False)
 
+    def _reference(self, source_mat):
+        """The reference material for a slot holding ``source_mat`` (None:
+        the scene's settings), made once per material (spec 10: each
+        material's own values, image node and UV map, or attribute)."""
+        own = materials.uses_own_settings(source_mat)
+        key = source_mat.name if own else None
+        if key in self._references:
+            return self._references[key]
+        params = self.params
+        mat = bpy.data.materials.new(MATERIAL_NAME if key is None else f"{MATERIAL_NAME} {key}")
+        mat[blender_io.OWNED_KEY] = "material"
+        if mat.node_tree is None:          # Blender 4.5; from 5.0 a material always has its node tree
+            mat.use_nodes = True
+        self._undo.append(lambda: bpy.data.materials.remove(mat))
+        material, source = None, None
+        if own:
+            material, kind, detail = materials.reference_source(source_mat, params.material(), self.warnings,
+                                                                self._pixels)
+            source = None if kind is None else (kind, detail)
+        if self.kind == "FORMULA":
+            _formula_tree(mat, params, self.lights, self.light_objs, self.flat, self.context.scene.camera,
+                          material, source)
+        else:
+            _physical_tree(mat, params, material, source)
+        self._references[key] = mat
+        return mat
+
     def _assign(self, obj, mat):
         if len(obj.material_slots) == 0:
             obj.data.materials.append(mat)
@@ -321,7 +371,9 @@ class ReferenceSetup:
             self._undo.append(lambda: data.materials.pop(index=len(data.materials) - 1))
             return
         for slot in obj.material_slots:
-            self._set(slot, "material", mat)
+            if slot.material is not None and slot.material in self._references.values():
+                continue                     # a mesh shared with an object already done
+            self._set(slot, "material", self._reference(slot.material))
 
     def restore(self):
         while self._undo:

@@ -411,3 +411,43 @@ def test_a_material_change_relights_and_equals_a_shade_from_scratch(empty_scene)
         s.live_update = False
         live.cancel()
         live.free()
+
+
+# ------------------------------------------------------------------ the comparison's node-tree reference
+
+def test_phong_with_an_image_cd_matches_cycles_node_reference(empty_scene, extension):
+    import importlib
+
+    for name in ("render", "compare", "reference_material"):
+        importlib.import_module(f"{extension.__name__}.addon.{name}")
+    addon = extension.addon
+    sphere = scenes.sphere_scene(segments=24, rings=12)
+    bpy.ops.mesh.primitive_plane_add(size=6.0, location=(0, 0, -1.0))
+    floor = bpy.context.active_object
+    # A smooth 8-bit sRGB image: Cycles filters such an image before it decodes it (measured: 0.15 apart
+    # from the decoded image filtered on a 4 x 4 checker), the shade decodes first, as the spec says.
+    img = bpy.data.images.new("Gradient", 16, 16)
+    y, x = np.indices((16, 16)) / 15.0
+    rgba = np.stack([0.2 + 0.7 * x, 0.3 + 0.4 * y * x, 0.8 - 0.6 * y, np.ones((16, 16))], axis=2)
+    img.pixels.foreach_set(rgba.astype(np.float32).ravel())
+    tex = textured_material("Floor", img)
+    own(tex, ka=0.2, kd=0.7, ks=0.2, shininess=16.0, base_color_from="IMAGE")
+    floor.data.materials.append(tex)
+    red = new_material("Red")
+    own(red, ka=0.1, kd=0.6, ks=0.5, shininess=24.0, base_color=(0.9, 0.2, 0.1))
+    sphere.data.materials.append(red)
+    r = empty_scene.render
+    r.resolution_x, r.resolution_y, r.resolution_percentage = 96, 72, 100
+    params = empty_scene.shading_lab.to_params().with_overrides(target="RENDER", mode="PHONG",
+                                                                supersample=4).validate()
+    res, camera, objs, _lights, *_ = addon.render.render_arrays(bpy.context, params)
+    res.edges = addon.compare.edge_mask(objs, camera, params.mode, params.normals)
+    ref, _ = addon.compare.engine_render(bpy.context, params, "cycles", "FORMULA", samples=48)
+    mask = addon.compare.compared_mask(res, ref, "PHONG", res.edges)
+    m = addon.compare.compare_arrays(res.rgba, ref, mask)
+    assert m["pixels"] > 1500, m
+    assert m["fraction_over"] <= 0.01, m
+    # The floor shows its texture in both (it is not one colour).
+    assert res.rgba[5:20, :, :3].std(axis=(0, 1)).max() > 0.05
+    assert sphere.material_slots[0].material == red and floor.material_slots[0].material == tex
+    assert not [mt for mt in bpy.data.materials if mt.name.startswith("ShadingLab Reference")]

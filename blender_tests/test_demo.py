@@ -35,3 +35,23 @@ def test_demo_writes_the_blend_the_report_and_the_sheet(extension, tmp_path):
     tile = px[::-1][y:y + h, x:x + w, :3]
     assert tile.max() - tile.min() > 0.3
     assert any("demo.blend" in t["text"] for t in cmp["sheet_layout"]["texts"])
+
+
+def test_demo_scene_has_its_three_materials(extension, tmp_path):
+    """The floor's image texture and Suzanne's colour are in the scene the demo saves, and PHONG
+    with them still matches Cycles."""
+    out = tmp_path / "out"
+    proc = run_blender("-b", "--python-exit-code", "1", "--python", os.path.join(ROOT, "examples", "demo.py"),
+                       "--", out, "--size", "128x72")
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    cmp = json.loads((out / "demo-compare" / "compare.json").read_text())
+    phong = cmp["modes"]["PHONG"]["cycles"]
+    assert phong["fraction_over"] <= 0.01, phong
+    script = tmp_path / "check.py"
+    script.write_text("import bpy\n"
+                      "f = bpy.data.objects['Floor'].active_material.shading_lab\n"
+                      "s = bpy.data.objects['Suzanne'].active_material.shading_lab\n"
+                      "assert f.base_color_from == 'IMAGE' and not f.use_scene_settings\n"
+                      "assert not s.use_scene_settings and bpy.data.images['Checker'].packed_file\n")
+    proc = run_blender("-b", out / "demo.blend", "--python-exit-code", "1", "--python", script)
+    assert proc.returncode == 0, proc.stdout[-1000:] + proc.stderr[-1000:]

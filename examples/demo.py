@@ -4,9 +4,11 @@ Run by `make demo` (through the `blender` stand-in, or a real Blender):
 
     blender -b --python examples/demo.py -- OUT_DIR
 
-It builds a scene (a UV sphere and Suzanne, a point light, a camera), shades
-both objects Flat and Gouraud into vertex colours, then compares the camera
-view in Flat, Gouraud and Phong with Cycles, and writes under OUT_DIR:
+It builds a scene (a UV sphere on the scene's settings, a blue Suzanne with a
+material of its own, a floor whose material takes its base colour from an
+image texture, a point light, a camera), shades the sphere and Suzanne Flat
+and Gouraud into vertex colours, then compares the camera view in Flat,
+Gouraud and Phong with Cycles, and writes under OUT_DIR:
 
 - demo-sheet.png: the comparison sheet (open this first);
 - demo.blend: the scene with the results;
@@ -28,6 +30,7 @@ import sys
 import time
 
 import bpy
+import numpy as np
 from mathutils import Vector
 
 ext = importlib.import_module("bl_ext.user_default.shading_lab")
@@ -46,6 +49,35 @@ def build_scene():
     monkey.name = "Suzanne"
     for obj in (sphere, monkey):
         obj.data.shade_smooth()
+    # A coloured object: Suzanne's own material (Ka, Kd, Ks, n, Cd).
+    blue = bpy.data.materials.new("Blue")
+    s = blue.shading_lab
+    s.use_scene_settings = False
+    s.ka, s.kd, s.ks, s.shininess = 0.1, 0.75, 0.6, 48.0
+    s.base_color = (0.15, 0.35, 0.9)
+    monkey.data.materials.append(blue)
+    # A floor with an image texture: a checker (a float image, linear, packed into the .blend).
+    bpy.ops.mesh.primitive_plane_add(size=8.0, location=(0, 1.0, -1.0))
+    floor = bpy.context.active_object
+    floor.name = "Floor"
+    img = bpy.data.images.new("Checker", 64, 64, float_buffer=True)
+    y, x = np.indices((64, 64))
+    check = ((x // 8 + y // 8) % 2).astype(np.float32)
+    rgba = np.stack([0.75 - 0.5 * check, 0.65 - 0.35 * check, 0.45 + 0.1 * check, np.ones_like(check)], axis=2)
+    img.pixels.foreach_set(rgba.ravel())
+    img.pack()
+    tiles = bpy.data.materials.new("Tiles")
+    if tiles.node_tree is None:          # Blender 4.5; from 5.0 a material always has its node tree
+        tiles.use_nodes = True
+    nodes = tiles.node_tree.nodes
+    tex = nodes.new("ShaderNodeTexImage")
+    tex.image = img
+    tiles.node_tree.links.new(tex.outputs["Color"], nodes["Principled BSDF"].inputs["Base Color"])
+    t = tiles.shading_lab
+    t.use_scene_settings = False
+    t.ka, t.kd, t.ks, t.shininess = 0.15, 0.8, 0.2, 16.0
+    t.base_color_from = "IMAGE"
+    floor.data.materials.append(tiles)
     light = bpy.data.objects.new("Point", bpy.data.lights.new("Point", "POINT"))
     scene.collection.objects.link(light)
     light.location = (2.0, -3.0, 3.0)

@@ -317,6 +317,8 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     if keep:
         kept = surface.SurfaceBuffer(geometry, n, n, [c for r in results for c in r[3]], tri_modes,
                                      _resolve_texture, {"margin": margin, "threads": threads})
+        if shader.with_bc:
+            kept.extra["tri_coord"] = shader.table.tri_coord       # what the PHONG samples' coordinates are from
 
     report.check(0.9)
     if margin > 0:
@@ -435,8 +437,9 @@ class _BandBaker:
                 # FLAT (with a varying Cd) interpolates the corner weights, as GOURAUD.
                 corner = surface.corner_table(self.mesh, surface.GOURAUD if c == surface.FLAT else c, self.world,
                                               self.world.origin, sel, self.vertex_table)
-                if c == surface.PHONG and self.with_bc:                 # the corner weights after them
-                    corner = np.concatenate([corner, np.broadcast_to(np.eye(3), (len(corner), 3, 3))], axis=2)
+                if c == surface.PHONG and self.with_bc:                 # the Cd coordinates after them
+                    coord = np.take(self.shader.table.tri_coord, sel, axis=0)
+                    corner = np.concatenate([corner, coord], axis=2)
                 planes[c] = surface.Planes.build(local, reference, corner)
         return rast, sel, planes
 
@@ -558,7 +561,8 @@ def _select(chunk: surface.SurfaceSamples, keep: np.ndarray) -> surface.SurfaceS
     def pick(a, axis=0):
         return None if a is None else np.compress(keep, a, axis=axis)
     return surface.SurfaceSamples(chunk.method, pick(chunk.index), pick(chunk.tri), pick(chunk.back),
-                                  pick(chunk.position, 1), pick(chunk.normal, 1), pick(chunk.bc, 1))
+                                  pick(chunk.position, 1), pick(chunk.normal, 1), pick(chunk.bc, 1),
+                                  pick(chunk.coord, 1))
 
 
 def _resolve_texture(buffer: surface.SurfaceBuffer, shader: surface.Shader) -> np.ndarray:

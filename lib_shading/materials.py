@@ -73,6 +73,21 @@ class CdSource:
     def varying(self) -> bool:
         return self.kind != "CONSTANT"
 
+    def padded(self) -> np.ndarray:
+        """``(h + 2, w + 2, 4) float32``: the pixels with a border of one
+        texel as the extension continues them (REPEAT: the opposite edge;
+        otherwise the edge itself), RGBA rows of 16 bytes that the bilinear
+        filter gathers as one item each; made once."""
+        pad = self.__dict__.get("_padded")
+        if pad is None:
+            px = self.pixels
+            mode = "wrap" if self.extension == "REPEAT" else "edge"
+            rgb = np.pad(px, ((1, 1), (1, 1), (0, 0)), mode=mode)
+            pad = np.zeros(rgb.shape[:2] + (4,), np.float32)
+            pad[:, :, :3] = rgb
+            self.__dict__["_padded"] = pad
+        return pad
+
 
 @dataclass
 class MaterialEntry:
@@ -192,16 +207,20 @@ class MaterialTable:
                 if bounds[m - lo + 1] > bounds[m - lo]]
 
     # ------------------------------------------------------------------ Cd
-    def cd_at(self, tri: np.ndarray, bc: np.ndarray | None) -> np.ndarray:
+    def cd_at(self, tri: np.ndarray, bc: np.ndarray | None, coord: np.ndarray | None = None) -> np.ndarray:
         """``(3, k) float32``: Cd at samples of the global triangles ``tri
-        (k,) int64`` with corner weights ``bc (3, k)`` (None: only constant
-        Cd may be asked for; the corners' mean otherwise)."""
+        (k,) int64`` with corner weights ``bc (3, k)``, or their Cd
+        coordinates already interpolated, ``coord (3, k)`` (neither: the
+        corners' mean)."""
         k = len(tri)
         cd = np.empty((3, k), np.float32)
         for m, sel in self.groups(tri):
             entry = self.entries[m]
             if not entry.cd.varying:
                 cd[:, sel] = np.asarray(entry.material.base_color, np.float32)[:, None]
+                continue
+            if coord is not None:
+                cd[:, sel] = self._decode(entry.cd, coord if isinstance(sel, slice) else coord[:, sel])
                 continue
             t = tri[sel]
             corner = np.take(self.tri_coord, t, axis=0)                   # (n, 3, 3) corner, channel
@@ -225,6 +244,8 @@ class MaterialTable:
     def _decode(src: CdSource, coord: np.ndarray) -> np.ndarray:
         if src.kind == "ATTRIBUTE":
             return np.maximum(coord, np.float32(0.0))
+        if src.extension in ("REPEAT", "EXTEND"):
+            return sample_padded(src.padded(), coord[0], coord[1], src.extension)
         return sample_bilinear(src.pixels, coord[0], coord[1], src.extension)
 
 
@@ -273,6 +294,63 @@ def sample_bilinear(pixels: np.ndarray, u: np.ndarray, v: np.ndarray, extension:
     if bad.any():
         out[bad] = 0.0
     return np.ascontiguousarray(out.T)
+
+
+_RGBA = np.dtype("V16")
+
+
+def sample_padded(padded: np.ndarray, u: np.ndarray, v: np.ndarray, extension: str) -> np.ndarray:
+    """:func:`sample_bilinear` for REPEAT and EXTEND, fast: ``padded``
+    from :meth:`CdSource.padded`; ``u, v (k,) float32``. The UVs are first
+    brought into [0, 1) (REPEAT: their fractional part) or [0, 1] (EXTEND:
+    clamped), so the four texels are always inside the padded image and
+    are gathered as 16-byte items, with no wrap per texel. Returns
+    ``(3, k) float32``; non-finite UVs give black."""
+    hp, wp = padded.shape[:2]
+    h, w = hp - 2, wp - 2
+    with np.errstate(invalid="ignore", over="ignore"):
+        u = np.asarray(u, np.float32)
+        v = np.asarray(v, np.float32)
+        if extension == "REPEAT":
+            u = u - np.floor(u)
+            v = v - np.floor(v)
+        # (NaN and Inf end up outside [0, 1]: clipped, then blacked out below.)
+        x = np.clip(u, 0.0, 1.0) * np.float32(w) + np.float32(0.5)    # padded texel coordinates
+        y = np.clip(v, 0.0, 1.0) * np.float32(h) + np.float32(0.5)
+        bad = ~(np.isfinite(u) & np.isfinite(v))
+        if bad.any():
+            x[bad] = 1.0
+            y[bad] = 1.0
+    x0 = x.astype(np.int32)                                            # x >= 0.5: truncation is floor
+    y0 = y.astype(np.int32)
+    np.minimum(x0, wp - 2, out=x0)
+    np.minimum(y0, hp - 2, out=y0)
+    fx = x - x0
+    fy = y - y0
+    items = padded.reshape(-1).view(_RGBA)
+    at = y0 * np.int32(wp)
+    at += x0
+    # The four weights (k,), then the four RGBA texels (k, 4) summed with them.
+    gx = np.float32(1.0) - fx
+    w11 = fx * fy
+    w10 = fx - w11                      # fx (1 - fy)
+    w01 = fy - w11                      # (1 - fx) fy
+    w00 = gx - w01                      # (1 - fx)(1 - fy)
+    p00 = np.take(items, at).view(np.float32).reshape(-1, 4)
+    p00 *= w00[:, None]
+    p = np.take(items, at + 1).view(np.float32).reshape(-1, 4)
+    p *= w10[:, None]
+    p00 += p
+    at += np.int32(wp)
+    p = np.take(items, at).view(np.float32).reshape(-1, 4)
+    p *= w01[:, None]
+    p00 += p
+    p = np.take(items, at + 1).view(np.float32).reshape(-1, 4)
+    p *= w11[:, None]
+    p00 += p
+    if bad.any():
+        p00[bad] = 0.0
+    return np.ascontiguousarray(p00[:, :3].T)
 
 
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:

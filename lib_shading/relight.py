@@ -171,10 +171,11 @@ def _in_texel_order(chunks):
 
         tri, back = gather("tri", 0), gather("back", 0)
         position, normal, bc = gather("position", 1), gather("normal", 1), gather("bc", 1)
+        coord = gather("coord", 1)
         cut = (lambda a, lo, hi: None if a is None else a[..., lo:hi])
         for a, z, start in _blocks(index):
             out.append(surface.SurfaceSamples(method, index[a:z], tri[a:z], cut(back, a, z), cut(position, a, z),
-                                              cut(normal, a, z), cut(bc, a, z)))
+                                              cut(normal, a, z), cut(bc, a, z), cut(coord, a, z)))
             starts.append(start)
     return out, starts
 

@@ -622,12 +622,15 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
         # Every face in one method (Auto chose one): rendered as that mode, no split by method.
         band_settings, band_methods = replace(settings, mode=MODES[int(tri_methods[0])]), None
     band = _Band(drawn, camera, band_settings, geometry, band_methods)
-    band.with_bc = shader.with_bc          # a varying Cd: every sample carries its corner weights
+    band.with_bc = shader.with_bc          # a varying Cd: every sample carries its weights or Cd coordinates
+    band.tri_coord = shader.table.tri_coord if shader.with_bc else None
     rgba = np.zeros((H, W, 4), np.float32)
     int_obj = np.zeros((H, W), bool)
     int_face = np.zeros((H, W), bool)
     kept = surface.SurfaceBuffer(geometry, Ws, H * s, [], tri_methods, _resolve_render,
                                  {"s": s, "bands": [], "size": (W, H)}) if keep else None
+    if keep and shader.with_bc:
+        kept.extra["tri_coord"] = shader.table.tri_coord
     def do_band(rows, cancelled):
         r0, r1 = rows
         if cancelled.is_set():
@@ -737,6 +740,7 @@ class _Band:
         self.tri_methods = tri_methods
         self.corners = _Corners(geometry)
         self.with_bc = False
+        self.tri_coord = None
         self.Ws, self.Hs = camera.width * settings.supersample, camera.height * settings.supersample
 
     def _methods(self, src):
@@ -899,8 +903,11 @@ class _Band:
                     src_c[cut] = np.einsum("mkj,mjc->mkc", w[live[cut]], src_c[cut])
                 src_c[np.take(d.back[sel], live), :, 3:] *= -1.0              # back faces: normals flipped
                 corner[live] = src_c
-                if self.with_bc:                                             # the weights on the source after them
-                    corner = np.concatenate([corner, w], axis=2)
+                if self.with_bc:                                             # the Cd coordinates after them
+                    coord = np.zeros((len(sel), 3, 3))
+                    coord[live] = np.einsum("mkj,mjc->mkc", w[live],
+                                            np.take(self.tri_coord, d.src[sel[live]], axis=0))
+                    corner = np.concatenate([corner, coord], axis=2)
             if not self.affine:
                 inv = 1.0 / z
                 corner = np.concatenate([corner * inv[:, :, None], inv[:, :, None]], axis=2)

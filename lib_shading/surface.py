@@ -32,6 +32,9 @@ Layout of one chunk (:class:`SurfaceSamples`, ``k`` samples)
   three corners (perspective-correct in the render unless AFFINE), which
   interpolate the corner colours.
 - FLAT: nothing more: the colour is the face's (``SurfaceGeometry.tri_face``).
+- Where Cd varies (a material table with an image or attribute Cd):
+  PHONG also ``coord`` ``(3, k) float32``, the Cd coordinates (UV, or the
+  attribute colour) interpolated; FLAT also ``bc`` as GOURAUD.
 
 All arrays are structure-of-arrays (one contiguous row per coordinate), as
 the lighting kernel (:func:`lighting.shade_rows`) takes them.
@@ -116,6 +119,9 @@ class SurfaceSamples:
     position: np.ndarray = None
     normal: np.ndarray = None
     bc: np.ndarray = None
+    #: PHONG where Cd varies: ``(3, k) float32`` the Cd coordinates
+    #: (``materials.MaterialTable.tri_coord``) interpolated, instead of ``bc``.
+    coord: np.ndarray = None
 
     def __len__(self) -> int:
         return len(self.index)
@@ -390,7 +396,7 @@ class Shader:
         (spec 10)."""
         L, table = self.lighting, self.table
         tri = samples.tri
-        cd = table.cd_at(tri, samples.bc if self.with_bc else None)          # (3, k)
+        cd = table.cd_at(tri, samples.bc if self.with_bc else None, samples.coord if self.with_bc else None)
         if samples.method == PHONG:
             groups = table.groups(tri)
             if len(groups) == 1:
@@ -585,13 +591,13 @@ def colour_planes(local: np.ndarray, reference: np.ndarray, corner: np.ndarray) 
 
 def phong_samples(values: np.ndarray, index, tri, back=None) -> SurfaceSamples:
     """PHONG samples from interpolated ``values (6, k) float32`` (position
-    minus origin, then normal; ``(9, k)`` with the corner weights after
+    minus origin, then normal; ``(9, k)`` with the Cd coordinates after
     them): the normal is renormalised in place (zero length: 0, ambient
     only)."""
     normal = values[3:6]
     normalize_rows(normal, np.float32, MIN_NORMAL_LENGTH)
-    bc = values[6:9] if len(values) >= 9 else None           # the corner weights, where Cd varies
-    return SurfaceSamples(PHONG, index, tri, back, position=values[:3], normal=normal, bc=bc)
+    coord = values[6:9] if len(values) >= 9 else None        # the Cd coordinates, where Cd varies
+    return SurfaceSamples(PHONG, index, tri, back, position=values[:3], normal=normal, coord=coord)
 
 
 @dataclass
@@ -645,10 +651,17 @@ class SurfaceBuffer:
 
     def accepts(self, materials) -> bool:
         """Whether a relight with ``materials`` can use these samples: a
-        varying Cd needs every chunk's corner weights ``bc``."""
+        varying Cd needs every chunk's corner weights ``bc`` (PHONG: its Cd
+        coordinates ``coord``, interpolated from the same
+        ``tri_coord`` as the table's)."""
         if materials is None or materials.uniform is not None or not materials.varying:
             return True
-        return all(c.bc is not None for c in self.chunks)
+        kept = self.extra.get("tri_coord")
+        if any(c.method == PHONG for c in self.chunks) and (
+                kept is None or kept.shape != materials.tri_coord.shape
+                or not np.array_equal(kept, materials.tri_coord)):
+            return False
+        return all((c.coord if c.method == PHONG else c.bc) is not None for c in self.chunks)
 
     def relight(self, material: Material, lights, viewer: Viewer | None, options: ShadeOptions | None = None,
                 materials=None):

@@ -285,3 +285,25 @@ def test_envelope_bounds_every_material():
     job = jobs.Job("AUTO", SCENE, materials=table)
     res = jobs.shade_corners(mesh, LIGHTS, VIEWER, job)
     assert res.values.shape == (mesh.n_corners, 3) and np.isfinite(res.values).all()
+
+
+def test_auto_bake_and_render_take_the_materials():
+    """Auto (MIXED per face) with two materials: each texel is what the bake
+    in its face's method gives with the same table."""
+    mesh = cube_with_uv()
+    face_mat = np.array([0, 1, 0, 1, 1, 0])
+    table = table_for(mesh, face_mat, [MaterialEntry(RED), MaterialEntry(BLUE)])
+    job = jobs.Job("AUTO", SCENE, resolution=48, margin=0, materials=table)
+    done = jobs.bake(mesh, LIGHTS, VIEWER, job)
+    assert done.auto is not None
+    per_method = [bake.bake_texture(mesh, m, SCENE, LIGHTS, VIEWER, resolution=48, margin=0, materials=table).image
+                  for m in bake.MODES]
+    img = done.values
+    covered = img[..., 3] == 1
+    match = np.zeros(covered.shape, bool)
+    for ref in per_method:
+        match |= np.all(np.abs(img - ref) <= 1e-5 + REORDERED_SUM_RTOL * np.abs(ref), axis=2)
+    assert covered.any() and np.all(match[covered])
+    cam = Camera(matrix_world=look((3.0, -4.0, 2.5), (0, 0, 0)), width=32, height=24)
+    r = jobs.render([render_mod.SceneObject(mesh)], cam, LIGHTS, jobs.Job("AUTO", SCENE, materials=table))
+    assert np.isfinite(r.values).all() and r.values[..., 3].max() == 1

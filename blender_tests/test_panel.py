@@ -291,7 +291,8 @@ def test_material_settings_in_the_panel_and_the_material_tab(scene):
     s.base_color_from = "ATTRIBUTE"
     assert draw(panel("SHADINGLAB_PT_material")).one("prop", "attribute_name", data=s).enabled
     s.base_color_from = "IMAGE"
-    assert draw(panel("SHADINGLAB_PT_material")).has_label("Base Color")   # nothing linked: why there is no image
+    side = draw(panel("SHADINGLAB_PT_material"))                      # why there is no image:
+    assert side.has_label("Base Color") or side.has_label("no Principled BSDF")   # nothing linked (4.5: no tree)
     tab = panel("SHADINGLAB_PT_material_properties")
     ctx = SimpleNamespace(material=mat)
     assert tab.poll(ctx) and not tab.poll(SimpleNamespace(material=None))

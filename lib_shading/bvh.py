@@ -77,6 +77,13 @@ class BVH:
     bounds: np.ndarray          # (2, 3) float32: the root's box, lo and hi
     depth: int
 
+    def __post_init__(self):
+        # Structure-of-arrays copies the traversal reads (one contiguous row
+        # per component: NumPy gathers those fastest).
+        self.tri_soa = np.ascontiguousarray(self.tri.reshape(-1, 9).T)
+        self.child_boxes_soa = np.ascontiguousarray(self.child_boxes.T)
+        self.children_soa = np.ascontiguousarray(self.children.T)
+
     @property
     def n_triangles(self) -> int:
         return int(self.tri.shape[0])
@@ -84,7 +91,7 @@ class BVH:
     @property
     def nbytes(self) -> int:
         """Bytes of the arrays a query reads."""
-        return int(sum(a.nbytes for a in (self.tri, self.child_boxes, self.children,
+        return int(sum(a.nbytes for a in (self.tri_soa, self.child_boxes_soa, self.children_soa,
                                           self.leaf_start, self.ref_tri)))
 
     def bytes_per_triangle(self) -> float:

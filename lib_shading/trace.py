@@ -116,146 +116,168 @@ class TraceStats:
             setattr(self, k, getattr(self, k) + getattr(other, k))
 
 
-class _Rays:
-    """Per-ray set-up of a block: origins, inverse directions, shear."""
-
-    def __init__(self, o, d, t_max):
-        self.o = o
-        self.d = d
-        with np.errstate(divide="ignore"):
-            self.inv = (np.float32(1.0) / d).astype(np.float32)
-        self.t_max = t_max
-        a = np.abs(d)
-        kz = np.argmax(a, axis=1)
-        kx = (kz + 1) % 3
-        ky = (kx + 1) % 3
-        dz = np.take_along_axis(d, kz[:, None], 1)[:, 0]
-        swap = dz < 0          # keep the winding: swap kx and ky
-        kx, ky = np.where(swap, ky, kx), np.where(swap, kx, ky)
-        self.perm = np.stack([kx, ky, kz], axis=1).astype(np.intp)
-        dx = np.take_along_axis(d, kx[:, None], 1)[:, 0]
-        dy = np.take_along_axis(d, ky[:, None], 1)[:, 0]
-        self.sx = (dx / dz).astype(np.float32)
-        self.sy = (dy / dz).astype(np.float32)
-        self.sz = (np.float32(1.0) / dz).astype(np.float32)
+def _ray_class(d: np.ndarray) -> np.ndarray:
+    """The axis permutation class ``(n,) int8`` of each direction: ``2 kz +
+    swap`` with ``kz`` the axis of the largest component and ``swap`` its
+    sign (negative: x and y swap, keeping the triangles' winding)."""
+    a = np.abs(d)
+    kz = np.argmax(a, axis=1)
+    dz = np.take_along_axis(d, kz[:, None], 1)[:, 0]
+    return (2 * kz + (dz < 0)).astype(np.int8)
 
 
-def _triangle_test(bvh: BVH, rays: _Rays, ray: np.ndarray, tri: np.ndarray, t_max: np.ndarray):
-    """Watertight test of pairs (``ray (p,)``, ``tri (p,)``) against ``t_max (p,)``.
+def _perm(cls: int):
+    kz = cls // 2
+    kx = (kz + 1) % 3
+    ky = (kx + 1) % 3
+    if cls % 2:
+        kx, ky = ky, kx
+    return kx, ky, kz
 
-    Returns ``hit (p,) bool`` and, for the hits only, ``t, b1, b2``.
+
+def _triangle_test(bvh: BVH, R, ray: np.ndarray, tri: np.ndarray, t_max: np.ndarray):
+    """Watertight test of pairs (``ray (p,)`` of the block, ``tri (p,)``).
+
+    ``R`` holds the block's rays in permuted components (``okx, oky, okz``:
+    origin; ``sx, sy, sz``: shear). Returns ``hit (p,) bool`` (``0 < t <
+    t_max``) and ``T, det, V, W`` (``t = T / det``, ``b1 = V / det``, ``b2 =
+    W / det``).
     """
-    V = bvh.tri[tri] - rays.o[ray][:, None, :]                      # (p, 3, 3)
-    P = np.take_along_axis(V, rays.perm[ray][:, None, :], axis=2)   # permuted coords
-    pz = P[:, :, 2]
-    X = P[:, :, 0] - rays.sx[ray][:, None] * pz
-    Y = P[:, :, 1] - rays.sy[ray][:, None] * pz
-    U = X[:, 2] * Y[:, 1] - Y[:, 2] * X[:, 1]
-    Vv = X[:, 0] * Y[:, 2] - Y[:, 0] * X[:, 2]
-    W = X[:, 1] * Y[:, 0] - Y[:, 1] * X[:, 0]
-    zero = (U == 0) | (Vv == 0) | (W == 0)
+    kx, ky, kz = R["perm"]
+    T = bvh.tri_soa
+    ox, oy, oz = R["o"][0][ray], R["o"][1][ray], R["o"][2][ray]
+    sx, sy, sz = R["sx"][ray], R["sy"][ray], R["sz"][ray]
+    X, Y, Z = [], [], []
+    for j in range(3):
+        pz = T[3 * j + kz][tri] - oz
+        X.append((T[3 * j + kx][tri] - ox) - sx * pz)
+        Y.append((T[3 * j + ky][tri] - oy) - sy * pz)
+        Z.append(sz * pz)
+    U = X[2] * Y[1] - Y[2] * X[1]
+    V = X[0] * Y[2] - Y[0] * X[2]
+    W = X[1] * Y[0] - Y[1] * X[0]
+    zero = (U == 0) | (V == 0) | (W == 0)
     if zero.any():
-        Xd, Yd = X[zero].astype(np.float64), Y[zero].astype(np.float64)
-        U[zero] = (Xd[:, 2] * Yd[:, 1] - Yd[:, 2] * Xd[:, 1]).astype(np.float32)
-        Vv[zero] = (Xd[:, 0] * Yd[:, 2] - Yd[:, 0] * Xd[:, 2]).astype(np.float32)
-        W[zero] = (Xd[:, 1] * Yd[:, 0] - Yd[:, 1] * Xd[:, 0]).astype(np.float32)
-        # float64 products rounded to float32 keep their sign (a tiny
-        # non-zero product never rounds to 0 there); exact zeros stay 0.
-    neg = (U < 0) | (Vv < 0) | (W < 0)
-    pos = (U > 0) | (Vv > 0) | (W > 0)
-    det = U + Vv + W
-    inside = ~(neg & pos) & (det != 0)
-    Z = rays.sz[ray][:, None] * pz
-    T = U * Z[:, 0] + Vv * Z[:, 1] + W * Z[:, 2]
-    # t = T / det in (0, t_max), without dividing: compare with det's sign.
-    sdet = np.sign(det)
-    Ts = T * sdet
+        # An edge function exactly 0 in float32 is recomputed in float64
+        # from the same float32 sheared coordinates (Woop et al.); rounding
+        # the result back to float32 keeps its sign.
+        Xd = [x[zero].astype(np.float64) for x in X]
+        Yd = [y[zero].astype(np.float64) for y in Y]
+        U[zero] = Xd[2] * Yd[1] - Yd[2] * Xd[1]
+        V[zero] = Xd[0] * Yd[2] - Yd[0] * Xd[2]
+        W[zero] = Xd[1] * Yd[0] - Yd[1] * Xd[0]
+    neg = (U < 0) | (V < 0) | (W < 0)
+    pos = (U > 0) | (V > 0) | (W > 0)
+    det = U + V + W
+    Tn = U * Z[0] + V * Z[1] + W * Z[2]
+    # 0 < t = T / det < t_max, without dividing: compare with det's sign.
     ad = np.abs(det)
-    hit = inside & (Ts > 0) & (Ts < t_max * ad)
-    return hit, T, det, Vv, W
+    Ts = np.where(det < 0, -Tn, Tn)
+    hit = ~(neg & pos) & (det != 0) & (Ts > 0) & (Ts < t_max * ad)
+    return hit, Tn, det, V, W
 
 
-def _trace_block(bvh: BVH, o, d, t_max, closest: bool, stats: TraceStats):
+def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceStats):
+    """Trace one block of rays of one permutation class (see :func:`_ray_class`)."""
     n = o.shape[0]
-    rays = _Rays(o, d, t_max.copy())
+    kx, ky, kz = _perm(cls)
+    oT = np.ascontiguousarray(o.T)
+    dT = np.ascontiguousarray(d.T)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = (np.float32(1.0) / dT).astype(np.float32)
+        dz = dT[kz]
+        R = {"perm": (kx, ky, kz), "o": (oT[kx], oT[ky], oT[kz]),
+             "sx": (dT[kx] / dz).astype(np.float32), "sy": (dT[ky] / dz).astype(np.float32),
+             "sz": (np.float32(1.0) / dz).astype(np.float32)}
+    Ox, Oy, Oz = oT
+    Ix, Iy, Iz = inv
+    tmax = t_max.copy()
     D = bvh.depth + 3
+    # The stacks, level-major: entry s of ray i is stack[s * n + i].
     stack = np.empty(n * D, dtype=np.int32)
-    stack[0::D] = 0
-    sp = np.ones(n, dtype=np.int64)
+    stack[:n] = 0
+    sp = np.ones(n, dtype=np.int32)
     occluded = np.zeros(n, dtype=bool)
     best_tri = np.full(n, -1, dtype=np.int32)
     b1 = np.zeros(n, dtype=np.float32)
     b2 = np.zeros(n, dtype=np.float32)
-    active = np.arange(n, dtype=np.int64)
+    active = np.arange(n, dtype=np.int32)
     if bvh.ref_tri.size == 0:
         active = active[:0]
-    tmax = rays.t_max
+    cb = bvh.child_boxes_soa
+    kid0, kid1 = bvh.children_soa
+    zero = np.float32(0)
     t_nodes = t_tris = 0.0
     while active.size:
         stats.steps += 1
         c0 = time.perf_counter()
         s = sp[active] - 1
         sp[active] = s
-        e = stack[active * D + s]
+        e = stack[s * n + active]
         inner = e >= 0
         a = active[inner]
         if a.size:
             node = e[inner]
             stats.node_visits += a.size
             stats.box_tests += 2 * a.size
-            B = bvh.child_boxes[node]                       # (k, 12)
-            oa = rays.o[a]
-            ia = rays.inv[a]
+            ox, oy, oz = Ox[a], Oy[a], Oz[a]
+            ix, iy, iz = Ix[a], Iy[a], Iz[a]
             tm = tmax[a]
-            t0 = (B[:, 0:3] - oa) * ia
-            t1 = (B[:, 3:6] - oa) * ia
-            t2 = (B[:, 6:9] - oa) * ia
-            t3 = (B[:, 9:12] - oa) * ia
-            nearL = np.fmax(np.fmax.reduce(np.fmin(t0, t1), axis=1), 0)
-            farL = np.fmin(np.fmin.reduce(np.fmax(t0, t1), axis=1), tm) * _WIDEN
-            nearR = np.fmax(np.fmax.reduce(np.fmin(t2, t3), axis=1), 0)
-            farR = np.fmin(np.fmin.reduce(np.fmax(t2, t3), axis=1), tm) * _WIDEN
-            hitL = nearL <= farL
-            hitR = nearR <= farR
-            kids = bvh.children[node]
-            # Push the far child first so the near one is popped next.
-            rfirst = nearR > nearL
-            first = np.where(rfirst, kids[:, 1], kids[:, 0])
-            second = np.where(rfirst, kids[:, 0], kids[:, 1])
-            h1 = np.where(rfirst, hitR, hitL)
-            h2 = np.where(rfirst, hitL, hitR)
-            base = a * D + sp[a]
-            stack[base] = first
-            base = base + h1
+            hits, nears = [], []
+            for c in (0, 6):
+                lx = (cb[c][node] - ox) * ix
+                hx = (cb[c + 3][node] - ox) * ix
+                ly = (cb[c + 1][node] - oy) * iy
+                hy = (cb[c + 4][node] - oy) * iy
+                lz = (cb[c + 2][node] - oz) * iz
+                hz = (cb[c + 5][node] - oz) * iz
+                near = np.fmax(np.fmax(np.fmin(lx, hx), np.fmin(ly, hy)), np.fmax(np.fmin(lz, hz), zero))
+                far = np.fmin(np.fmin(np.fmax(lx, hx), np.fmax(ly, hy)), np.fmin(np.fmax(lz, hz), tm)) * _WIDEN
+                hits.append(near <= far)
+                nears.append(near)
+            hitL, hitR = hits
+            k0, k1 = kid0[node], kid1[node]
+            if closest:
+                # Push the far child first so the near one is popped next.
+                rfirst = nears[1] > nears[0]
+                first = np.where(rfirst, k1, k0)
+                second = np.where(rfirst, k0, k1)
+                h1 = np.where(rfirst, hitR, hitL)
+            else:
+                first, second, h1 = k0, k1, hitL
+            top = sp[a]
+            stack[top * n + a] = first
             # A missed "first" is overwritten by "second"; an entry above
             # the new top is ignored.
-            stack[base] = second
-            sp[a] += h1.astype(np.int64) + h2
+            top = top + h1
+            stack[top * n + a] = second
+            sp[a] = top + (hitL & hitR | ~h1 & (hitL | hitR))
         c1 = time.perf_counter()
-        la = active[~inner]
-        if la.size:
-            leaf = ~e[~inner]
+        if a.size < active.size:
+            leafm = ~inner
+            la = active[leafm]
+            leaf = ~e[leafm]
             start = bvh.leaf_start[leaf]
             cnt = bvh.leaf_start[leaf + 1] - start
             ray = np.repeat(la, cnt)
-            offs = np.arange(ray.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-            ref = np.repeat(start, cnt) + offs
+            ref = np.arange(ray.size, dtype=np.int32) + np.repeat(start - (np.cumsum(cnt) - cnt).astype(np.int32), cnt)
             tri = bvh.ref_tri[ref]
             stats.tri_tests += ray.size
-            hit, T, det, Vv, W = _triangle_test(bvh, rays, ray, tri, tmax[ray])
+            hit, Tn, det, Vv, W = _triangle_test(bvh, R, ray, tri, tmax[ray])
             if hit.any():
                 hr = ray[hit]
                 if not closest:
                     occluded[hr] = True
                     sp[hr] = 0
                 else:
-                    t = (T[hit] / det[hit]).astype(np.float32)
+                    dh = det[hit]
+                    t = (Tn[hit] / dh).astype(np.float32)
                     np.minimum.at(tmax, hr, t)
                     win = t == tmax[hr]
                     wr = hr[win]
                     best_tri[wr] = tri[hit][win]
-                    b1[wr] = (Vv[hit][win] / det[hit][win])
-                    b2[wr] = (W[hit][win] / det[hit][win])
+                    b1[wr] = Vv[hit][win] / dh[win]
+                    b2[wr] = W[hit][win] / dh[win]
         c2 = time.perf_counter()
         t_nodes += c1 - c0
         t_tris += c2 - c1
@@ -276,12 +298,25 @@ def _run(bvh, o, d, t_max, closest, threads, stats):
     t_max = np.broadcast_to(np.asarray(t_max, dtype=np.float32), (n,)).copy()
     st = stats if stats is not None else TraceStats()
     c0 = time.perf_counter()
-    blocks = [(i, min(n, i + BLOCK_RAYS)) for i in range(0, n, BLOCK_RAYS)]
+    # Rays of one permutation class together, so the shear's components are
+    # fixed per block; then blocks of at most BLOCK_RAYS.
+    cls = _ray_class(d)
+    order = np.argsort(cls, kind="stable")
+    counts = np.bincount(cls, minlength=6)
+    blocks, at = [], 0
+    for c in range(6):
+        for i in range(at, at + int(counts[c]), BLOCK_RAYS):
+            blocks.append((c, i, min(at + int(counts[c]), i + BLOCK_RAYS)))
+        at += int(counts[c])
 
     def one(b):
+        c, i, j = b
+        idx = order[i:j]
         s = TraceStats()
-        r = _trace_block(bvh, o[b[0]:b[1]], d[b[0]:b[1]], t_max[b[0]:b[1]], closest, s)
-        return r, s
+        # Infinite inverse directions meet zero distances in the slab test
+        # (NaN, which fmin/fmax ignore); errstate is per thread.
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            return _trace_block(bvh, o[idx], d[idx], t_max[idx], c, closest, s), s
 
     if threads > 1 and len(blocks) > 1:
         with ThreadPoolExecutor(threads) as ex:
@@ -290,16 +325,18 @@ def _run(bvh, o, d, t_max, closest, threads, stats):
         out = [one(b) for b in blocks]
     for _, s in out:
         st.add(s)
-    st.time_total += time.perf_counter() - c0
     if closest:
-        if not out:
-            return Hits(np.full(0, np.inf, np.float32), np.zeros(0, np.int32), np.zeros(0, np.float32),
-                        np.zeros(0, np.float32))
-        parts = list(zip(*[r for r, _ in out]))
-        return Hits(*[np.concatenate(p) for p in parts])
-    if not out:
-        return np.zeros(0, dtype=bool)
-    return np.concatenate([r for r, _ in out])
+        res = Hits(np.full(n, np.inf, np.float32), np.full(n, -1, np.int32), np.zeros(n, np.float32),
+                   np.zeros(n, np.float32))
+        for (c, i, j), (r, _) in zip(blocks, out):
+            idx = order[i:j]
+            res.t[idx], res.tri[idx], res.b1[idx], res.b2[idx] = r
+    else:
+        res = np.zeros(n, dtype=bool)
+        for (c, i, j), (r, _) in zip(blocks, out):
+            res[order[i:j]] = r
+    st.time_total += time.perf_counter() - c0
+    return res
 
 
 def intersect_p(bvh: BVH, origins, directions, t_max, *, threads: int = 1,

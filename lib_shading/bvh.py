@@ -14,12 +14,14 @@ The build (:func:`build`) is top-down and vectorised per level:
 2. **Morton order.** The references' box centres are sorted along a 63-bit
    Morton curve (21 bits per axis): references close in space are close in
    the order, so every node of the tree is a contiguous range of it.
-3. **SAH splits along the curve.** Each node of a level is cut at the best of
-   ``SAH_CUTS - 1`` evenly spaced positions of its range by the surface area
-   heuristic (``area(left) * n_left + area(right) * n_right``); the boxes of
-   the candidate pieces come from one ``np.minimum.reduceat`` /
+3. **SAH splits along the curve.** Each node of a level with more than
+   ``SAH_MIN`` references is cut at the best of ``SAH_CUTS - 1`` evenly
+   spaced positions of its range by the surface area heuristic
+   (``area(left) * n_left + area(right) * n_right``); the boxes of the
+   candidate pieces come from one ``np.minimum.reduceat`` /
    ``np.maximum.reduceat`` over all nodes of the level, then a prefix and
-   suffix accumulation. A node of at most ``LEAF_SIZE`` references is a leaf.
+   suffix accumulation. A smaller node is cut at its median. A node of at
+   most ``LEAF_SIZE`` references is a leaf.
 
 Layout (all C-contiguous; ``m`` internal nodes, ``l`` leaves, ``r``
 references, ``t`` triangles):
@@ -52,6 +54,10 @@ LEAF_SIZE = 4
 
 #: Candidate cuts per node: the node's range is split into this many pieces.
 SAH_CUTS = 12
+
+#: A node of more references than this is cut by the SAH; a smaller one at
+#: the median of its range.
+SAH_MIN = 24
 
 #: A triangle's references have an extent of at most the scene's largest
 #: extent divided by this.
@@ -123,12 +129,12 @@ def _split_large(tri: np.ndarray):
     replaced by the boxes of its midpoint-subdivision pieces.
     """
     t = tri.shape[0]
-    lo = tri.min(axis=1)
-    hi = tri.max(axis=1)
+    lo = np.minimum(np.minimum(tri[:, 0], tri[:, 1]), tri[:, 2])
+    hi = np.maximum(np.maximum(tri[:, 0], tri[:, 1]), tri[:, 2])
     ids = np.arange(t, dtype=np.int32)
     if t == 0:
         return lo, hi, ids
-    scene = float(np.max(hi.max(axis=0) - lo.min(axis=0)))
+    scene = float(np.max(_colmax(hi) - _colmin(lo)))
     ext = (hi - lo).max(axis=1)
     limit = scene / SPLIT_GRID
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -149,8 +155,9 @@ def _split_large(tri: np.ndarray):
     while pieces.shape[0]:
         finished = need <= k
         if finished.any():
-            done_lo.append(pieces[finished].min(axis=1))
-            done_hi.append(pieces[finished].max(axis=1))
+            f = pieces[finished]
+            done_lo.append(np.minimum(np.minimum(f[:, 0], f[:, 1]), f[:, 2]))
+            done_hi.append(np.maximum(np.maximum(f[:, 0], f[:, 1]), f[:, 2]))
             done_id.append(owner[finished])
         keep = ~finished
         pieces, owner, need = pieces[keep], owner[keep], need[keep]
@@ -164,6 +171,15 @@ def _split_large(tri: np.ndarray):
         need = np.tile(need, 4)
         k += 1
     return np.concatenate(done_lo), np.concatenate(done_hi), np.concatenate(done_id)
+
+
+def _colmin(x: np.ndarray) -> np.ndarray:
+    """Per-column minimum of ``(n, 3)`` (NumPy reduces a strided axis slowly)."""
+    return np.array([x[:, i].min() for i in range(3)], dtype=x.dtype)
+
+
+def _colmax(x: np.ndarray) -> np.ndarray:
+    return np.array([x[:, i].max() for i in range(3)], dtype=x.dtype)
 
 
 def _half_area(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -183,9 +199,11 @@ def build(triangles, origin=None) -> BVH:
         raise ValueError("triangle vertices must be finite")
     t = tw.shape[0]
     if origin is None:
-        origin = (tw.reshape(-1, 3).min(axis=0) + tw.reshape(-1, 3).max(axis=0)) * 0.5 if t else np.zeros(3)
+        v = tw.reshape(-1, 3)
+        origin = (_colmin(v) + _colmax(v)) * 0.5 if t else np.zeros(3)
     origin = np.asarray(origin, dtype=np.float64)
-    tri = np.ascontiguousarray((tw - origin).astype(np.float32))
+    tri = np.empty(tw.shape, dtype=np.float32)
+    np.subtract(tw, origin, out=tri, casting="same_kind")
     lo, hi, ref_tri = _split_large(tri)
     r = ref_tri.shape[0]
     if r == 0:
@@ -193,7 +211,7 @@ def build(triangles, origin=None) -> BVH:
         return BVH(origin, tri, np.tile(np.r_[empty_box[0], empty_box[1]], 2)[None, :].astype(np.float32),
                    np.array([[-1, -1]], dtype=np.int32), np.zeros(2, dtype=np.int32),
                    np.zeros(0, dtype=np.int32), empty_box, 1)
-    blo, bhi = lo.min(axis=0), hi.max(axis=0)
+    blo, bhi = _colmin(lo), _colmax(hi)
     order = np.argsort(morton_codes((lo + hi) * 0.5, blo, bhi), kind="stable")
     lo, hi, ref_tri = lo[order], hi[order], ref_tri[order].astype(np.int32)
 
@@ -210,43 +228,53 @@ def build(triangles, origin=None) -> BVH:
         box = np.r_[lo[0], hi[0], lo[0], hi[0]].astype(np.float32)
         return BVH(origin, tri, box[None, :], np.array([[-1, -1]], dtype=np.int32),
                    np.array([0, 1], dtype=np.int32), ref_tri, np.stack([blo, bhi]), 2)
+    # One padding row, so that ``reduceat`` may be given the index r.
+    # Rows per component: ``reduceat`` along a contiguous axis is fastest.
+    lo_p = np.ascontiguousarray(np.concatenate([lo, lo[-1:]]).T)
+    hi_p = np.ascontiguousarray(np.concatenate([hi, hi[-1:]]).T)
+
+    def seg_min(bnd):
+        return np.minimum.reduceat(lo_p, bnd, axis=1).T
+
+    def seg_max(bnd):
+        return np.maximum.reduceat(hi_p, bnd, axis=1).T
     n_leaf = 0
+    K = SAH_CUTS
     while fs.size:
         depth += 1
         n = fe - fs
-        m = np.minimum(n, SAH_CUTS)
-        # Piece boundaries: s + floor(j * n / m), j = 0..m-1 (strictly increasing).
-        rep = np.repeat(np.arange(fs.size), m)
-        j = np.arange(rep.size) - np.repeat(np.cumsum(m) - m, m)
-        bnd = fs[rep] + (j * n[rep]) // m[rep]
-        # reduceat over boundaries plus the node ends (gaps between nodes are dropped).
-        allb = np.unique(np.concatenate([bnd, fe[fe < r]]))
-        seg_lo = np.minimum.reduceat(lo, allb, axis=0)
-        seg_hi = np.maximum.reduceat(hi, allb, axis=0)
-        where = np.searchsorted(allb, bnd)
-        K = int(m.max())
-        P_lo = np.full((fs.size, K, 3), np.inf, dtype=np.float32)
-        P_hi = np.full((fs.size, K, 3), -np.inf, dtype=np.float32)
-        P_lo[rep, j] = seg_lo[where]
-        P_hi[rep, j] = seg_hi[where]
-        cnt = np.zeros((fs.size, K + 1), dtype=np.int64)
-        cnt[rep, j] = bnd - fs[rep]
-        cnt[np.arange(fs.size), m] = n
-        pre_lo = np.minimum.accumulate(P_lo, axis=1)
-        pre_hi = np.maximum.accumulate(P_hi, axis=1)
-        suf_lo = np.minimum.accumulate(P_lo[:, ::-1], axis=1)[:, ::-1]
-        suf_hi = np.maximum.accumulate(P_hi[:, ::-1], axis=1)[:, ::-1]
-        # Cut after piece c (c = 0..K-2): left = pieces 0..c, right = c+1..m-1.
-        nl = cnt[:, 1:K]
-        nr = n[:, None] - nl
-        cost = _half_area(pre_lo[:, :-1], pre_hi[:, :-1]) * nl + _half_area(suf_lo[:, 1:], suf_hi[:, 1:]) * nr
-        cidx = np.arange(K - 1)[None, :]
-        cost = np.where(cidx < (m - 1)[:, None], cost, np.inf)
-        best = np.argmin(cost, axis=1)
-        rows = np.arange(fs.size)
-        mid = fs + nl[rows, best]
-        lbox = np.concatenate([pre_lo[rows, best], pre_hi[rows, best]], axis=1)
-        rbox = np.concatenate([suf_lo[rows, best + 1], suf_hi[rows, best + 1]], axis=1)
+        mid = (fs + fe) // 2
+        lbox = np.empty((fs.size, 6), dtype=np.float32)
+        rbox = np.empty((fs.size, 6), dtype=np.float32)
+        sah = n > SAH_MIN
+        if sah.any():
+            # Pieces s + floor(j n / K), j = 0..K-1, then the end: one reduceat.
+            ss, nn = fs[sah], n[sah]
+            bnd = (ss[:, None] + (np.arange(K + 1)[None, :] * nn[:, None]) // K).ravel()
+            seg_lo = seg_min(bnd).reshape(-1, K + 1, 3)[:, :K]
+            seg_hi = seg_max(bnd).reshape(-1, K + 1, 3)[:, :K]
+            cnt = bnd.reshape(-1, K + 1) - ss[:, None]
+            pre_lo = np.minimum.accumulate(seg_lo, axis=1)
+            pre_hi = np.maximum.accumulate(seg_hi, axis=1)
+            suf_lo = np.minimum.accumulate(seg_lo[:, ::-1], axis=1)[:, ::-1]
+            suf_hi = np.maximum.accumulate(seg_hi[:, ::-1], axis=1)[:, ::-1]
+            # Cut after piece c (c = 0..K-2): left = pieces 0..c, right = c+1..K-1.
+            nl = cnt[:, 1:K]
+            cost = (_half_area(pre_lo[:, :-1], pre_hi[:, :-1]) * nl
+                    + _half_area(suf_lo[:, 1:], suf_hi[:, 1:]) * (nn[:, None] - nl))
+            bst = np.argmin(cost, axis=1)
+            rows = np.arange(ss.size)
+            mid[sah] = ss + nl[rows, bst]
+            lbox[sah] = np.concatenate([pre_lo[rows, bst], pre_hi[rows, bst]], axis=1)
+            rbox[sah] = np.concatenate([suf_lo[rows, bst + 1], suf_hi[rows, bst + 1]], axis=1)
+        small = ~sah
+        if small.any():
+            # Few references: the median in Morton order; boxes by one reduceat.
+            bnd = np.stack([fs[small], mid[small], fe[small]], axis=1).ravel()
+            seg_lo = seg_min(bnd).reshape(-1, 3, 3)
+            seg_hi = seg_max(bnd).reshape(-1, 3, 3)
+            lbox[small] = np.concatenate([seg_lo[:, 0], seg_hi[:, 0]], axis=1)
+            rbox[small] = np.concatenate([seg_lo[:, 1], seg_hi[:, 1]], axis=1)
         # Children: leaves or new internal nodes.
         cs = np.stack([fs, mid], axis=1)
         ce = np.stack([mid, fe], axis=1)

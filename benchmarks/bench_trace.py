@@ -1,0 +1,237 @@
+"""Benchmark: shadow rays through the ray engine (lib_shading.bvh, lib_shading.trace).
+
+The scene: Suzanne at subdivision level 3 over a ground plane (about 63k
+triangles), one point light; the rays go from random surface points (offset
+by the engine's rule) to the light. Prints, in one run:
+
+- the BVH build: seconds, seconds per million triangles, bytes per triangle,
+  depth and references (split large triangles), also on a million triangles;
+- shadow rays per second through ``trace.intersect_p`` (1 and 2 threads), and
+  where the time goes (inner nodes, triangle tests; node visits and triangle
+  tests per ray);
+- the same rays through Blender's ``mathutils.bvhtree`` in a Python loop,
+  trimesh's NumPy intersector (few rays: it is slow) and Embree through the
+  ``embreex`` wheel (one call), with the ratio of each to ours; an engine not
+  installed is reported missing.
+
+Each figure is the best of ``--repeat`` runs (the machine may be shared; the
+load average is printed). Writes its section of docs/performance.md.
+
+Run: python benchmarks/bench_trace.py [--rays N] [--repeat R] [--no-write]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from lib_shading import bvh as bvh_mod  # noqa: E402
+from lib_shading import trace  # noqa: E402
+
+LIGHT = np.array([2.0, -2.5, 4.0])
+
+
+def suzanne_scene() -> np.ndarray:
+    """World triangles ``(t, 3, 3) float64``: Suzanne (subdivision 3) over a 10 x 10 plane."""
+    import bpy
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.mesh.primitive_monkey_add()
+    mod = bpy.context.active_object.modifiers.new("Subdivision", "SUBSURF")
+    mod.levels = mod.render_levels = 3
+    bpy.ops.mesh.primitive_plane_add(size=10, location=(0, 0, -1.2))
+    dg = bpy.context.evaluated_depsgraph_get()
+    out = []
+    for ob in bpy.context.scene.objects:
+        ev = ob.evaluated_get(dg)
+        me = ev.to_mesh()
+        me.calc_loop_triangles()
+        co = np.empty(len(me.vertices) * 3, np.float32)
+        me.vertices.foreach_get("co", co)
+        m = np.array(ob.matrix_world)
+        co = co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3]
+        tv = np.empty(len(me.loop_triangles) * 3, np.int32)
+        me.loop_triangles.foreach_get("vertices", tv)
+        out.append(co[tv.reshape(-1, 3)])
+        ev.to_mesh_clear()
+    return np.concatenate(out).astype(np.float64)
+
+
+def shadow_rays(b, tri, n, rng):
+    """Offset rays from ``n`` random surface points to LIGHT (local frame), t_max 1."""
+    k = rng.integers(0, len(tri), n)
+    uv = rng.random((n, 2))
+    uv = np.where(uv.sum(1, keepdims=True) > 1, 1 - uv, uv)
+    T = tri[k] - b.origin
+    p = T[:, 0] + uv[:, :1] * (T[:, 1] - T[:, 0]) + uv[:, 1:] * (T[:, 2] - T[:, 0])
+    ng = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+    ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-30)
+    light = (LIGHT - b.origin).astype(np.float32)
+    ng = np.where(((ng * (light - p)).sum(1) < 0)[:, None], -ng, ng)
+    o = trace.offset_ray_origin(p.astype(np.float32), ng.astype(np.float32))
+    return o, (light - o).astype(np.float32)
+
+
+def best(fn, repeat):
+    times, out = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--rays", type=int, default=400_000)
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--no-write", action="store_true")
+    args = ap.parse_args(argv)
+    rng = np.random.default_rng(0)
+    lines, summary = [], []
+    try:
+        tri = suzanne_scene()
+        have_bpy = True
+    except ImportError:
+        print("bpy missing: no Suzanne scene and no mathutils", file=sys.stderr)
+        return 1
+    load0 = os.getloadavg()
+
+    t_build, b = best(lambda: bvh_mod.build(tri), args.repeat)
+    print(f"build: {b.n_triangles} triangles, {b.ref_tri.size} references, depth {b.depth}, "
+          f"{t_build:.3f} s ({t_build / b.n_triangles * 1e6:.2f} s per million), {b.bytes_per_triangle():.1f} B/triangle")
+    big = np.concatenate([tri] * 16) + rng.normal(scale=1e-3, size=(16 * len(tri), 1, 3))
+    t_big, bb = best(lambda: bvh_mod.build(big), 1)
+    print(f"build: {bb.n_triangles} triangles in {t_big:.3f} s ({t_big / bb.n_triangles * 1e6:.2f} s per million), "
+          f"{bb.bytes_per_triangle():.1f} B/triangle")
+    del bb, big
+
+    o, d = shadow_rays(b, tri, args.rays, rng)
+    res = {}
+    for threads in (1, 2):
+        st = trace.TraceStats()
+        t, occ = best(lambda: trace.intersect_p(b, o, d, np.float32(1.0), threads=threads,
+                                                stats=st), args.repeat)
+        res[threads] = (t, occ, st)
+        per = args.repeat
+        print(f"ours, {threads} thread(s): {args.rays / t / 1e6:.3f} M rays/s ({t:.2f} s), occluded {occ.mean():.3f}; "
+              f"per ray {st.node_visits / st.rays:.1f} node visits, {st.tri_tests / st.rays:.1f} triangle tests; "
+              f"nodes {st.time_nodes / per:.2f} s, triangles {st.time_triangles / per:.2f} s "
+              f"(thread-seconds per run)")
+    ours = args.rays / res[2][0]
+    occ = res[1][1]
+
+    # mathutils.bvhtree in a Python loop.
+    from mathutils import Vector
+    from mathutils.bvhtree import BVHTree
+
+    local = (tri - b.origin).astype(np.float32).reshape(-1, 3).astype(np.float64)
+    t0 = time.perf_counter()
+    tree = BVHTree.FromPolygons([tuple(v) for v in local], [(3 * i, 3 * i + 1, 3 * i + 2) for i in range(len(tri))],
+                                epsilon=0.0)
+    t_mu_build = time.perf_counter() - t0
+    m = min(args.rays, 100_000)
+    O = [Vector(v) for v in o[:m].astype(np.float64)]
+    Dn = [Vector(v) for v in d[:m].astype(np.float64)]
+
+    def mu():
+        hit = np.zeros(m, bool)
+        for i in range(m):
+            dist = Dn[i].length
+            hit[i] = tree.ray_cast(O[i], Dn[i] / dist, dist)[0] is not None
+        return hit
+
+    t_mu, mu_occ = best(mu, 1)
+    mu_rate = m / t_mu
+    agree = np.mean(mu_occ == occ[:m])
+    print(f"mathutils.bvhtree (Python loop): {mu_rate / 1e6:.3f} M rays/s; build {t_mu_build:.2f} s; agrees on {agree * 100:.3f} %")
+
+    missing = []
+    tm_rate = em_rate = None
+    try:
+        import trimesh
+        from trimesh.ray.ray_triangle import RayMeshIntersector
+
+        mesh = trimesh.Trimesh(vertices=local, faces=np.arange(len(local)).reshape(-1, 3), process=False)
+        inter = RayMeshIntersector(mesh)
+        k = 200
+        dn = d[:k] / np.linalg.norm(d[:k], axis=1, keepdims=True)
+        t_tm, _ = best(lambda: inter.intersects_any(o[:k].astype(np.float64), dn.astype(np.float64)), 1)
+        tm_rate = k / t_tm
+        print(f"trimesh RayMeshIntersector (NumPy): {tm_rate:.0f} rays/s ({k} rays)")
+    except ImportError as e:
+        missing.append(f"trimesh ({e.name})")
+    try:
+        from embreex import rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+
+        scene = rtcore_scene.EmbreeScene()
+        TriangleMesh(scene, (tri - b.origin).astype(np.float32))
+        dist = np.linalg.norm(d, axis=1).astype(np.float32)
+        dn = (d / dist[:, None]).astype(np.float32)
+        t_em, em = best(lambda: scene.run(o, dn, dists=dist, query="OCCLUDED"), args.repeat)
+        em_rate = args.rays / t_em
+        em_occ = np.asarray(em) != -1
+        print(f"Embree (embreex, one call): {em_rate / 1e6:.3f} M rays/s; agrees on {np.mean(em_occ == occ) * 100:.3f} %")
+    except ImportError as e:
+        missing.append(f"embreex ({e.name})")
+    load1 = os.getloadavg()
+    print(f"load average before {load0[0]:.2f}, after {load1[0]:.2f}")
+    if missing:
+        print("missing (not installed): " + ", ".join(missing))
+
+    st1 = res[1][2]
+    lines += [
+        f"Suzanne (subdivision 3) over a ground plane, {b.n_triangles} triangles, one point light; "
+        f"{args.rays} shadow rays from random surface points to the light ({occ.mean() * 100:.1f} % occluded). "
+        f"Best of {args.repeat} runs; load average {load0[0]:.2f} before, {load1[0]:.2f} after.",
+        "",
+        "| Engine | Shadow rays/s | Ours / engine |",
+        "| --- | --- | --- |",
+        f"| Ours (`trace.intersect_p`), 2 threads | {ours / 1e6:.3f} M | 1 |",
+        f"| Ours, 1 thread | {args.rays / res[1][0] / 1e6:.3f} M | {args.rays / res[1][0] / ours:.2f} |",
+        f"| `mathutils.bvhtree` in a Python loop | {mu_rate / 1e6:.3f} M | {ours / mu_rate:.2f} |",
+    ]
+    if tm_rate:
+        lines.append(f"| trimesh `RayMeshIntersector` (NumPy, 200 rays) | {tm_rate:.0f} | {ours / tm_rate:.0f} |")
+    if em_rate:
+        lines.append(f"| Embree (`embreex`, one call) | {em_rate / 1e6:.3f} M | {ours / em_rate:.3f} |")
+    lines += [
+        "",
+        f"Agreement with `mathutils.bvhtree` on {m} rays: {agree * 100:.3f} %.",
+        "",
+        f"BVH build: {t_build:.3f} s for {b.n_triangles} triangles ({t_build / b.n_triangles * 1e6:.2f} s per million; "
+        f"{b.ref_tri.size} references after splitting large triangles, depth {b.depth}), "
+        f"{b.bytes_per_triangle():.1f} bytes per triangle; {16 * b.n_triangles} triangles in {t_big:.2f} s "
+        f"({t_big / (16 * b.n_triangles) * 1e6:.2f} s per million). `mathutils` builds its tree in {t_mu_build:.2f} s "
+        f"(from Python lists).",
+        "",
+        f"Where the time goes (1 thread, per run): inner nodes {st1.time_nodes / args.repeat:.2f} s, "
+        f"triangle tests {st1.time_triangles / args.repeat:.2f} s; per ray {st1.node_visits / st1.rays:.1f} node visits "
+        f"(two child boxes each) and {st1.tri_tests / st1.rays:.1f} triangle tests; "
+        f"{(st1.time_nodes / st1.node_visits) * 1e9:.0f} ns per node visit and "
+        f"{(st1.time_triangles / st1.tri_tests) * 1e9:.0f} ns per triangle test, in NumPy calls over the active rays.",
+    ]
+    if missing:
+        lines += ["", "Not installed in this run: " + ", ".join(missing) + "."]
+    summary.append(dict(target="Shadow rays", workload=f"{b.n_triangles // 1000}k triangles, point light",
+                        ours=f"{ours / 1e6:.3f} M rays/s",
+                        engine=f"Embree {em_rate / 1e6:.2f} M rays/s" if em_rate else "Embree missing",
+                        ratio=f"{ours / em_rate:.3f}" if em_rate else "n/a", headline=False))
+    if not args.no_write:
+        from _report import record
+
+        record("trace", "Shadow rays and the BVH build", lines, "python benchmarks/bench_trace.py", summary)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

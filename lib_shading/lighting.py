@@ -1,7 +1,10 @@
 """The lighting model of spec 1-3, vectorised.
 
     I(P) = Ia * Ka * Cd
-         + sum_l att_l * Il * (Kd * Cd * max(0, N.L) + Ks * Cs * spec_l)
+         + sum_l vis_l * att_l * Il * (Kd * Cd * max(0, N.L) + Ks * Cs * spec_l)
+
+``vis_l`` is 1 with shadows Off; with ``ShadeOptions.shadows`` set it is the
+light's unoccluded share (``shadows.Shadows.visibility``, ray traced).
 
 Phong specular: ``R = 2(N.L)N - L``, ``spec = (R.V)^n`` where ``R.V > 0`` and
 ``N.L > 0``. Blinn-Phong: ``H = normalize(L + V)``, ``spec = (N.H)^n`` where
@@ -92,6 +95,10 @@ class Light:
     - ``color`` ``(3,)``: Il, the light colour times its intensity (already in
       the chosen units).
     - ``spot_size`` (radians, full cone angle), ``spot_blend`` in [0, 1].
+    - AREA (for its shadow rays only): ``shape`` SQUARE, RECTANGLE, DISK or
+      ELLIPSE and ``half_u``, ``half_v`` ``(3,)`` world vectors from the
+      centre to the middle of two adjacent sides (the light's local X and Y
+      times half its size); zero: a point.
     """
 
     kind: str
@@ -101,6 +108,9 @@ class Light:
     spot_size: float = math.pi
     spot_blend: float = 0.0
     name: str = ""
+    shape: str = "SQUARE"
+    half_u: tuple = (0.0, 0.0, 0.0)
+    half_v: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         self.kind = str(self.kind).upper()
@@ -111,6 +121,8 @@ class Light:
         length = np.linalg.norm(axis)
         self.axis = axis / length if np.isfinite(length) and length > 0 else np.array([0.0, 0.0, -1.0])
         self.color = np.asarray(self.color, dtype=np.float64).reshape(3)
+        self.half_u = np.asarray(self.half_u, dtype=np.float64).reshape(3)
+        self.half_v = np.asarray(self.half_v, dtype=np.float64).reshape(3)
 
 
 @dataclass
@@ -159,6 +171,9 @@ class ShadeOptions:
     chunk: int = CHUNK_POINTS
     dtype: type = np.float32
     origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    #: Shadows Off: None. Ray traced: a ``shadows.Shadows`` (the occluders'
+    #: BVH), whose ``visibility`` gives each light's factor ``vis_l``.
+    shadows: object = None
 
     def __post_init__(self):
         self.attenuation = str(self.attenuation).upper()
@@ -339,7 +354,13 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
                         cos_spot = dot3(L, -light.axis.astype(dt)[:, None])
                 ndl = dot3(N, L)
                 ldv = dot3(L, V) if use_spec else None
-                yield light, ndl, ldv, attenuation(light, d2, at_light, cos_spot, options)
+                att = attenuation(light, d2, at_light, cos_spot, options)
+                if options.shadows is not None:
+                    # vis_l (spec 1, 11): the light's unoccluded share per point.
+                    vis = options.shadows.visibility(light, P, N, ndl, att, o, dt)
+                    if vis is not None:
+                        att = vis if att is None else np.multiply(att, vis, out=att)
+                yield light, ndl, ldv, att
 
         rgb = shade_cosines(P.shape[1], ndv, terms(), material, options, out=out, texels=texels,
                             n_terms=len(shining), cd=cd, split=split)

@@ -1,0 +1,145 @@
+"""Ray-traced shadows: the factor ``vis_l`` of spec 1 and 11.
+
+    I = Ia Ka Cd + sum_l vis_l * att_l * Il * (diffuse + specular)
+
+:class:`Shadows` holds the BVH of every occluder (world-space triangles of
+every visible mesh that casts shadows, whatever is being shaded) and answers
+:meth:`Shadows.visibility` for one light and a chunk of shading points; the
+lighting kernel (``lighting.shade_rows``) calls it per light through
+``ShadeOptions.shadows`` and multiplies the light's attenuation by it. With
+``ShadeOptions.shadows = None`` (shadows Off) nothing here runs.
+
+- SUN: one ray per point toward ``-axis``, to infinity.
+- POINT, SPOT: one ray per point to the light; a hit beyond it does not count.
+- AREA: ``area_samples`` rays per point to fixed points of the light's shape
+  (:func:`area_points`: stratified, the same for every point, so the result is
+  deterministic); ``vis`` is the unoccluded fraction. L stays at the centre.
+
+A (point, light) pair with no unshadowed contribution traces nothing: no
+normal, ``N.L <= 0``, or an attenuation of 0 (outside a spot's cone). Its
+factor is 1 (the term is 0 anyway). The rays traced and skipped are counted
+(:attr:`Shadows.rays_traced`, :attr:`Shadows.rays_skipped`; per ray, an area
+light's samples count one each).
+
+A ray starts at the point moved off its surface by ``trace.offset_ray_origin``
+along the shading normal ``N`` (which faces the light wherever a ray is
+traced: ``N.L > 0``). Points are float32 relative to the kernel's origin and
+are moved to the BVH's origin in float64 first.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+
+from . import bvh as bvh_mod
+from . import trace
+
+SHADOW_MODES = ("OFF", "RAY_TRACED")
+AREA_SHAPES = ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE")
+DEFAULT_AREA_SAMPLES = 16
+MAX_AREA_SAMPLES = 1024
+
+
+def area_points(shape: str, n: int) -> np.ndarray:
+    """``(n, 2) float64`` points in [-1, 1]^2 (SQUARE, RECTANGLE) or the unit
+    disk (DISK, ELLIPSE): stratified in one coordinate ((i + 1/2) / n), the
+    golden-ratio sequence in the other; the disk by Shirley's concentric map.
+    Scaled by the light's half sizes they are its sample points."""
+    n = max(1, int(n))
+    i = np.arange(n, dtype=np.float64)
+    u = (i + 0.5) / n
+    v = np.mod(0.5 + i * (math.sqrt(5.0) - 1.0) / 2.0, 1.0)
+    a, b = 2.0 * u - 1.0, 2.0 * v - 1.0
+    if str(shape).upper() in ("DISK", "ELLIPSE"):
+        big = np.abs(a) > np.abs(b)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(big, a, b)
+            phi = np.where(big, (np.pi / 4) * (b / a), np.pi / 2 - (np.pi / 4) * (a / b))
+        phi = np.where((a == 0) & (b == 0), 0.0, phi)
+        a, b = r * np.cos(phi), r * np.sin(phi)
+    return np.stack([a, b], axis=1)
+
+
+class Shadows:
+    """The occluders' BVH and the shadow settings (see the module docstring).
+
+    ``Shadows(triangles (t, 3, 3) world, area_samples=16)``; or from a built
+    ``bvh`` with :meth:`from_bvh`. Thread-safe (the bands of a bake or render
+    share it)."""
+
+    def __init__(self, triangles=None, area_samples: int = DEFAULT_AREA_SAMPLES, *, built=None, threads: int = 1):
+        n = int(area_samples)
+        if not 1 <= n <= MAX_AREA_SAMPLES:
+            raise ValueError(f"area shadow samples must be from 1 to {MAX_AREA_SAMPLES}, got {area_samples!r}")
+        self.area_samples = n
+        self.bvh = built if built is not None else bvh_mod.build(np.zeros((0, 3, 3)) if triangles is None
+                                                                 else triangles)
+        self.threads = threads
+        self.rays_traced = 0
+        self.rays_skipped = 0
+        self._lock = threading.Lock()
+
+    @classmethod
+    def from_bvh(cls, built: bvh_mod.BVH, area_samples: int = DEFAULT_AREA_SAMPLES) -> "Shadows":
+        return cls(area_samples=area_samples, built=built)
+
+    def counts(self) -> dict:
+        """``{"traced": int, "skipped": int}`` so far."""
+        return {"traced": int(self.rays_traced), "skipped": int(self.rays_skipped)}
+
+    def light_points(self, light) -> np.ndarray:
+        """The world points ``(m, 3) float64`` rays go to for a POINT, SPOT or
+        AREA light (one for POINT and SPOT)."""
+        if light.kind != "AREA":
+            return np.asarray(light.position, np.float64)[None, :]
+        uv = area_points(getattr(light, "shape", "SQUARE"), self.area_samples)
+        hu = np.asarray(getattr(light, "half_u", np.zeros(3)), np.float64)
+        hv = np.asarray(getattr(light, "half_v", np.zeros(3)), np.float64)
+        return np.asarray(light.position, np.float64) + uv[:, :1] * hu + uv[:, 1:] * hv
+
+    def visibility(self, light, P, N, ndl, att, origin, dt) -> np.ndarray | None:
+        """``vis (n,)`` of ``dt`` in [0, 1] for ``light`` at the points ``P (3,
+        n)`` (relative to ``origin (3,)`` float64) with unit normals ``N (3,
+        n)``; ``ndl (n,)`` N.L and ``att (n,)`` or None as the kernel has them.
+        Returns None when no ray is traced (every factor 1)."""
+        n = P.shape[1]
+        need = ndl > 0
+        if att is not None:
+            need &= att > 0
+        idx = np.flatnonzero(need)
+        m = idx.size
+        if m == 0 or self.bvh.ref_tri.size == 0:
+            with self._lock:
+                self.rays_skipped += n * self._rays_per_point(light)
+            return None
+        shift = (np.asarray(origin, np.float64) - self.bvh.origin)
+        p = (P[:, idx].T.astype(np.float64) + shift).astype(np.float32)
+        nrm = np.ascontiguousarray(N[:, idx].T, dtype=np.float32)
+        o = trace.offset_ray_origin(p, nrm)
+        if light.kind == "SUN":
+            d = np.broadcast_to((-np.asarray(light.axis, np.float64)).astype(np.float32), o.shape)
+            occ = trace.intersect_p(self.bvh, o, d, np.float32(np.inf), threads=self.threads)
+            lit = (~occ).astype(dt)
+            k = 1
+        else:
+            targets = (self.light_points(light) - self.bvh.origin).astype(np.float32)   # (k, 3)
+            k = targets.shape[0]
+            d = (targets[:, None, :] - o[None, :, :]).reshape(-1, 3)
+            oo = np.broadcast_to(o[None], (k,) + o.shape).reshape(-1, 3)
+            occ = trace.intersect_p(self.bvh, oo, d, np.float32(1.0), threads=self.threads).reshape(k, m)
+            lit = (k - occ.sum(axis=0)).astype(dt) / dt(k)
+        vis = np.ones(n, dtype=dt)
+        vis[idx] = lit
+        with self._lock:
+            self.rays_traced += m * k
+            self.rays_skipped += (n - m) * k
+        return vis
+
+    def _rays_per_point(self, light) -> int:
+        return self.area_samples if light.kind == "AREA" else 1
+
+
+__all__ = ["Shadows", "area_points", "SHADOW_MODES", "AREA_SHAPES", "DEFAULT_AREA_SAMPLES", "MAX_AREA_SAMPLES"]

@@ -13,6 +13,7 @@ import bpy
 
 from ..lib_shading.geometry import Mesh
 from ..lib_shading.lighting import Light, ShadingError, Viewer, physical_light_color
+from ..lib_shading.shadows import Shadows
 
 #: Custom property (on a mesh, image or object) that lists what Shading Lab created.
 OWNED_KEY = "shading_lab_owned"
@@ -175,13 +176,56 @@ def scene_lights(scene, depsgraph, units: str, which: str = "VISIBLE") -> list[L
                 raise ShadingError(f"light '{obj.name}' has a negative or invalid Shading Lab intensity ({intensity})")
             il = color * intensity
         kind = data.type
+        shape, half_u, half_v = "SQUARE", np.zeros(3), np.zeros(3)
+        if kind == "AREA":
+            # The shape's half extents along the light's local X and Y (object scale included).
+            shape = data.shape
+            sx = float(data.size)
+            sy = float(data.size_y) if shape in ("RECTANGLE", "ELLIPSE") else sx
+            half_u, half_v = m[:3, 0] * (sx / 2), m[:3, 1] * (sy / 2)
         lights.append(Light(
             kind=kind, position=m[:3, 3], axis=-m[:3, 2], color=il,
             spot_size=float(getattr(data, "spot_size", np.pi)),
             spot_blend=float(getattr(data, "spot_blend", 0.0)),
-            name=obj.name,
+            name=obj.name, shape=shape, half_u=half_u, half_v=half_v,
         ))
     return lights
+
+
+def scene_occluders(scene, depsgraph) -> np.ndarray:
+    """World triangles ``(t, 3, 3) float64`` of every mesh that casts
+    shadows: visible in the view layer, render-visible, its Shadow ray
+    visibility on (``visible_shadow``); whatever is being shaded. Read in
+    bulk (``foreach_get``) from the evaluated meshes (modifiers applied)."""
+    view_layer = depsgraph.view_layer
+    parts = []
+    for obj in scene.objects:
+        if obj.type != "MESH" or obj.hide_render or not obj.visible_get(view_layer=view_layer) \
+                or not getattr(obj, "visible_shadow", True):
+            continue
+        ob_eval = obj.evaluated_get(depsgraph)
+        me = ob_eval.to_mesh()
+        try:
+            me.calc_loop_triangles()
+            n_v, n_t = len(me.vertices), len(me.loop_triangles)
+            if n_t == 0:
+                continue
+            co = _get(me.vertices, "co", n_v, 3, np.float32).astype(np.float64)
+            tv = _get(me.loop_triangles, "vertices", n_t, 3, np.int32)
+            m = matrix_to_numpy(ob_eval.matrix_world)
+            world = co @ m[:3, :3].T + m[:3, 3]
+            parts.append(world[tv])
+        finally:
+            ob_eval.to_mesh_clear()
+    return np.concatenate(parts) if parts else np.zeros((0, 3, 3))
+
+
+def scene_shadows(scene, depsgraph, params):
+    """The occluders' :class:`lib_shading.shadows.Shadows` when ``params``
+    ray-traces shadows, else None."""
+    if getattr(params, "shadows", "OFF") != "RAY_TRACED":
+        return None
+    return Shadows(scene_occluders(scene, depsgraph), params.area_samples)
 
 
 def scene_viewer(scene, depsgraph):

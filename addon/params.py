@@ -23,6 +23,8 @@ ATTENUATION = ("NONE", "INVERSE_SQUARE")
 UNITS = ("LECTURE", "PHYSICAL")
 INTERPOLATION = ("PERSPECTIVE", "AFFINE")
 LIGHT_SETS = ("VISIBLE", "PICKED")
+SHADOWS = ("OFF", "RAY_TRACED")
+MAX_AREA_SAMPLES = 1024
 
 MAX_RESOLUTION = 16384
 _MATERIAL = Material()
@@ -56,6 +58,10 @@ class ShadeParams:
     image_name: str = ""
     overwrite: bool = False
     tolerance: float = DEFAULT_TOLERANCE
+    #: OFF (the lecture's model) or RAY_TRACED (vis_l by a ray per point and light).
+    shadows: str = "OFF"
+    #: Rays per point to an area light (stratified over its shape).
+    area_samples: int = 16
     extra: dict = field(default_factory=dict)
 
     def validate(self) -> "ShadeParams":
@@ -64,7 +70,7 @@ class ShadeParams:
         for name, allowed in (
             ("mode", MODES), ("target", TARGETS), ("normals", NORMALS),
             ("specular_model", SPECULAR), ("attenuation", ATTENUATION), ("units", UNITS),
-            ("interpolation", INTERPOLATION), ("lights", LIGHT_SETS),
+            ("interpolation", INTERPOLATION), ("lights", LIGHT_SETS), ("shadows", SHADOWS),
         ):
             value = str(getattr(self, name)).upper().replace("-", "_")
             if value not in allowed:
@@ -74,6 +80,7 @@ class ShadeParams:
         _int_in("resolution", self.resolution, 1, MAX_RESOLUTION)
         _int_in("supersample", self.supersample, 1, MAX_SUPERSAMPLE)
         _int_in("margin", self.margin, 0, 4096)
+        _int_in("area shadow samples", self.area_samples, 1, MAX_AREA_SAMPLES)
         tol = self.tolerance
         if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol <= 0:
             raise ShadingError(f"the Auto tolerance must be a number greater than 0, got {tol!r}")
@@ -96,9 +103,13 @@ class ShadeParams:
     def options(self) -> ShadeOptions:
         return ShadeOptions(attenuation=self.attenuation, units=self.units)
 
-    def job(self) -> Job:
-        """The settings that go down into ``lib_shading.jobs`` (one shade)."""
-        return Job(self.mode, self.material(), self.options(), self.normals, self.tolerance, self.resolution,
+    def job(self, shadows=None) -> Job:
+        """The settings that go down into ``lib_shading.jobs`` (one shade);
+        ``shadows``: the occluders (``lib_shading.shadows.Shadows``) when
+        shadows are ray traced, else None."""
+        options = self.options()
+        options.shadows = shadows if self.shadows == "RAY_TRACED" else None
+        return Job(self.mode, self.material(), options, self.normals, self.tolerance, self.resolution,
                    self.margin, self.interpolation, self.supersample)
 
     def with_overrides(self, **overrides) -> "ShadeParams":

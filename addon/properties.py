@@ -59,6 +59,10 @@ INTERPOLATION_ITEMS = (
     ("PERSPECTIVE", "Perspective", "Perspective-correct interpolation in camera renders"),
     ("AFFINE", "Affine", "The lecture's screen-space interpolation (shows the warping)"),
 )
+SHADOW_ITEMS = (
+    ("OFF", "Off", "No shadows: the lecture's local model (every light reaches every point that faces it)"),
+    ("RAY_TRACED", "Ray Traced", "A shadow ray from each shaded point to each light: occluded light adds nothing"),
+)
 LIGHTS_ITEMS = (
     ("VISIBLE", "All Visible", "Every visible light object"),
     ("PICKED", "Picked", "Only lights whose Shading Lab 'Use' box is ticked"),
@@ -104,6 +108,10 @@ def shade_properties(update=None) -> dict:
         "interpolation": EnumProperty(name="Interpolation", items=INTERPOLATION_ITEMS,
                                       default=_D.interpolation, **up),
         "lights": EnumProperty(name="Lights", items=LIGHTS_ITEMS, default=_D.lights, **up),
+        "shadows": EnumProperty(name="Shadows", items=SHADOW_ITEMS, default=_D.shadows, **up),
+        "area_samples": IntProperty(name="Area Shadow Samples", default=_D.area_samples, min=1, soft_max=64,
+                                    description="Ray-traced shadows: rays per point to an area light, stratified "
+                                                "over its shape (the same points everywhere)", **up),
         "resolution": IntProperty(name="Resolution", description="Texture size in texels (square, 1 to 16384)",
                                   default=_D.resolution, soft_min=1, soft_max=8192, **up),
         "supersample": IntProperty(name="Supersample", description="s x s samples per render pixel",

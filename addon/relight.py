@@ -114,7 +114,10 @@ def kept_object() -> str | None:
 
 
 def relightable(params) -> bool:
-    return params.target in RELIT_TARGETS and params.mode in RELIT_MODES
+    # With ray-traced shadows a live shade is a full shade (the kept samples
+    # do not hold the lights' visibility yet).
+    return params.target in RELIT_TARGETS and params.mode in RELIT_MODES and \
+        getattr(params, "shadows", "OFF") == "OFF"
 
 
 def read_mesh(obj, depsgraph, params):

@@ -96,6 +96,8 @@ def render_arrays_steps(context, params, progress=None):
     if reader is not None:
         job.materials = reader.table()
     lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
+    shadows = blender_io.scene_shadows(scene, depsgraph, params)
+    job.options.shadows = shadows
     t1 = time.perf_counter()
     # Live relighting (addon.relight) asks for the render's surface samples: it gets the RenderResult.
     keep = params.extra.get("keep") if params.mode != "AUTO" else None
@@ -103,7 +105,8 @@ def render_arrays_steps(context, params, progress=None):
     done.rendered.warnings[:0] = table_warnings
     if keep is not None:
         keep(done.rendered)
-    return done.rendered, camera, scene_objects, lights, t1 - t0, done.auto
+    return done.rendered, camera, scene_objects, lights, t1 - t0, done.auto, \
+        (shadows.counts() if shadows is not None else None)
 
 
 def render_scene_steps(context, obj, params, result, progress=None):
@@ -112,7 +115,7 @@ def render_scene_steps(context, obj, params, result, progress=None):
     t0 = time.perf_counter()
     name = image_name(params)
     check_image_writable(name, params.overwrite)
-    res, camera, objs, lights, read_s, auto = yield from render_arrays_steps(context, params, progress)
+    res, camera, objs, lights, read_s, auto, rays = yield from render_arrays_steps(context, params, progress)
     t1 = time.perf_counter()
     img = store_image(name, res.rgba, params.overwrite)
     # bpy.context, not the context the steps began with: they may resume in a later modal call.
@@ -127,6 +130,7 @@ def render_scene_steps(context, obj, params, result, progress=None):
     result.warnings += res.warnings
     result.output = img.name
     result.auto = auto
+    result.rays = rays
     result.seconds = {"read": read_s, "shade": (t1 - t0) - read_s, "write": t2 - t1, "total": t2 - t0}
     # shade.shade_steps adds the settings shared by every target.
     result.settings = {"objects": [o.name for o in objs], "size": [int(camera.width), int(camera.height)]}

@@ -47,6 +47,9 @@ class ShadeResult:
     settings: dict = field(default_factory=dict)
     #: Auto mode only (else None): what it chose and why, ``lib_shading.jobs.auto_dict``.
     auto: dict = None
+    #: Ray-traced shadows only (else None): shadow rays ``{"traced": n, "skipped": n}``
+    #: (skipped: point and light pairs with no unshadowed contribution).
+    rays: dict = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -123,11 +126,13 @@ def shade_steps(context, obj, params: ShadeParams, progress=None):
     with blender_io.EvaluatedMesh(obj, depsgraph, need_triangles=params.mode == "AUTO" or own,
                                   lazy_faces=True) as (mesh, me_eval):
         lights, viewer = blender_io.scene_inputs(scene, depsgraph, params, mesh, result)
-        job = params.job()
+        shadows = blender_io.scene_shadows(scene, depsgraph, params)
+        job = params.job(shadows)
         if own:
             job.materials = materials.read_table([(obj, me_eval, mesh)], job.material, result.warnings)
         t1 = time.perf_counter()
         done = jobs.shade_corners(mesh, lights, viewer, job)
+        result.rays = shadows.counts() if shadows is not None else None
         rgb, index = done.values, done.index
         result.warnings.extend(done.warnings)
         result.auto = done.auto

@@ -28,7 +28,8 @@ def bake_texture_steps(context, obj, params, result, progress=None):
     name = image_name(obj, params)
     check_image_writable(name, params.overwrite)
     depsgraph = context.evaluated_depsgraph_get()
-    job = params.job()
+    shadows = blender_io.scene_shadows(scene, depsgraph, params)
+    job = params.job(shadows)
     with blender_io.EvaluatedMesh(obj, depsgraph, need_uv=True) as (mesh, me_eval):
         lights, viewer = blender_io.scene_inputs(scene, depsgraph, params, mesh, result)
         if materials.object_uses_materials(obj):
@@ -48,6 +49,7 @@ def bake_texture_steps(context, obj, params, result, progress=None):
         raise
     t2 = time.perf_counter()
     result.auto = done.auto
+    result.rays = shadows.counts() if shadows is not None else None
     result.warnings.extend(done.warnings)
     img = store_image(name, done.values, params.overwrite)
     if keep is not None:

@@ -160,6 +160,10 @@ class SHADINGLAB_PT_lights(_SidebarPanel, bpy.types.Panel):
         if physical:
             reason(layout, av.PHYSICAL_ATTENUATION)
 
+        layout.prop(settings, "shadows")
+        row = layout.row()
+        row.enabled = settings.shadows == "RAY_TRACED"
+        row.prop(settings, "area_samples")
         layout.prop(settings, "lights")
         lights = scene_lights(scene)
         if not lights:

@@ -231,8 +231,13 @@ def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceSta
                 hy = (cb[c + 4][node] - oy) * iy
                 lz = (cb[c + 2][node] - oz) * iz
                 hz = (cb[c + 5][node] - oz) * iz
-                near = np.fmax(np.fmax(np.fmin(lx, hx), np.fmin(ly, hy)), np.fmax(np.fmin(lz, hz), zero))
-                far = np.fmin(np.fmin(np.fmax(lx, hx), np.fmax(ly, hy)), np.fmin(np.fmax(lz, hz), tm)) * _WIDEN
+                # A ray parallel to a slab with its origin on the slab's plane
+                # gives 0 * inf = NaN: np.minimum/maximum keep the NaN within
+                # the axis, np.fmax/fmin then ignore it (that axis does not
+                # constrain: the box counts as hit, conservatively).
+                near = np.fmax(np.fmax(np.minimum(lx, hx), np.minimum(ly, hy)), np.fmax(np.minimum(lz, hz), zero))
+                far = np.fmin(np.fmin(np.maximum(lx, hx), np.maximum(ly, hy)),
+                              np.fmin(np.maximum(lz, hz), tm)) * _WIDEN
                 hits.append(near <= far)
                 nears.append(near)
             hitL, hitR = hits

@@ -245,3 +245,26 @@ def test_threads_and_blocks_do_not_change_answers(monkeypatch):
     np.testing.assert_array_equal(one.t, two.t)
     np.testing.assert_array_equal(one.tri, two.tri)
     np.testing.assert_array_equal(trace.intersect_p(b, o, d, 3.0), trace.intersect_p(b, o, d, 3.0, threads=2))
+
+
+def test_axis_parallel_rays_from_box_planes():
+    """Rays with zero direction components whose origins lie on the planes of
+    the boxes (a grid's vertices under a light straight above): no occluder is
+    missed."""
+    g = np.linspace(-2, 2, 49)
+    X, Y = np.meshgrid(g, g)
+    cells = []
+    for i in range(48):
+        for j in range(48):
+            a, b = [g[i], g[j], 0], [g[i + 1], g[j], 0]
+            c, d = [g[i + 1], g[j + 1], 0], [g[i], g[j + 1], 0]
+            cells += [[a, b, c], [a, c, d]]
+    cube, _ = box(np.array([-0.4, -0.4, 0.6]), np.array([0.4, 0.4, 1.4]))
+    tri = np.concatenate([np.array(cells), cube])
+    b = bvh_mod.build(tri)
+    pts = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], 1)
+    o, d = shadow_rays(b, pts, np.tile([0, 0, 1.0], (len(pts), 1)), np.array([0, 0, 3.0]))
+    occ = trace.intersect_p(b, o, d, np.float32(1.0))
+    m = np.max(np.abs(pts[:, :2]), axis=1)
+    half = 0.4 * 3 / 1.6
+    assert occ[m < half - 0.02].all() and not occ[m > half + 0.02].any()

@@ -1,0 +1,123 @@
+"""Ray-traced shadows in Blender, on every target: a cube over a subdivided
+plane under a point light. Under the cube's exact shadow (the projection of
+its top face from the light) the plane gets the ambient term alone; outside
+it the image is the one with shadows Off; Off is what it was."""
+
+import numpy as np
+import pytest
+
+import bpy
+from conftest import image_pixels, read_attribute, read_json, run_blender
+import scenes
+
+LIGHT_Z = 3.0
+#: The cube (size 0.8, centre z = 1) casts the square |x|, |y| < 0.4 * 3 / (3 - 1.4) = 0.75.
+SHADOW_HALF = 0.4 * LIGHT_Z / (LIGHT_Z - 1.4)
+
+
+def cube_over_plane():
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=48, y_subdivisions=48, size=4.0)
+    plane = bpy.context.active_object
+    plane.name = "Plane"
+    scenes.add_cube(size=0.8, location=(0, 0, 1.0))
+    scenes.add_light("POINT", location=(0, 0, LIGHT_Z), intensity=1.0)
+    scenes.add_camera(location=(0, 0, 8), look_at=(0, 0, 0), ortho=True)
+    bpy.context.scene.camera.data.ortho_scale = 4.0
+    bpy.context.view_layer.objects.active = plane
+    s = bpy.context.scene.shading_lab
+    s.ka, s.kd, s.ks, s.base_color, s.ambient_color = 0.2, 0.7, 0.0, (0.8, 0.6, 0.4), (1, 1, 1)
+    return plane
+
+
+AMBIENT = 0.2 * np.array([0.8, 0.6, 0.4])
+
+
+def shade(scene, target, mode, shadows):
+    s = scene.shading_lab
+    s.target, s.mode, s.shadows, s.overwrite = target, mode, shadows, True
+    s.resolution = 128
+    scene.render.resolution_x = scene.render.resolution_y = 96
+    scene.render.resolution_percentage = 100
+    assert bpy.ops.shading_lab.shade() == {"FINISHED"}
+    if target == "VERTEX_COLORS":
+        return read_attribute(bpy.data.objects["Plane"].data).copy()
+    return image_pixels("ShadingLab Plane" if target == "TEXTURE" else "ShadingLab Render").copy()
+
+
+def corner_xy(me):
+    co = np.empty(len(me.vertices) * 3, np.float32)
+    me.vertices.foreach_get("co", co)
+    cv = np.empty(len(me.loops), np.int32)
+    me.loops.foreach_get("vertex_index", cv)
+    return co.reshape(-1, 3)[cv, :2]
+
+
+@pytest.mark.parametrize("mode", ["FLAT", "GOURAUD"])
+def test_vertex_colours_shadowed_inside_lit_outside(empty_scene, mode):
+    plane = cube_over_plane()
+    off = shade(empty_scene, "VERTEX_COLORS", mode, "OFF")
+    on = shade(empty_scene, "VERTEX_COLORS", mode, "RAY_TRACED")
+    xy = corner_xy(plane.data)
+    if mode == "FLAT":
+        # The face centre decides: faces of the grid are 4/48 wide.
+        fc = np.empty(len(plane.data.polygons) * 3, np.float32)
+        plane.data.polygons.foreach_get("center", fc)
+        lp = np.empty(len(plane.data.loops), np.int32)
+        for p in plane.data.polygons:
+            lp[p.loop_start:p.loop_start + p.loop_total] = p.index
+        xy = fc.reshape(-1, 3)[lp, :2]
+    m = np.max(np.abs(xy), axis=1)
+    inside, outside = m < SHADOW_HALF - 0.02, m > SHADOW_HALF + 0.02
+    assert inside.sum() > 100 and outside.sum() > 1000
+    np.testing.assert_allclose(on[inside, :3], np.broadcast_to(AMBIENT, (inside.sum(), 3)), rtol=1e-5)
+    np.testing.assert_allclose(on[outside], off[outside], rtol=1e-6)
+    assert (off[inside, :3] > AMBIENT + 0.1).all()
+
+
+def test_texture_phong_shadow_is_the_cube_projection(empty_scene):
+    cube_over_plane()
+    off = shade(empty_scene, "TEXTURE", "PHONG", "OFF")
+    on = shade(empty_scene, "TEXTURE", "PHONG", "RAY_TRACED")
+    n = off.shape[0]
+    g = (np.arange(n) + 0.5) / n * 4.0 - 2.0                   # the grid's UV spans it
+    X, Y = np.meshgrid(g, g, indexing="xy")
+    m = np.maximum(np.abs(X), np.abs(Y))
+    h = 4.0 / n
+    inside, outside = m < SHADOW_HALF - 2 * h, m > SHADOW_HALF + 2 * h
+    np.testing.assert_allclose(on[inside][:, :3], np.broadcast_to(AMBIENT, (inside.sum(), 3)), rtol=1e-5)
+    np.testing.assert_allclose(on[outside], off[outside], rtol=1e-6)
+
+
+def test_render_phong_and_the_shadow_visibility_switch(empty_scene):
+    cube_over_plane()
+    off = shade(empty_scene, "RENDER", "PHONG", "OFF")
+    on = shade(empty_scene, "RENDER", "PHONG", "RAY_TRACED")
+    darker = (on[..., :3] < off[..., :3] - 1e-4).any(axis=2)
+    assert not (on[..., :3] > off[..., :3] + 1e-5).any()
+    # Seen from above, the cube hides |x|, |y| < 0.4 of the plane's shadow (and its top is lit).
+    visible_shadow = (2 * SHADOW_HALF) ** 2 - 0.8 ** 2
+    frac = darker.mean() * 16.0
+    assert abs(frac - visible_shadow) < 0.1 * visible_shadow
+    # A cube whose Shadow visibility is off casts none.
+    bpy.data.objects["Cube"].visible_shadow = False
+    none = shade(empty_scene, "RENDER", "PHONG", "RAY_TRACED")
+    np.testing.assert_allclose(none, off, rtol=1e-6)
+
+
+def test_cli_shadows_and_report(empty_scene, tmp_path):
+    cube_over_plane()
+    path = str(tmp_path / "scene.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    report = tmp_path / "REPORT.json"
+    proc = run_blender("--command", "shading_lab", "shade", path, "--object", "Plane", "--mode", "gouraud",
+                       "--shadows", "ray-traced", "--area-samples", "4", "--report", report)
+    assert proc.returncode == 0, proc.stderr
+    data = read_json(report)
+    assert data["settings"]["shadows"] == "RAY_TRACED" and data["settings"]["area_samples"] == 4
+    # Gouraud from each corner of the 48 x 48 quads (a flat grid keeps its normals per
+    # corner): each faces the light and traces one ray.
+    assert data["rays"]["traced"] == 4 * 48 * 48 and data["rays"]["skipped"] == 0
+    bad = run_blender("--command", "shading_lab", "shade", path, "--shadows", "soft", "--report", report)
+    assert bad.returncode != 0 and "shading_lab: error:" in bad.stderr
+    bad = run_blender("--command", "shading_lab", "shade", path, "--area-samples", "0", "--report", report)
+    assert bad.returncode != 0 and "area shadow samples" in bad.stderr

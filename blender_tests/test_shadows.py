@@ -121,3 +121,105 @@ def test_cli_shadows_and_report(empty_scene, tmp_path):
     assert bad.returncode != 0 and "shading_lab: error:" in bad.stderr
     bad = run_blender("--command", "shading_lab", "shade", path, "--area-samples", "0", "--report", report)
     assert bad.returncode != 0 and "area shadow samples" in bad.stderr
+
+
+def test_physical_diffuse_shadows_match_cycles(empty_scene, extension):
+    """PHYSICAL units, Kd only, a point light of radius 0 and a sun of angle 0:
+    a sphere casting its shadow on a plane, against Cycles' Diffuse BSDF
+    (direct light, which traces shadows): Blender's rule, at most 1 % of the
+    interior pixels over 0.016."""
+    import importlib
+
+    compare = importlib.import_module(f"{extension.__name__}.addon.compare")
+    render = importlib.import_module(f"{extension.__name__}.addon.render")
+    bpy.ops.mesh.primitive_plane_add(size=6.0)
+    scenes.add_uv_sphere(segments=64, rings=32, location=(0.2, 0.1, 1.0))
+    scenes.add_light("POINT", location=(1.5, -1.0, 4.0), energy=600.0, color=(1.0, 0.9, 0.8))
+    scenes.add_light("SUN", rotation=(0.5, -0.3, 0), energy=2.0, color=(0.7, 0.8, 1.0))
+    scenes.add_camera(location=(0, -6, 5), look_at=(0, 0, 0.3))
+    empty_scene.render.resolution_x = empty_scene.render.resolution_y = 128
+    empty_scene.render.resolution_percentage = 100
+    s = empty_scene.shading_lab
+    s.units, s.ka, s.ks, s.kd, s.base_color = "PHYSICAL", 0.0, 0.0, 0.8, (0.9, 0.6, 0.4)
+    params = s.to_params().with_overrides(target="RENDER", mode="PHONG", shadows="RAY_TRACED",
+                                          supersample=4).validate()
+    res, camera, objs, lights, *_ = render.render_arrays(bpy.context, params)
+    res.edges = compare.edge_mask(objs, camera, params.mode, params.normals)
+    ref, _ = compare.engine_render(bpy.context, params, "cycles", "PHYSICAL", samples=64)
+    mask = compare.compared_mask(res, ref, "PHONG", res.edges)
+    m = compare.compare_arrays(res.rgba, ref, mask)
+    print("shadows vs cycles diffuse", m)
+    assert m["pixels"] > 5000
+    assert m["fraction_over"] <= 0.01, m
+    # Without our shadows the same comparison fails where the sphere's shadow lies.
+    off, *_ = render.render_arrays(bpy.context, params.with_overrides(shadows="OFF"))
+    m_off = compare.compare_arrays(off.rgba, ref, mask)
+    assert m_off["fraction_over"] > 0.03, m_off
+
+
+def test_physical_diffuse_shadowed_texture_matches_cycles_bake(empty_scene):
+    """The texture target with shadows against Cycles' DIFFUSE bake (direct
+    light and colour) of the same plane under a sphere: Blender's rule on
+    the interior texels (at most 1 % over 0.016)."""
+    bpy.ops.mesh.primitive_plane_add(size=4.0)
+    plane = bpy.context.active_object
+    plane.name = "Plane"
+    scenes.add_uv_sphere(segments=64, rings=32, location=(0.2, 0.1, 1.0))
+    point = scenes.add_light("POINT", location=(1.5, -1.0, 4.0), energy=600.0)
+    sun = scenes.add_light("SUN", rotation=(0.5, -0.3, 0), energy=2.0, color=(0.7, 0.8, 1.0))
+    point.data.shadow_soft_size = 0.0
+    sun.data.angle = 0.0
+    empty_scene.world = None
+    s = empty_scene.shading_lab
+    s.units, s.ka, s.ks, s.kd, s.base_color = "PHYSICAL", 0.0, 0.0, 0.8, (0.9, 0.6, 0.4)
+    n = 128
+    s.target, s.mode, s.shadows, s.resolution, s.margin, s.overwrite = "TEXTURE", "PHONG", "RAY_TRACED", n, 0, True
+    bpy.context.view_layer.objects.active = plane
+    s.shadows = "OFF"
+    assert bpy.ops.shading_lab.shade() == {"FINISHED"}
+    unshadowed = image_pixels("ShadingLab Plane").copy()
+    s.shadows = "RAY_TRACED"
+    assert bpy.ops.shading_lab.shade() == {"FINISHED"}
+    ours = image_pixels("ShadingLab Plane").copy()
+
+    mat = bpy.data.materials.new("Diffuse")
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    nodes = mat.node_tree.nodes
+    nodes.clear()
+    bsdf = nodes.new("ShaderNodeBsdfDiffuse")
+    bsdf.inputs["Color"].default_value = (0.8 * 0.9, 0.8 * 0.6, 0.8 * 0.4, 1.0)
+    out = nodes.new("ShaderNodeOutputMaterial")
+    mat.node_tree.links.new(bsdf.outputs[0], out.inputs["Surface"])
+    for ob in (plane, bpy.data.objects["Sphere"]):
+        ob.data.materials.append(mat)
+    img = bpy.data.images.new("CyclesBake", n, n, alpha=True, float_buffer=True)
+    tex = nodes.new("ShaderNodeTexImage")
+    tex.image = img
+    nodes.active = tex
+    scene = empty_scene
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 1                        # delta lights: one sample at the texel is exact
+    scene.cycles.use_denoising = False
+    scene.cycles.max_bounces = 0
+    bpy.ops.object.select_all(action="DESELECT")
+    plane.select_set(True)
+    # One bake per light, summed (Cycles picks one light per sample).
+    ref = 0
+    for keep in (point, sun):
+        for light in (point, sun):
+            light.hide_render = light is not keep
+        assert bpy.ops.object.bake(type="DIFFUSE", pass_filter={"DIRECT", "COLOR"}, target="IMAGE_TEXTURES",
+                                   margin=0, use_clear=True) == {"FINISHED"}
+        ref = ref + image_pixels("CyclesBake")
+    interior = np.zeros((n, n), bool)
+    interior[1:-1, 1:-1] = True
+    err = np.abs(ours[..., :3] - ref[..., :3]).max(axis=2)[interior]
+    dark = (ref[..., :3].max(axis=2) < 0.5 * np.median(ref[..., :3].max(axis=2)))[interior]
+    print("shadowed texture vs cycles bake: fraction over", np.mean(err > 0.016), "max", err.max(),
+          "shadowed texels", dark.sum())
+    assert dark.sum() > 200                         # the shadow is there, in Cycles too
+    assert np.mean(err > 0.016) <= 0.01
+    err_off = np.abs(unshadowed[..., :3] - ref[..., :3]).max(axis=2)[interior]
+    assert np.mean(err_off > 0.016) > 0.05

@@ -278,10 +278,29 @@ def _display(rgba: np.ndarray, background=0.18) -> np.ndarray:
     return out[::-1]
 
 
+def reference_for(params, engine: str, lights) -> tuple[str, str]:
+    """The reference to compare with and what it lacks: ``(kind, lacks)``.
+
+    With ray-traced shadows Cycles' Diffuse BSDF (``PHYSICAL``: direct light,
+    radius 0, which traces shadows) is exact where the model is its diffuse
+    term alone: PHYSICAL units, Ka = Ks = 0, no area light. Elsewhere the
+    node-tree reference (``FORMULA``) is used; it casts no shadows, and
+    ``lacks`` says so ("" when nothing is missing)."""
+    if getattr(params, "shadows", "OFF") != "RAY_TRACED":
+        return "FORMULA", ""
+    exact = (engine_id(engine) == "CYCLES" and params.units == "PHYSICAL" and params.ka == 0 and params.ks == 0
+             and all(light.kind in ("POINT", "SUN", "SPOT") for light in lights))
+    if exact:
+        return "PHYSICAL", ""
+    return "FORMULA", ("shadows: the reference casts none (exact only in Cycles with Physical units, "
+                       "Ka = Ks = 0 and no area light)")
+
+
 def _figures(m: dict, engine_label: str) -> list:
     """The lines of figures under one difference tile."""
     a = m["all_pixels"]
-    return [
+    lacks = [f"reference lacks {m['reference_lacks']}"] if m.get("reference_lacks") else []
+    return lacks + [
         f"over {m['threshold']:g}: {100 * m['fraction_over']:.2f} % ({m['over']} of {m['pixels']} px)",
         f"RMSE {m['rmse']:.3g}   max {m['max_error']:.3g}",
         f"pixels compared: {m['pixels']} interior of {a['pixels']} all",
@@ -304,6 +323,7 @@ def _title(scene, params, objects, engines, samples, size, blend_path) -> list:
         f"{p.specular_model.title()} specular", f"{p.normals.lower()} normals",
         f"attenuation {p.attenuation.lower().replace('_', '-')}", f"{p.units.lower()} units",
         f"{p.interpolation.lower()} interpolation", f"ours {p.supersample}x{p.supersample} supersampled",
+        f"shadows {getattr(p, 'shadows', 'OFF').lower().replace('_', '-')}",
         f"{size[0]}x{size[1]} px", f"Blender {bpy.app.version_string}",
     ]
     return [
@@ -390,7 +410,8 @@ def _run_compare(context, params, engines, modes, out_dir, samples, supersample,
         entry = {}
         for engine in engines:
             n = samples[engine]
-            ref, secs = engine_render(context, p, engine, "FORMULA", n)
+            kind, lacks = reference_for(p, engine, lights)
+            ref, secs = engine_render(context, p, engine, kind, n)
             report["renders"].append({"what": f"{engine}_{mode.lower()}", "seconds": secs, "samples": n})
             write(os.path.join(out_dir, f"{engine}_{mode.lower()}.exr"), lambda tmp, a=ref: images.write_rgba(tmp, a))
             mask = compared_mask(ours, ref, p.mode, edges)
@@ -399,6 +420,8 @@ def _run_compare(context, params, engines, modes, out_dir, samples, supersample,
             metrics["all_pixels"] = compare_arrays(ours.rgba, ref, objects)
             metrics["seconds_ours"] = t_ours
             metrics["seconds_engine"] = secs
+            metrics["reference"] = "diffuse BSDF" if kind == "PHYSICAL" else "node tree"
+            metrics["reference_lacks"] = lacks
             entry[engine] = metrics
             heat = heat_map(ours.rgba, ref)
             write(os.path.join(out_dir, f"diff_{engine}_{mode.lower()}.png"),

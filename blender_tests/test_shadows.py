@@ -223,3 +223,26 @@ def test_physical_diffuse_shadowed_texture_matches_cycles_bake(empty_scene):
     assert np.mean(err > 0.016) <= 0.01
     err_off = np.abs(unshadowed[..., :3] - ref[..., :3]).max(axis=2)[interior]
     assert np.mean(err_off > 0.016) > 0.05
+
+
+def test_compare_uses_the_exact_reference_or_says_what_it_lacks(empty_scene, tmp_path):
+    cube_over_plane()
+    path = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    out = tmp_path / "lecture"
+    proc = run_blender("--command", "shading_lab", "compare", path, "--engines", "cycles", "--modes", "phong",
+                       "--size", "40x40", "--shadows", "ray-traced", "--output", out)
+    assert proc.returncode == 0, proc.stderr
+    data = read_json(out / "compare.json")
+    m = data["modes"]["PHONG"]["cycles"]
+    assert m["reference"] == "node tree" and m["reference_lacks"].startswith("shadows")
+    texts = [t["text"] for t in data["sheet_layout"]["texts"]]
+    assert f"reference lacks {m['reference_lacks']}" in texts and any("shadows ray-traced" in t for t in texts)
+    out = tmp_path / "physical"
+    proc = run_blender("--command", "shading_lab", "compare", path, "--engines", "cycles", "--modes", "phong",
+                       "--size", "40x40", "--shadows", "ray-traced", "--units", "physical", "--ka", "0",
+                       "--output", out)
+    assert proc.returncode == 0, proc.stderr
+    m = read_json(out / "compare.json")["modes"]["PHONG"]["cycles"]
+    assert m["reference"] == "diffuse BSDF" and m["reference_lacks"] == ""
+    assert m["fraction_over"] <= 0.01, m

@@ -190,6 +190,7 @@ class SHADINGLAB_PG_settings(PropertyGroup):
     last_warnings: StringProperty(name="Warnings")
     last_error: StringProperty(name="Error")
     last_auto: StringProperty(name="Auto", description="What Auto chose in the last run, and why")
+    last_rays: StringProperty(name="Shadow Rays", description="Shadow rays of the last run: traced and skipped")
 
     def to_params(self) -> ShadeParams:
         values = {}

@@ -266,4 +266,6 @@ def record_last_run(scene, result: ShadeResult) -> None:
     s.last_pixels = result.pixels
     s.last_warnings = "; ".join(result.warnings)
     s.last_auto = result.auto["summary"] if result.auto else ""
+    rays = result.rays
+    s.last_rays = f"Shadow rays: {rays['traced']:,} traced, {rays['skipped']:,} skipped" if rays else ""
     s.last_error = ""

@@ -266,6 +266,8 @@ class SHADINGLAB_PT_last_run(_SidebarPanel, bpy.types.Panel):
         col.label(text=f"Time: {s.last_seconds:.3f} s", icon="TIME")
         col.label(text=f"Triangles: {s.last_triangles:,}", icon="MESH_DATA")
         col.label(text=f"Pixels: {s.last_pixels:,}", icon="IMAGE_DATA")
+        if s.last_rays:
+            col.label(text=s.last_rays, icon="LIGHT")
         kept = relight.kept_bytes()
         if kept:
             col.label(text=f"Kept for relighting: {kept / 2**20:.1f} MB", icon="MEMORY")

@@ -72,6 +72,7 @@ def test_vertex_colours_shadowed_inside_lit_outside(empty_scene, mode):
     np.testing.assert_allclose(on[inside, :3], np.broadcast_to(AMBIENT, (inside.sum(), 3)), rtol=1e-5)
     np.testing.assert_allclose(on[outside], off[outside], rtol=1e-6)
     assert (off[inside, :3] > AMBIENT + 0.1).all()
+    assert empty_scene.shading_lab.last_rays.startswith("Shadow rays: ")
 
 
 def test_texture_phong_shadow_is_the_cube_projection(empty_scene):

@@ -20,8 +20,9 @@ The build (:func:`build`) is top-down and vectorised per level:
    (``area(left) * n_left + area(right) * n_right``); the boxes of the
    candidate pieces come from one ``np.minimum.reduceat`` /
    ``np.maximum.reduceat`` over all nodes of the level, then a prefix and
-   suffix accumulation. A smaller node is cut at its median. A node of at
-   most ``LEAF_SIZE`` references is a leaf.
+   suffix accumulation. A smaller node is cut the same way over
+   ``LEAF_SIZE + 1`` pieces. A node of at most ``LEAF_SIZE`` references is a
+   leaf.
 
 Layout (all C-contiguous; ``m`` internal nodes, ``l`` leaves, ``r``
 references, ``t`` triangles):
@@ -55,8 +56,8 @@ LEAF_SIZE = 4
 #: Candidate cuts per node: the node's range is split into this many pieces.
 SAH_CUTS = 12
 
-#: A node of more references than this is cut by the SAH; a smaller one at
-#: the median of its range.
+#: A node of more references than this is cut by the SAH over SAH_CUTS
+#: pieces of its range; a smaller one over LEAF_SIZE + 1 pieces.
 SAH_MIN = 24
 
 #: A triangle's references have an extent of at most the scene's largest
@@ -246,10 +247,15 @@ def build(triangles, origin=None) -> BVH:
         mid = (fs + fe) // 2
         lbox = np.empty((fs.size, 6), dtype=np.float32)
         rbox = np.empty((fs.size, 6), dtype=np.float32)
-        sah = n > SAH_MIN
-        if sah.any():
+        # SAH over SAH_CUTS pieces on large nodes, over LEAF_SIZE + 1 pieces
+        # on small ones (every internal node has more than LEAF_SIZE
+        # references, so the pieces are never empty).
+        big = n > SAH_MIN
+        for sel, K in ((big, SAH_CUTS), (~big, LEAF_SIZE + 1)):
+            if not sel.any():
+                continue
             # Pieces s + floor(j n / K), j = 0..K-1, then the end: one reduceat.
-            ss, nn = fs[sah], n[sah]
+            ss, nn = fs[sel], n[sel]
             bnd = (ss[:, None] + (np.arange(K + 1)[None, :] * nn[:, None]) // K).ravel()
             seg_lo = seg_min(bnd).reshape(-1, K + 1, 3)[:, :K]
             seg_hi = seg_max(bnd).reshape(-1, K + 1, 3)[:, :K]
@@ -264,17 +270,9 @@ def build(triangles, origin=None) -> BVH:
                     + _half_area(suf_lo[:, 1:], suf_hi[:, 1:]) * (nn[:, None] - nl))
             bst = np.argmin(cost, axis=1)
             rows = np.arange(ss.size)
-            mid[sah] = ss + nl[rows, bst]
-            lbox[sah] = np.concatenate([pre_lo[rows, bst], pre_hi[rows, bst]], axis=1)
-            rbox[sah] = np.concatenate([suf_lo[rows, bst + 1], suf_hi[rows, bst + 1]], axis=1)
-        small = ~sah
-        if small.any():
-            # Few references: the median in Morton order; boxes by one reduceat.
-            bnd = np.stack([fs[small], mid[small], fe[small]], axis=1).ravel()
-            seg_lo = seg_min(bnd).reshape(-1, 3, 3)
-            seg_hi = seg_max(bnd).reshape(-1, 3, 3)
-            lbox[small] = np.concatenate([seg_lo[:, 0], seg_hi[:, 0]], axis=1)
-            rbox[small] = np.concatenate([seg_lo[:, 1], seg_hi[:, 1]], axis=1)
+            mid[sel] = ss + nl[rows, bst]
+            lbox[sel] = np.concatenate([pre_lo[rows, bst], pre_hi[rows, bst]], axis=1)
+            rbox[sel] = np.concatenate([suf_lo[rows, bst + 1], suf_hi[rows, bst + 1]], axis=1)
         # Children: leaves or new internal nodes.
         cs = np.stack([fs, mid], axis=1)
         ce = np.stack([mid, fe], axis=1)

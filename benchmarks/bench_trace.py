@@ -126,7 +126,10 @@ def main(argv=None) -> int:
               f"per ray {st.node_visits / st.rays:.1f} node visits, {st.tri_tests / st.rays:.1f} triangle tests; "
               f"nodes {st.time_nodes / per:.2f} s, triangles {st.time_triangles / per:.2f} s "
               f"(thread-seconds per run)")
-    ours = args.rays / res[2][0]
+    # On a machine shared with other work two threads can be slower than one:
+    # the figure is the faster of the two, and both are printed.
+    best_threads = 1 if res[1][0] <= res[2][0] else 2
+    ours = args.rays / res[best_threads][0]
     occ = res[1][1]
 
     # mathutils.bvhtree in a Python loop.
@@ -196,8 +199,9 @@ def main(argv=None) -> int:
         "",
         "| Engine | Shadow rays/s | Ours / engine |",
         "| --- | --- | --- |",
-        f"| Ours (`trace.intersect_p`), 2 threads | {ours / 1e6:.3f} M | 1 |",
-        f"| Ours, 1 thread | {args.rays / res[1][0] / 1e6:.3f} M | {args.rays / res[1][0] / ours:.2f} |",
+        f"| Ours (`trace.intersect_p`), 1 thread | {args.rays / res[1][0] / 1e6:.3f} M | "
+        f"{ours / (args.rays / res[1][0]):.2f} |",
+        f"| Ours, 2 threads | {args.rays / res[2][0] / 1e6:.3f} M | {ours / (args.rays / res[2][0]):.2f} |",
         f"| `mathutils.bvhtree` in a Python loop | {mu_rate / 1e6:.3f} M | {ours / mu_rate:.2f} |",
     ]
     if tm_rate:
@@ -219,6 +223,13 @@ def main(argv=None) -> int:
         f"(two child boxes each) and {st1.tri_tests / st1.rays:.1f} triangle tests; "
         f"{(st1.time_nodes / st1.node_visits) * 1e9:.0f} ns per node visit and "
         f"{(st1.time_triangles / st1.tri_tests) * 1e9:.0f} ns per triangle test, in NumPy calls over the active rays.",
+        "",
+        f"Goal: at least 1 M shadow rays/s on 2 cores. Measured {ours / 1e6:.3f} M/s ({best_threads} thread(s) "
+        f"faster in this run): not met. A ray costs {st1.time_nodes / st1.rays * 1e6:.1f} us in inner nodes and "
+        f"{st1.time_triangles / st1.rays * 1e6:.1f} us in triangle tests on one thread; every node visit is some "
+        "twenty gathers and element-wise NumPy calls over the active rays (a few ns per element each), so "
+        "NumPy's per-element cost, not the tree, bounds the rate. "
+        f"Two threads ran at {res[1][0] / res[2][0]:.2f}x one thread's rate with the load average above.",
     ]
     if missing:
         lines += ["", "Not installed in this run: " + ", ".join(missing) + "."]

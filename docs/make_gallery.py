@@ -467,6 +467,162 @@ def _rot(axis, angle):
     return rotation(axis, angle)
 
 
+# --------------------------------------------------------------------------- shadows
+
+def _lit_map(mask_lit, cov):
+    """Lit (white) / shadowed (dark grey) picture of a boolean map."""
+    img = np.zeros(cov.shape + (3,))
+    img[cov] = 0.12
+    img[cov & mask_lit] = 1.0
+    return img
+
+
+@entry
+def shadow_acne():
+    """A plane far from the world origin under a low sun: fixed epsilon against the robust offset."""
+    from lib_shading import bvh, trace
+
+    c = np.array([3000.0, -2000.0, 1000.0])
+    e1 = np.array([math.cos(0.4), math.sin(0.4), 0.3])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross([0.2, -0.3, 1.0], e1)
+    e2 /= np.linalg.norm(e2)
+    n = np.cross(e1, e2)
+    quad = [c + 2 * (a * e1 + b * e2) for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    tri = np.array([[quad[0], quad[1], quad[2]], [quad[0], quad[2], quad[3]]])
+    b = bvh.build(tri, origin=np.zeros(3))          # world coordinates, as a renderer without an origin has them
+    xy = pixel_points(1.9)
+    p = (c + xy[..., :1] * e1 + xy[..., 1:] * e2).reshape(-1, 3).astype(np.float32)
+    L = np.cos(np.radians(10)) * e1 + np.sin(np.radians(10)) * n      # the sun 10 degrees over the plane
+    d = np.broadcast_to(L.astype(np.float32), p.shape)
+    nf = np.broadcast_to(n.astype(np.float32), p.shape)
+    cov = np.ones((SIZE, SIZE), bool)
+    maps, rates = [], []
+    for origin in (p, (p + np.float32(1e-4) * nf).astype(np.float32), trace.offset_ray_origin(p, nf)):
+        occ = trace.intersect_p(b, origin, d, np.inf).reshape(SIZE, SIZE)
+        maps.append(_lit_map(~occ, cov))
+        rates.append(occ.mean())
+    img = save("shadow_acne.png", maps, ["no offset", "fixed epsilon 1e-4", "robust offset"])
+    return dict(
+        title="Shadow acne", image=img,
+        text=("A flat square around (3000, -2000, 1000) in world coordinates (float32, as a renderer "
+              "without a local origin holds them), a sun 10 degrees above it. Nothing can shadow the "
+              "square, yet a shadow ray that starts on it can hit it again: a float32 point lies up to half "
+              "a step (1.2e-4 here) off its plane, on either side. A fixed epsilon smaller than that step "
+              "leaves the speckles (acne); one large enough for these coordinates is far too large near 0. "
+              "The robust offset (Wachter and Binder; `trace.offset_ray_origin`) moves the origin by 256 "
+              "float32 steps of its own coordinates along the normal, so it scales with them."),
+        errors=[("points wrongly in shadow, no offset", rates[0]),
+                ("points wrongly in shadow, fixed epsilon 1e-4", rates[1]),
+                ("points wrongly in shadow, robust offset", rates[2])])
+
+
+@entry
+def shadow_terminator():
+    """A coarse smooth sphere under a side sun, PHONG with ray-traced shadows."""
+    from lib_shading import shadows
+
+    mesh = uv_sphere(12, 6)
+    material = Material(ka=0.1, kd=0.8, ks=0.0)
+    lights = [Light("SUN", axis=(-0.9, -0.1, -0.4))]
+    viewer = Viewer("ORTHOGRAPHIC", direction=(0, 0, 1))
+    wp = mesh.world_positions()
+    tc = mesh.tri_corners
+    pos = wp[mesh.corner_verts[tc]]
+    normals = _world_vertex_normals(mesh)
+    (p, nn), cov, _ = rasterize(ortho_xy(pos, 1.1), -pos[..., 2], [pos, normals[tc]], SIZE, SIZE)
+    nn = nn / np.maximum(np.linalg.norm(nn, axis=-1, keepdims=True), 1e-300)
+    sh = shadows.Shadows(pos)
+    opts = ShadeOptions(dtype=np.float64, shadows=sh)
+    off = np.zeros(cov.shape + (3,))
+    on = np.zeros(cov.shape + (3,))
+    off[cov] = shade_points(p[cov], nn[cov], None, material, lights, viewer, F64)
+    on[cov] = shade_points(p[cov], nn[cov], None, material, lights, viewer, opts)
+    truth, tmask = sphere_truth(1.1, material, lights, viewer)
+    both = cov & tmask
+    facing = (nn @ -np.asarray(lights[0].axis)) > 0
+    self_shadowed = both & facing & (np.abs(on - off).max(-1) > 1e-9)
+    img = save("shadow_terminator.png", [off, on, err_map(on, truth, both)],
+               ["Phong, shadows off", "Phong, ray traced", "|ray traced - truth|"])
+    return dict(
+        title="The shadow terminator", image=img,
+        text=("A 12 x 6 UV sphere with smooth (MEAN) normals, PHONG, a sun from the side. The smooth normal "
+              "faces the light a little past the edge where the flat triangles turn away from it, so there "
+              "the shadow ray meets the sphere's own next triangle: the light is cut off in the triangles' "
+              "jagged outline instead of the smooth terminator. Cycles offers *Shadow Terminator* settings "
+              "(a geometry offset) for this; Shading Lab traces the mesh as it is."),
+        errors=[("pixels facing the light by their normal but self-shadowed", float(self_shadowed.mean())),
+                ("largest error against the exact sphere, shadows off", np.abs(off - truth)[both].max()),
+                ("largest error against the exact sphere, ray traced", np.abs(on - truth)[both].max())])
+
+
+def _loose_any_hit(tri, o, d):
+    """Any hit in (0, 1) by Moller-Trumbore in float32 with the edges left out (u > 0, v > 0, u + v < 1)."""
+    f = np.float32
+    v0, v1, v2 = tri[:, 0].astype(f), tri[:, 1].astype(f), tri[:, 2].astype(f)
+    e1, e2 = v1 - v0, v2 - v0
+    pv = np.cross(d[:, None], e2[None])
+    det = (e1[None] * pv).sum(-1)
+    with np.errstate(all="ignore"):
+        tv = o[:, None] - v0[None]
+        u = (tv * pv).sum(-1) / det
+        qv = np.cross(tv, e1[None])
+        v = (d[:, None] * qv).sum(-1) / det
+        t = (e2[None] * qv).sum(-1) / det
+    return ((u > 0) & (v > 0) & (u + v < 1) & (t > 0) & (t < 1)).any(axis=1)
+
+
+@entry
+def light_leak():
+    """A light inside a closed box; a plane outside: no light may reach it."""
+    from lib_shading import bvh, trace
+
+    x = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1], [-1, -1, 1], [1, -1, 1], [1, 1, 1],
+                  [-1, 1, 1]], float)
+    f = [[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4], [1, 2, 6], [1, 6, 5], [2, 3, 7],
+         [2, 7, 6], [3, 0, 4], [3, 4, 7]]
+    tri = x[f] * [1.0, 1.0, 1.0]
+    light = np.array([0.0, 0.0, 0.0])
+    xy = pixel_points(3.0)
+    p = np.concatenate([xy, np.full(xy.shape[:2] + (1,), -2.5)], -1).reshape(-1, 3).astype(np.float32)
+    d = (light - p).astype(np.float32)
+    cov = np.ones((SIZE, SIZE), bool)
+    loose = ~_loose_any_hit(tri, p, d).reshape(SIZE, SIZE)
+    b = bvh.build(tri)
+    o = trace.to_local(b, p)
+    tight = ~trace.intersect_p(b, o, (trace.to_local(b, light[None])[0] - o).astype(np.float32),
+                               np.float32(1.0)).reshape(SIZE, SIZE)
+    # Rays aimed at the box's edges and corners from outside.
+    rng = np.random.default_rng(0)
+    edges = [(0, 1), (1, 2), (2, 3), (3, 0), (4, 5), (5, 6), (6, 7), (7, 4), (0, 4), (1, 5), (2, 6), (3, 7),
+             (0, 2), (4, 6), (0, 5), (1, 6), (2, 7), (3, 4)]
+    s = rng.random((4000, 1))
+    k = rng.integers(0, len(edges), 4000)
+    a, bb = x[[edges[i][0] for i in k]], x[[edges[i][1] for i in k]]
+    targets = np.concatenate([a + s * (bb - a), x])
+    outside = (light + rng.uniform(1.5, 3.0, (len(targets), 1)) * (targets - light)).astype(np.float32)
+    dd = (light - outside).astype(np.float32)
+    leak_loose = (~_loose_any_hit(tri, outside, dd)).mean()
+    oo = trace.to_local(b, outside)
+    leak_tight = (~trace.intersect_p(b, oo, (trace.to_local(b, light[None])[0] - oo).astype(np.float32),
+                                     np.float32(1.0))).mean()
+    img = save("light_leak.png", [_lit_map(loose, cov), _lit_map(tight, cov)],
+               ["edges left out", "watertight"])
+    return dict(
+        title="Light leaking through a closed box", image=img,
+        text=("A point light at the centre of a closed cube (12 triangles), and a plane below it: every "
+              "point of the plane is in the dark. The view from above shows which plane points a shadow ray "
+              "reaches the light from. A ray/triangle test that leaves out the triangle's edges (a common "
+              "strict u > 0, v > 0, u + v < 1) lets rays slip between two triangles that share an edge: "
+              "the face diagonals and the cube's edges show as lines of light. The watertight test (Woop, "
+              "Benthin and Wald; `lib_shading/trace.py`) gives every ray through a shared edge to at least "
+              "one of its triangles."),
+        errors=[("plane points lit, edges left out", float(loose.mean())),
+                ("plane points lit, watertight", float(tight.mean())),
+                ("rays aimed at edges and corners that leak, edges left out", float(leak_loose)),
+                ("rays aimed at edges and corners that leak, watertight", float(leak_tight))])
+
+
 # --------------------------------------------------------------------------- precision and document
 
 def precision_section():

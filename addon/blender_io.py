@@ -225,6 +225,9 @@ def scene_shadows(scene, depsgraph, params):
     ray-traces shadows, else None."""
     if getattr(params, "shadows", "OFF") != "RAY_TRACED":
         return None
+    given = getattr(params, "extra", {}).get("shadows")
+    if given is not None:
+        return given                     # live relighting's kept occluders
     return Shadows(scene_occluders(scene, depsgraph), params.area_samples)
 
 

@@ -54,6 +54,7 @@ import bpy
 
 from ..lib_shading import pipelines
 from ..lib_shading import relight as lib_relight
+from ..lib_shading.shadows import Shadows
 from . import blender_io, materials, shade
 from .image_store import show_in_image_editor, store_image
 from .render import _cull, camera_from_scene, visible_meshes
@@ -94,19 +95,29 @@ class Kept:
 
 class _State:
     kept: Kept | None = None
+    #: With ray-traced shadows: (area samples, occluder triangles, Shadows).
+    shadows: tuple | None = None
 
 
 state = _State()
 
 
-def free() -> None:
-    """Drop the kept record (its memory goes with it)."""
+def free(keep_shadows: bool = False) -> None:
+    """Drop the kept record (its memory goes with it), and the kept shadows
+    unless ``keep_shadows``."""
     state.kept = None
+    if not keep_shadows:
+        state.shadows = None
 
 
 def kept_bytes() -> int:
-    """Bytes held for relighting (0 when nothing is kept)."""
-    return state.kept.nbytes if state.kept is not None else 0
+    """Bytes held for relighting (0 when nothing is kept): the kept record,
+    and with shadows the occluders, their BVH and the kept visibility."""
+    total = state.kept.nbytes if state.kept is not None else 0
+    if state.shadows is not None:
+        _, tri, sh = state.shadows
+        total += tri.nbytes + sh.bvh.nbytes + sh.kept_bytes
+    return total
 
 
 def kept_object() -> str | None:
@@ -114,10 +125,25 @@ def kept_object() -> str | None:
 
 
 def relightable(params) -> bool:
-    # With ray-traced shadows a live shade is a full shade (the kept samples
-    # do not hold the lights' visibility yet).
-    return params.target in RELIT_TARGETS and params.mode in RELIT_MODES and \
-        getattr(params, "shadows", "OFF") == "OFF"
+    return params.target in RELIT_TARGETS and params.mode in RELIT_MODES
+
+
+def live_shadows(context, params):
+    """The occluders for a live shade with ray-traced shadows (else None): the
+    kept :class:`Shadows` (its BVH and the lights' visibility per sample) while
+    the occluding meshes, read again in bulk, are the same and the area
+    samples too; else a new one (the BVH rebuilt), kept in turn. Its counts
+    start from 0."""
+    if getattr(params, "shadows", "OFF") != "RAY_TRACED":
+        state.shadows = None
+        return None
+    tri = blender_io.scene_occluders(context.scene, context.evaluated_depsgraph_get())
+    old = state.shadows
+    if old is None or old[0] != params.area_samples or old[1].shape != tri.shape or not np.array_equal(old[1], tri):
+        state.shadows = (params.area_samples, tri, Shadows(tri, params.area_samples, keep=True))
+    sh = state.shadows[2]
+    sh.reset_counts()
+    return sh
 
 
 def read_mesh(obj, depsgraph, params):
@@ -170,18 +196,21 @@ def live_shade(context, obj, params):
     shade.check_can_shade(obj, context.scene, params)
     t0 = time.perf_counter()
     key, mesh = rebuild_key(context, obj, params)
+    shadows = live_shadows(context, params)
     kept = state.kept
     if kept is not None and kept.matches(key) and _output_intact(kept, params):
         table = _material_table(context, kept, params)
         if table is None or _buffer(kept).accepts(table[0]):
-            return _relight(context, obj, params, kept, t0, table), "relight"
-    free()  # before the rebuild, so that the old buffers are gone while the new ones are made
+            return _relight(context, obj, params, kept, t0, table, shadows), "relight"
+    free(keep_shadows=True)  # before the rebuild, so that the old buffers are gone while the new ones are made
     sink = []
     params.extra["keep"] = sink.append
+    params.extra["shadows"] = shadows
     try:
         result = shade.shade_object(context, obj, params)
     finally:
         params.extra.pop("keep", None)
+        params.extra.pop("shadows", None)
     own = {k: v for k, v in result.settings.items() if k in ("objects", "size")}
     if params.target == "VERTEX_COLORS":
         points = pipelines.corner_points(mesh, params.mode, params.normals, params.options())
@@ -230,9 +259,10 @@ def _material_table(context, kept: Kept, params):
     return reader.table(), warnings
 
 
-def _relight(context, obj, params, kept: Kept, t0: float, table=None):
+def _relight(context, obj, params, kept: Kept, t0: float, table=None, shadows=None):
     """Shade the kept data with the scene's lights and viewer now, and write it
-    (``table``: :func:`_material_table`'s, or None)."""
+    (``table``: :func:`_material_table`'s, or None; with ``shadows``, the kept
+    :class:`Shadows`, when they are ray traced)."""
     scene = context.scene
     depsgraph = context.evaluated_depsgraph_get()
     result = shade.ShadeResult(object=obj.name, mode=params.mode, target=params.target,
@@ -241,15 +271,17 @@ def _relight(context, obj, params, kept: Kept, t0: float, table=None):
     lights, viewer = blender_io.scene_inputs(scene, depsgraph, params, counts, result)
     table, table_warnings = table if table is not None else (None, [])
     result.warnings.extend(table_warnings)
+    options = params.options()
+    options.shadows = shadows
     t1 = time.perf_counter()
     if kept.target != "VERTEX_COLORS":
         if kept.target == "TEXTURE":
-            image = lib_relight.relight_texture(kept.data, params.material(), lights, viewer, params.options(),
+            image = lib_relight.relight_texture(kept.data, params.material(), lights, viewer, options,
                                                 materials=table)
             result.pixels = kept.data.n_samples
         else:
             # The viewer is the scene camera's, the one the buffer was rendered with (it is in the key).
-            image = lib_relight.relight_render(kept.data, params.material(), lights, params.options(), viewer,
+            image = lib_relight.relight_render(kept.data, params.material(), lights, options, viewer,
                                                materials=table)
             width, height = kept.data.extra["size"]
             result.pixels = int(width * height)
@@ -257,7 +289,7 @@ def _relight(context, obj, params, kept: Kept, t0: float, table=None):
         img = store_image(kept.output, image, params.overwrite)
         show_in_image_editor(bpy.context, img)
     else:
-        points = kept.data.with_options(params.options())
+        points = kept.data.with_options(options)
         rgb = pipelines.shade_at(points, params.material(), lights, viewer)
         t2 = time.perf_counter()
         blender_io.write_corner_colors(bpy.data.meshes[kept.output], params.attribute_name, rgb, params.overwrite,
@@ -266,5 +298,6 @@ def _relight(context, obj, params, kept: Kept, t0: float, table=None):
     result.output = kept.output if kept.target != "VERTEX_COLORS" else f"{kept.output}:{params.attribute_name}"
     result.seconds = {"read": t1 - t0, "shade": t2 - t1, "write": t3 - t2, "total": t3 - t0}
     result.settings = {**shade._settings_dict(params), **(kept.settings or {})}
+    result.rays = shadows.counts() if shadows is not None else None
     shade.record_last_run(scene, result)
     return result

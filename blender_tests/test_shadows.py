@@ -247,3 +247,73 @@ def test_compare_uses_the_exact_reference_or_says_what_it_lacks(empty_scene, tmp
     m = read_json(out / "compare.json")["modes"]["PHONG"]["cycles"]
     assert m["reference"] == "diffuse BSDF" and m["reference_lacks"] == ""
     assert m["fraction_over"] <= 0.01, m
+
+
+@pytest.mark.parametrize("target,mode", [("VERTEX_COLORS", "GOURAUD"), ("TEXTURE", "PHONG"), ("RENDER", "PHONG")])
+def test_live_relight_with_shadows_equals_a_shade_from_scratch(empty_scene, extension, target, mode):
+    """Live update with ray-traced shadows: a coefficient change relights with
+    no ray, a moved light re-traces that light only, a moved occluder
+    rebuilds the BVH; each result equals a shade from scratch."""
+    import importlib
+
+    live = importlib.import_module(f"{extension.__name__}.addon.live")
+    relight = importlib.import_module(f"{extension.__name__}.addon.relight")
+    live.cancel()
+    live.free()
+    cube_over_plane()
+    scenes.add_light("POINT", name="Second", location=(1.0, 0.5, 2.5), intensity=0.5)
+    s = empty_scene.shading_lab
+    s.target, s.mode, s.shadows, s.overwrite, s.resolution, s.margin = target, mode, "RAY_TRACED", True, 64, 2
+    empty_scene.render.resolution_x = empty_scene.render.resolution_y = 48
+    empty_scene.render.resolution_percentage = 100
+    s.live_update = True
+
+    def live_shade():
+        live.cancel()
+        assert live.reshade_now(empty_scene) is not None, s.last_error
+        return live.state.last_kind
+
+    def now():
+        if target == "VERTEX_COLORS":
+            return read_attribute(bpy.data.objects["Plane"].data).copy()
+        return image_pixels("ShadingLab Plane" if target == "TEXTURE" else "ShadingLab Render").copy()
+
+    def fresh():
+        """The same settings shaded by the Shade operator with nothing kept."""
+        s.live_update = False
+        live.cancel()
+        assert bpy.ops.shading_lab.shade() == {"FINISHED"}
+        live.cancel()
+        return now()
+
+    try:
+        assert live_shade() == "rebuild"
+        assert live_shade() == "relight"               # the kept samples in their own order: traced once more
+        s.kd = 0.4
+        bpy.context.view_layer.update()
+        assert live_shade() == "relight"
+        counts = relight.state.shadows[2].counts()
+        assert counts["traced"] == 0 and counts["reused"] > 0, counts
+        relit = now()
+        np.testing.assert_allclose(relit, fresh(), rtol=2e-6, atol=2e-6)
+        s.live_update = True
+        assert live_shade() == "rebuild"
+        assert live_shade() == "relight"
+        bpy.data.objects["Second"].location = (-1.0, 0.5, 2.5)
+        bpy.context.view_layer.update()
+        kind = live_shade()
+        assert kind == "relight"
+        counts = relight.state.shadows[2].counts()
+        assert counts["traced"] > 0 and counts["reused"] > 0, counts     # one light again, the other kept
+        np.testing.assert_allclose(now(), fresh(), rtol=2e-6, atol=2e-6)
+        s.live_update = True
+        assert live_shade() in ("rebuild", "relight")
+        bpy.data.objects["Cube"].location = (0.3, 0.2, 1.0)
+        bpy.context.view_layer.update()
+        live_shade()
+        moved = now()
+        np.testing.assert_allclose(moved, fresh(), rtol=2e-6, atol=2e-6)
+    finally:
+        live.cancel()
+        live.free()
+        s.live_update = False

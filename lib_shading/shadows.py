@@ -21,6 +21,17 @@ factor is 1 (the term is 0 anyway). The rays traced and skipped are counted
 (:attr:`Shadows.rays_traced`, :attr:`Shadows.rays_skipped`; per ray, an area
 light's samples count one each).
 
+With ``keep=True`` a :class:`Shadows` remembers each light's visibility per
+chunk of points (keyed by the points, normals and origin themselves, and the
+light's geometry: kind, position, direction, cone, shape and size, not its
+colour or intensity), up to ``KEEP_BYTES``. Live relighting keeps one: a
+change of the coefficients or of a light's colour, or a camera move (the
+viewer only), traces no ray; a moved or added light traces that light only.
+The points are recognised by their values chunk by chunk, so the first
+relight of a texture, which takes the bake's samples in another order of
+chunks, traces once more.
+:attr:`Shadows.rays_reused` counts the factors taken from what was kept.
+
 A ray starts at the point moved off its surface by ``trace.offset_ray_origin``
 along the shading normal ``N`` (which faces the light wherever a ray is
 traced: ``N.L > 0``). Points are float32 relative to the kernel's origin and
@@ -41,6 +52,9 @@ SHADOW_MODES = ("OFF", "RAY_TRACED")
 AREA_SHAPES = ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE")
 DEFAULT_AREA_SAMPLES = 16
 MAX_AREA_SAMPLES = 1024
+
+#: At most this many bytes of kept visibility factors (4 per point and light).
+KEEP_BYTES = 256 << 20
 
 
 def area_points(shape: str, n: int) -> np.ndarray:
@@ -70,7 +84,8 @@ class Shadows:
     ``bvh`` with :meth:`from_bvh`. Thread-safe (the bands of a bake or render
     share it)."""
 
-    def __init__(self, triangles=None, area_samples: int = DEFAULT_AREA_SAMPLES, *, built=None, threads: int = 1):
+    def __init__(self, triangles=None, area_samples: int = DEFAULT_AREA_SAMPLES, *, built=None, threads: int = 1,
+                 keep: bool = False):
         n = int(area_samples)
         if not 1 <= n <= MAX_AREA_SAMPLES:
             raise ValueError(f"area shadow samples must be from 1 to {MAX_AREA_SAMPLES}, got {area_samples!r}")
@@ -80,15 +95,43 @@ class Shadows:
         self.threads = threads
         self.rays_traced = 0
         self.rays_skipped = 0
+        self.rays_reused = 0
+        self.keep = keep
+        self._kept = {}
+        self._kept_bytes = 0
         self._lock = threading.Lock()
+
+    def __deepcopy__(self, memo):
+        # Shared, not copied (settings records that hold one are deep-copied).
+        return self
 
     @classmethod
     def from_bvh(cls, built: bvh_mod.BVH, area_samples: int = DEFAULT_AREA_SAMPLES) -> "Shadows":
         return cls(area_samples=area_samples, built=built)
 
     def counts(self) -> dict:
-        """``{"traced": int, "skipped": int}`` so far."""
-        return {"traced": int(self.rays_traced), "skipped": int(self.rays_skipped)}
+        """``{"traced": int, "skipped": int}`` so far (and ``"reused"``, the
+        rays whose answer was kept, when there were any)."""
+        out = {"traced": int(self.rays_traced), "skipped": int(self.rays_skipped)}
+        if self.rays_reused:
+            out["reused"] = int(self.rays_reused)
+        return out
+
+    def reset_counts(self) -> None:
+        with self._lock:
+            self.rays_traced = self.rays_skipped = self.rays_reused = 0
+
+    @property
+    def kept_bytes(self) -> int:
+        return int(self._kept_bytes)
+
+    def _key(self, light, P, N, origin, att):
+        sig = (light.kind, tuple(np.round(np.asarray(light.position, np.float64), 12)),
+               tuple(np.asarray(light.axis, np.float64)), float(light.spot_size), float(light.spot_blend),
+               getattr(light, "shape", ""), tuple(np.asarray(getattr(light, "half_u", np.zeros(3)), np.float64)),
+               tuple(np.asarray(getattr(light, "half_v", np.zeros(3)), np.float64)), att is None)
+        return (sig, P.shape, str(P.dtype), hash(np.ascontiguousarray(P).tobytes()),
+                hash(np.ascontiguousarray(N).tobytes()), tuple(np.asarray(origin, np.float64)))
 
     def light_points(self, light) -> np.ndarray:
         """The world points ``(m, 3) float64`` rays go to for a POINT, SPOT or
@@ -105,6 +148,25 @@ class Shadows:
         n)`` (relative to ``origin (3,)`` float64) with unit normals ``N (3,
         n)``; ``ndl (n,)`` N.L and ``att (n,)`` or None as the kernel has them.
         Returns None when no ray is traced (every factor 1)."""
+        key = None
+        if self.keep:
+            key = self._key(light, P, N, origin, att)
+            kept = self._kept.get(key)
+            if kept is not None:
+                with self._lock:
+                    self.rays_reused += kept[1]
+                return None if kept[0] is None else kept[0].astype(dt, copy=False)
+        vis, traced = self._visibility(light, P, N, ndl, att, origin, dt)
+        if key is not None:
+            size = 0 if vis is None else vis.nbytes
+            with self._lock:
+                if self._kept_bytes + size <= KEEP_BYTES:
+                    self._kept[key] = (vis, traced)
+                    self._kept_bytes += size
+        return vis
+
+    def _visibility(self, light, P, N, ndl, att, origin, dt):
+        """:meth:`visibility` without what is kept: ``(vis or None, rays traced)``."""
         n = P.shape[1]
         need = ndl > 0
         if att is not None:
@@ -114,7 +176,7 @@ class Shadows:
         if m == 0 or self.bvh.ref_tri.size == 0:
             with self._lock:
                 self.rays_skipped += n * self._rays_per_point(light)
-            return None
+            return None, 0
         shift = (np.asarray(origin, np.float64) - self.bvh.origin)
         p = (P[:, idx].T.astype(np.float64) + shift).astype(np.float32)
         nrm = np.ascontiguousarray(N[:, idx].T, dtype=np.float32)
@@ -136,7 +198,7 @@ class Shadows:
         with self._lock:
             self.rays_traced += m * k
             self.rays_skipped += (n - m) * k
-        return vis
+        return vis, m * k
 
     def _rays_per_point(self, light) -> int:
         return self.area_samples if light.kind == "AREA" else 1

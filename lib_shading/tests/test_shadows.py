@@ -143,3 +143,35 @@ def test_sun_traces_to_infinity_and_point_lights_to_the_light():
     assert roof_far.visibility(sun, Pf, N, one, None, far, np.float32).tolist() == [0, 0, 0, 0]
     with pytest.raises(ValueError):
         shadows.Shadows(roof, area_samples=0)
+
+
+def test_kept_visibility_traces_only_what_changed():
+    """With keep=True: the same points and light trace nothing the second
+    time (a colour or intensity change included); a moved light traces
+    again, and the result equals a shade from scratch."""
+    c, r = np.array([0.2, -0.1, 0.9]), 0.45
+    occluders = np.concatenate([uv_sphere(c, r, 48, 24), plane_mesh(3.0).positions[[[0, 1, 2], [0, 2, 3]]]])
+    light = Light("POINT", position=(0.6, 0.3, 2.8))
+    kept = shadows.Shadows(occluders, keep=True)
+    buf = bake.bake_texture(plane_mesh(), "PHONG", MAT, [light], None, options=ShadeOptions(shadows=kept),
+                            resolution=64, margin=0, keep=True)
+    first = kept.counts()["traced"]
+    assert first == 64 * 64 and kept.kept_bytes > 0
+    # The first relight shades the kept samples in texel order (other chunks
+    # than the bake's): it traces once more; from then on they are kept.
+    buf.surface.relight(MAT, [light], None, ShadeOptions(shadows=kept))
+    kept.reset_counts()
+    brighter = Light("POINT", position=(0.6, 0.3, 2.8), color=(2.0, 1.5, 1.0))
+    relit = buf.surface.relight(MAT, [brighter], None, ShadeOptions(shadows=kept))
+    assert kept.counts()["traced"] == 0 and kept.counts()["reused"] == first
+    fresh = bake.bake_texture(plane_mesh(), "PHONG", MAT, [brighter], None,
+                              options=ShadeOptions(shadows=shadows.Shadows(occluders)), resolution=64, margin=0)
+    covered = fresh.image[..., 3] > 0
+    np.testing.assert_allclose(relit[covered], fresh.image[covered], rtol=2e-6)
+    kept.reset_counts()
+    moved = Light("POINT", position=(-0.5, 0.3, 2.8))
+    relit = buf.surface.relight(MAT, [brighter, moved], None, ShadeOptions(shadows=kept))
+    assert kept.counts()["traced"] == 64 * 64 and kept.counts()["reused"] == 64 * 64
+    fresh = bake.bake_texture(plane_mesh(), "PHONG", MAT, [brighter, moved], None,
+                              options=ShadeOptions(shadows=shadows.Shadows(occluders)), resolution=64, margin=0)
+    np.testing.assert_allclose(relit[covered], fresh.image[covered], rtol=2e-6)

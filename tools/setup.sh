@@ -32,6 +32,14 @@ find_python() {  # $1 = 3.11 or 3.13
   echo "$py"
 }
 
+bench_extras() {  # $1 = venv: the benchmark-only extras (not in the stamp: adding one never recreates a venv)
+  local extras="$root/tools/requirements/bench.txt"
+  [ -f "$extras" ] || return 0
+  "$1/bin/python" -c "import embreex, trimesh, rtree" 2>/dev/null && return 0
+  "$1/bin/python" -m pip install --quiet --disable-pip-version-check -r "$extras" \
+    || echo "setup: the benchmark extras ($extras) did not install; bench_trace.py reports them missing" >&2
+}
+
 for ver in "${versions[@]}"; do
   case "$ver" in
     4.5) pyver=3.11 ;;
@@ -44,6 +52,7 @@ for ver in "${versions[@]}"; do
   want_hash="$(sha256sum "$req" | cut -d' ' -f1)"
   if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want_hash" ] && [ -x "$venv/bin/python" ]; then
     echo "setup: .venv/blender-$ver is up to date"
+    bench_extras "$venv"
     continue
   fi
   py="$(find_python "$pyver")"
@@ -66,4 +75,5 @@ for ver in "${versions[@]}"; do
   echo "$bundled" > "$site/blender_bundled_modules.pth"
   "$venv/bin/python" -c "import OpenImageIO, numpy; print('setup: OpenImageIO', OpenImageIO.VERSION_STRING, 'numpy', numpy.__version__)"
   echo "$want_hash" > "$stamp"
+  bench_extras "$venv"
 done

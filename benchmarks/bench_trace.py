@@ -65,6 +65,106 @@ def suzanne_scene() -> np.ndarray:
     return np.concatenate(out).astype(np.float64)
 
 
+def suzanne_mesh():
+    """The scene's Suzanne (subdivision 3, smooth) as a ``lib_shading`` Mesh with its UV map (bulk reads)."""
+    import bpy
+
+    from lib_shading.geometry import Mesh
+
+    ob = bpy.data.objects["Suzanne"]
+    for poly in ob.data.polygons:
+        poly.use_smooth = True
+    dg = bpy.context.evaluated_depsgraph_get()
+    ev = ob.evaluated_get(dg)
+    me = ev.to_mesh()
+    me.calc_loop_triangles()
+
+    def get(coll, attr, n, w, dt):
+        buf = np.empty(n * w, dt)
+        coll.foreach_get(attr, buf)
+        return buf.reshape(n, w) if w > 1 else buf
+
+    nv, nc, nf, nt = len(me.vertices), len(me.loops), len(me.polygons), len(me.loop_triangles)
+    mesh = Mesh(get(me.vertices, "co", nv, 3, np.float32).astype(np.float64),
+                get(me.loops, "vertex_index", nc, 1, np.int64), get(me.polygons, "loop_start", nf, 1, np.int64),
+                get(me.polygons, "loop_total", nf, 1, np.int64),
+                get(me.loop_triangles, "loops", nt, 3, np.int64), get(me.loop_triangles, "polygon_index", nt, 1,
+                                                                       np.int64),
+                corner_normals=get(me.corner_normals, "vector", nc, 3, np.float32).astype(np.float64),
+                uv=get(me.uv_layers.active.uv, "vector", nc, 2, np.float32).astype(np.float64),
+                matrix_world=np.array(ob.matrix_world))
+    return mesh
+
+
+def cycles_bake(n):
+    """Cycles' DIFFUSE bake (direct light, 1 sample, CPU) of Suzanne at ``n``^2: seconds."""
+    import bpy
+
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 1
+    scene.cycles.use_denoising = False
+    scene.cycles.max_bounces = 0
+    ob = bpy.data.objects["Suzanne"]
+    mat = bpy.data.materials.new("Bake")
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    ob.data.materials.append(mat)
+    img = bpy.data.images.new("Bake", n, n, alpha=True, float_buffer=True)
+    tex = mat.node_tree.nodes.new("ShaderNodeTexImage")
+    tex.image = img
+    mat.node_tree.nodes.active = tex
+    bpy.ops.object.select_all(action="DESELECT")
+    ob.select_set(True)
+    bpy.context.view_layer.objects.active = ob
+    t0 = time.perf_counter()
+    res = bpy.ops.object.bake(type="DIFFUSE", pass_filter={"DIRECT", "COLOR"}, target="IMAGE_TEXTURES", margin=16,
+                              use_clear=True)
+    seconds = time.perf_counter() - t0
+    if res != {"FINISHED"}:
+        raise SystemExit(f"cycles bake failed: {res}")
+    return seconds
+
+
+def texture_lines(tri, repeat):
+    """Shadowed PHONG 1024^2 of Suzanne against Cycles' 1-sample DIFFUSE direct bake."""
+    import bpy
+
+    from lib_shading import bake, shadows
+    from lib_shading.lighting import Light, Material, ShadeOptions
+
+    light = bpy.data.objects.new("Point", bpy.data.lights.new("Point", "POINT"))
+    bpy.context.scene.collection.objects.link(light)
+    light.location = tuple(LIGHT)
+    light.data.shadow_soft_size = 0.0
+    mesh = suzanne_mesh()
+    mat = Material(ka=0.0, kd=0.8, ks=0.0)
+    lights = [Light("POINT", position=LIGHT)]
+    n = 1024
+    t_off, off = best(lambda: bake.bake_texture(mesh, "PHONG", mat, lights, None, resolution=n, margin=16), repeat)
+    sh = {}
+
+    def on():
+        sh["s"] = shadows.Shadows(tri)
+        return bake.bake_texture(mesh, "PHONG", mat, lights, None, options=ShadeOptions(shadows=sh["s"]),
+                                 resolution=n, margin=16)
+
+    t_on, res = best(on, repeat)
+    t_cy = cycles_bake(n)
+    c = sh["s"].counts()
+    print(f"texture PHONG {n}^2: ours without shadows {t_off:.2f} s, with shadows {t_on:.2f} s "
+          f"({c['traced']} rays traced, {c['skipped']} skipped); Cycles DIFFUSE direct 1 sample {t_cy:.2f} s")
+    return [
+        "",
+        f"Texture, PHONG {n}² of the scene's Suzanne (Kd only, the point light), through `bake.bake_texture` "
+        f"with the BVH build: without shadows {t_off:.2f} s; with ray-traced shadows {t_on:.2f} s "
+        f"({c['traced']} shadow rays traced, {c['skipped']} skipped as facing away); Cycles' DIFFUSE bake "
+        f"(direct light, 1 sample, CPU, margin 16), which traces shadows too: {t_cy:.2f} s. Cycles / ours with "
+        f"shadows: {t_cy / t_on:.2f}x (goal 1.5x: {'met' if t_cy / t_on >= 1.5 else 'not met'}).",
+    ], (t_on, t_cy)
+
+
 def shadow_rays(b, tri, n, rng):
     """Offset rays from ``n`` random surface points to LIGHT (local frame), t_max 1."""
     k = rng.integers(0, len(tri), n)
@@ -94,6 +194,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rays", type=int, default=400_000)
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--no-write", action="store_true")
+    ap.add_argument("--no-texture", action="store_true", help="skip the texture bake against Cycles")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(0)
     lines, summary = [], []
@@ -233,6 +334,9 @@ def main(argv=None) -> int:
     ]
     if missing:
         lines += ["", "Not installed in this run: " + ", ".join(missing) + "."]
+    if not args.no_texture:
+        more, (t_on, t_cy) = texture_lines(tri, args.repeat)
+        lines += more
     summary.append(dict(target="Shadow rays", workload=f"{b.n_triangles // 1000}k triangles, point light",
                         ours=f"{ours / 1e6:.3f} M rays/s",
                         engine=f"Embree {em_rate / 1e6:.2f} M rays/s" if em_rate else "Embree missing",

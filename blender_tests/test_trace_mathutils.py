@@ -13,8 +13,8 @@ from conftest import EXTENSION_MODULE
 
 
 def suzanne_over_plane(level=2):
-    """World-space triangles ``(t, 3, 3) float64`` of a subdivided Suzanne over a plane."""
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    """World-space triangles ``(t, 3, 3) float64`` of a subdivided Suzanne over a plane (in the current,
+    empty, scene)."""
     bpy.ops.mesh.primitive_monkey_add(rotation=(0.3, 0.1, 0.7))
     mod = bpy.context.active_object.modifiers.new("Subdivision", "SUBSURF")
     mod.levels = mod.render_levels = level
@@ -35,7 +35,7 @@ def suzanne_over_plane(level=2):
     return np.concatenate(out)
 
 
-def test_closest_and_shadow_hits_agree_with_blender_bvhtree(extension):
+def test_closest_and_shadow_hits_agree_with_blender_bvhtree(empty_scene, extension):
     bvh = importlib.import_module(EXTENSION_MODULE + ".lib_shading.bvh")
     trace = importlib.import_module(EXTENSION_MODULE + ".lib_shading.trace")
     tri = suzanne_over_plane()

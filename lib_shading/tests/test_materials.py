@@ -307,3 +307,32 @@ def test_auto_bake_and_render_take_the_materials():
     cam = Camera(matrix_world=look((3.0, -4.0, 2.5), (0, 0, 0)), width=32, height=24)
     r = jobs.render([render_mod.SceneObject(mesh)], cam, LIGHTS, jobs.Job("AUTO", SCENE, materials=table))
     assert np.isfinite(r.values).all() and r.values[..., 3].max() == 1
+
+
+@pytest.mark.parametrize("mode", ["FLAT", "GOURAUD", "PHONG"])
+def test_two_materials_each_texel_and_pixel_its_materials_shade(mode):
+    """Every texel (pixel) of a two-material cube is what the plain bake
+    (render) with its face's material gives."""
+    mesh = cube_with_uv()
+    face_mat = np.array([0, 1, 0, 1, 1, 0])
+    table = table_for(mesh, face_mat, [MaterialEntry(RED), MaterialEntry(BLUE)])
+    n = 48
+    got = bake.bake_texture(mesh, mode, SCENE, LIGHTS, VIEWER, resolution=n, margin=0, materials=table).image
+    plain = [bake.bake_texture(mesh, mode, m, LIGHTS, VIEWER, resolution=n, margin=0).image for m in (RED, BLUE)]
+    ii, jj = np.meshgrid(np.arange(n), np.arange(n))
+    face = np.minimum(((ii + 0.5) / n * 3).astype(int), 2) + 3 * np.minimum(((jj + 0.5) / n * 2).astype(int), 1)
+    want = np.where((face_mat[face] == 0)[..., None], plain[0], plain[1])
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=2e-6)
+    assert not np.allclose(plain[0], plain[1])
+    cam = Camera(matrix_world=look((3.0, -4.0, 2.5), (0, 0, 0)), width=40, height=30)
+    objs = [render_mod.SceneObject(mesh)]
+    settings = render_mod.RenderSettings(mode)
+    r = render_mod.render(objs, cam, SCENE, LIGHTS, None, settings, materials=table, keep=True)
+    rp = [render_mod.render(objs, cam, m, LIGHTS, None, settings).rgba for m in (RED, BLUE)]
+    win = np.full(40 * 30, -1)
+    for chunk in r.surface.chunks:
+        win[chunk.index] = chunk.tri
+    tri_face = mesh.tri_faces[np.maximum(win, 0)].reshape(30, 40)
+    want_r = np.where((face_mat[tri_face] == 0)[..., None], rp[0], rp[1])
+    covered = win.reshape(30, 40) >= 0
+    np.testing.assert_allclose(r.rgba[covered], want_r[covered], rtol=1e-5, atol=2e-6)

@@ -42,6 +42,9 @@ CASES = [
     ("texture 1024², Flat", "TEXTURE", "FLAT", 1024),
     ("texture 2048², Phong", "TEXTURE", "PHONG", 2048),
     ("render 1280x720, Phong", "RENDER", "PHONG", None),
+    # A material of the sphere's own, its Cd from a 512² image; the changes are its coefficients.
+    ("texture 1024², Phong, image Cd", "TEXTURE", "PHONG", 1024),
+    ("render 1280x720, Phong, image Cd", "RENDER", "PHONG", None),
 ]
 
 
@@ -58,9 +61,37 @@ def build(segments):
     return scene, obj, light, cam
 
 
-def changes(scene, light, cam, target):
-    """The k-th change: a coefficient, the light, or the camera (textures)."""
+def image_material(obj):
+    """A material of ``obj``'s own whose Cd is a 512² image (Principled BSDF's Base Color)."""
+    import numpy as np
+
+    img = bpy.data.images.new("Bench", 512, 512)
+    img.pixels.foreach_set(np.random.default_rng(3).random(512 * 512 * 4).astype(np.float32))
+    mat = bpy.data.materials.new("BenchImage")
+    if mat.node_tree is None:
+        mat.use_nodes = True
+    tex = mat.node_tree.nodes.new("ShaderNodeTexImage")
+    tex.image = img
+    mat.node_tree.links.new(tex.outputs["Color"], mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"])
+    m = mat.shading_lab
+    m.use_scene_settings, m.base_color_from, m.ks = False, "IMAGE", 0.5
+    obj.data.materials.clear()
+    obj.data.materials.append(mat)
+    return m
+
+
+def changes(scene, light, cam, target, material=None):
+    """The k-th change: a coefficient, the light, or the camera (textures);
+    with ``material``, that material's coefficients."""
     s = scene.shading_lab
+    if material is not None:
+        def mat_kd(k):
+            material.kd = 0.5 + 0.02 * (k % 10)
+
+        def mat_shininess(k):
+            material.shininess = 10.0 + k
+
+        return [mat_kd, mat_shininess]
 
     def kd(k):
         s.kd = 0.5 + 0.02 * (k % 10)
@@ -80,7 +111,7 @@ def changes(scene, light, cam, target):
     return steps
 
 
-def run_case(live, relight, scene, obj, light, cam, target, mode, resolution, n_changes):
+def run_case(live, relight, scene, obj, light, cam, target, mode, resolution, n_changes, material=None):
     s = scene.shading_lab
     live.free()
     s.live_update = False
@@ -93,7 +124,7 @@ def run_case(live, relight, scene, obj, light, cam, target, mode, resolution, n_
     first = time.perf_counter() - t0
     first_kind = live.state.last_kind
     kinds, seconds, phases = [], [], []
-    steps = changes(scene, light, cam, target)
+    steps = changes(scene, light, cam, target, material)
     for k in range(n_changes):
         if not s.live_update:
             break
@@ -134,7 +165,8 @@ def main():
     table = ["| target | first shade | relight median (min-max) | budget | kept | live update |",
              "|---|---|---|---|---|---|"]
     for label, target, mode, resolution in CASES:
-        r = run_case(live, relight, scene, obj, light, cam, target, mode, resolution, n_changes)
+        material = image_material(obj) if "image Cd" in label else None
+        r = run_case(live, relight, scene, obj, light, cam, target, mode, resolution, n_changes, material)
         sec = r["seconds"]
         med = statistics.median(sec) if sec else float("nan")
         kinds = {k: r["kinds"].count(k) for k in sorted(set(r["kinds"]))}
@@ -156,7 +188,8 @@ def main():
         "live", "Live update: relighting after a change", [
             f"A smooth UV sphere of {segments} x {segments} segments ({tris:,} triangles), one point light, a "
             f"camera, through the installed extension: live update on, the first live shade builds what is kept, "
-            f"then {n_changes} changes (a coefficient, a light, and for textures the camera), each followed by "
+            f"then {n_changes} changes (a coefficient, a light, and for textures the camera; with an image Cd, the "
+            "coefficients of the sphere's own material), each followed by "
             "`live.process_pending()`, the call the timer makes. Median wall time of that call.", ""] + table,
         f"{_report.python()} benchmarks/bench_live.py {segments} {n_changes}")
 

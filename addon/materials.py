@@ -119,6 +119,45 @@ def node_uv_map(node, warnings: list, mat) -> str:
     return ""
 
 
+#: Images read before: ``{(name, library, extension): (raw pixels, CdSource)}``; a read that finds the same
+#: raw pixels hands over the same CdSource (so a relight's Cd cache holds). A few entries, small images only.
+_SOURCES = {}
+_SOURCE_ENTRIES = 4
+_SOURCE_PIXELS = 4096 * 4096
+#: The one attribute source (what an attribute Cd depends on is the table's per-corner colours).
+_ATTRIBUTE = CdSource("ATTRIBUTE")
+#: The sRGB decoding of the 256 byte values.
+_SRGB_LUT = srgb_to_linear(np.arange(256, dtype=np.float32) / np.float32(255.0))
+
+
+def image_source(img, extension: str, warnings: list, label: str, cache: dict):
+    """The :class:`CdSource` of ``img`` sampled with ``extension``, or None
+    with a warning (:func:`image_pixels`); the same object as last time
+    when the image's pixels have not changed."""
+    if img is None:
+        return image_pixels(img, warnings, label, cache)
+    key = (img.name, getattr(img.library, "filepath", None), extension)
+    w, h = (int(v) for v in img.size)
+    channels = int(img.channels)
+    old = _SOURCES.get(key)
+    if old is not None and w * h * channels == old[0].size:
+        raw = np.empty(w * h * channels, np.float32)
+        img.pixels.foreach_get(raw)
+        if np.array_equal(raw, old[0]) and old[2] == (img.colorspace_settings.name, img.is_float):
+            return old[1]
+    px = image_pixels(img, warnings, label, cache)
+    if px is None:
+        return None
+    source = CdSource("IMAGE", px, extension)
+    if w * h <= _SOURCE_PIXELS:
+        raw = np.empty(w * h * channels, np.float32)
+        img.pixels.foreach_get(raw)
+        _SOURCES[key] = (raw, source, (img.colorspace_settings.name, img.is_float))
+        while len(_SOURCES) > _SOURCE_ENTRIES:
+            _SOURCES.pop(next(iter(_SOURCES)))
+    return source
+
+
 def image_pixels(img, warnings: list, label: str, cache: dict):
     """``(h, w, 3) float32`` linear RGB of ``img`` (row 0 at the bottom), or
     None with a warning. Float images are linear in Blender already; byte
@@ -151,7 +190,8 @@ def image_pixels(img, warnings: list, label: str, cache: dict):
     space = img.colorspace_settings.name
     if not img.is_float and not getattr(img.colorspace_settings, "is_data", False) and space not in LINEAR_SPACES:
         if space == "sRGB":
-            rgb = srgb_to_linear(rgb)
+            # Byte images hold k / 255 exactly: the decoding of each of the 256 values, looked up.
+            rgb = np.take(_SRGB_LUT, np.clip(np.rint(rgb * np.float32(255.0)), 0, 255).astype(np.uint8))
         else:
             rgb = _ocio_to_linear(rgb, space, warnings, label)
     cache[key] = rgb
@@ -267,17 +307,18 @@ class TableReader:
             if mat.name not in self._images:
                 w = []
                 node = image_node(mat, w)
-                px = None if node is None else image_pixels(node.image, w, f"material '{mat.name}'", self._pixels)
+                source = None if node is None else image_source(node.image, node.extension, w,
+                                                                f"material '{mat.name}'", self._pixels)
                 for msg in w:
                     self._warn(msg)
-                if px is None:
+                if source is None:
                     self._images[mat.name] = None
                 else:
                     uv_name = node_uv_map(node, w, mat)
                     for msg in w:
                         self._warn(msg)
                     entry = MaterialEntry(_own_material(mat, self.scene_material, fallback_colour(mat)),
-                                          CdSource("IMAGE", px, node.extension), mat.name)
+                                          source, mat.name)
                     self.entries.append(entry)
                     self._images[mat.name] = (len(self.entries) - 1, uv_name)
             got = self._images[mat.name]
@@ -287,7 +328,7 @@ class TableReader:
         if s.base_color_from == "ATTRIBUTE":
             if mat.name not in self._attrs:
                 entry = MaterialEntry(_own_material(mat, self.scene_material, fallback_colour(mat)),
-                                      CdSource("ATTRIBUTE"), mat.name)
+                                      _ATTRIBUTE, mat.name)
                 self.entries.append(entry)
                 self._attrs[mat.name] = (len(self.entries) - 1, s.attribute_name)
             return self._attrs[mat.name][0], "ATTRIBUTE", self._attrs[mat.name][1]

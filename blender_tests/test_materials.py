@@ -405,6 +405,20 @@ def test_a_material_change_relights_and_equals_a_shade_from_scratch(empty_scene)
                 fresh = output(target)
                 assert not np.allclose(relit, before)
                 np.testing.assert_allclose(relit, fresh, rtol=tol, atol=tol)
+                # The image repainted: a relight that samples the new pixels.
+                assert shade_live() == "rebuild"
+                old = np.empty(64, np.float32)
+                img.pixels.foreach_get(old)
+                img.pixels.foreach_set(old[::-1].copy())
+                assert shade_live() == "relight"
+                relit = output(target)
+                live.free()
+                s.live_update = False
+                assert bpy.ops.shading_lab.shade() == {"FINISHED"}
+                s.live_update = True
+                live.cancel()
+                np.testing.assert_allclose(relit, output(target), rtol=tol, atol=tol)
+                img.pixels.foreach_set(old)
                 red.shading_lab.kd, tex.shading_lab.ka = 0.6, 0.1
                 live.free()
     finally:

@@ -38,9 +38,9 @@ CD_KINDS = ("CONSTANT", "IMAGE", "ATTRIBUTE")
 EXTENSIONS = ("REPEAT", "EXTEND", "CLIP", "MIRROR")
 
 
-@dataclass
+@dataclass(eq=False)
 class CdSource:
-    """Where an entry's Cd comes from.
+    """Where an entry's Cd comes from (compared by identity).
 
     - ``kind``: CONSTANT (the material's ``base_color``), IMAGE or ATTRIBUTE.
     - ``pixels`` ``(h, w, 3) float32``: IMAGE, linear RGB, row 0 at the
@@ -207,6 +207,22 @@ class MaterialTable:
                 if bounds[m - lo + 1] > bounds[m - lo]]
 
     # ------------------------------------------------------------------ Cd
+    @property
+    def cd_key(self) -> tuple:
+        """What the Cd of every sample depends on besides the sample itself:
+        the entry of each triangle, the constant colours, the Cd sources
+        (by identity: a reader that finds an image unchanged hands over the
+        same :class:`CdSource`) and the corners' coordinates; made once per
+        table. Two tables with equal keys give every sample the same Cd
+        (what a relight's Cd cache relies on)."""
+        key = self.__dict__.get("_cd_key")
+        if key is None:
+            entries = tuple((m, e.cd) if e.cd.varying else (m, tuple(e.material.base_color))
+                            for m, e in enumerate(self.entries))
+            coord = None if self.tri_coord is None else hash(self.tri_coord.tobytes())
+            key = self.__dict__["_cd_key"] = (entries, hash(self.tri_material.tobytes()), coord)
+        return key
+
     def cd_at(self, tri: np.ndarray, bc: np.ndarray | None, coord: np.ndarray | None = None) -> np.ndarray:
         """``(3, k) float32``: Cd at samples of the global triangles ``tri
         (k,) int64`` with corner weights ``bc (3, k)``, or their Cd

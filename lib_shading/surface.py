@@ -388,6 +388,22 @@ class Shader:
         return rgba
 
 
+    def _cd(self, samples: SurfaceSamples) -> np.ndarray:
+        """``(3, k) float32`` Cd of the chunk: from the table, or, where Cd
+        varies, from the chunk's cache when the table's ``cd_key`` is the
+        one it was made with (a relight after a coefficient change samples
+        no image again; 12 bytes per sample)."""
+        table = self.table
+        if not self.with_bc:
+            return table.cd_at(samples.tri, None)
+        key = table.cd_key
+        cached = samples.__dict__.get("_cd")
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        cd = table.cd_at(samples.tri, samples.bc, samples.coord)
+        samples.__dict__["_cd"] = (key, cd)
+        return cd
+
     def _shade_general(self, samples: SurfaceSamples, rgba: np.ndarray) -> np.ndarray:
         """:meth:`shade` with a material table: Cd per sample
         (``MaterialTable.cd_at``, with the samples' ``bc`` where it varies);
@@ -396,7 +412,7 @@ class Shader:
         (spec 10)."""
         L, table = self.lighting, self.table
         tri = samples.tri
-        cd = table.cd_at(tri, samples.bc if self.with_bc else None, samples.coord if self.with_bc else None)
+        cd = self._cd(samples)
         if samples.method == PHONG:
             groups = table.groups(tri)
             if len(groups) == 1:

@@ -336,3 +336,35 @@ def test_two_materials_each_texel_and_pixel_its_materials_shade(mode):
     want_r = np.where((face_mat[tri_face] == 0)[..., None], rp[0], rp[1])
     covered = win.reshape(30, 40) >= 0
     np.testing.assert_allclose(r.rgba[covered], want_r[covered], rtol=1e-5, atol=2e-6)
+
+
+def test_relight_cd_cache_follows_the_image_and_the_coordinates():
+    mesh = plane(2)
+    rng = np.random.default_rng(12)
+    a, b = rng.random((6, 6, 3)).astype(np.float32), rng.random((6, 6, 3)).astype(np.float32)
+    coords = np.zeros((mesh.n_corners, 3), np.float32)
+    coords[:, :2] = mesh.uv
+    src_a = CdSource("IMAGE", a)
+
+    def table(src, c=coords, kd=0.7):
+        lit = Material(ka=0.3, kd=kd, ks=0.2, shininess=10.0)
+        return table_for(mesh, np.zeros(mesh.n_faces, int), [MaterialEntry(lit, src)], c)
+
+    for mode in ("FLAT", "GOURAUD", "PHONG"):
+        def fresh(t):
+            return bake.bake_texture(mesh, mode, SCENE, LIGHTS, VIEWER, resolution=24, margin=0, materials=t).image
+        kept = bake.bake_texture(mesh, mode, SCENE, LIGHTS, VIEWER, resolution=24, margin=0, keep=True,
+                                 materials=table(src_a)).surface
+        for t in (table(src_a, kd=0.2), table(CdSource("IMAGE", b)), table(src_a, kd=0.5)):
+            np.testing.assert_allclose(kept.relight(SCENE, LIGHTS, VIEWER, materials=t), fresh(t),
+                                       rtol=REORDERED_SUM_RTOL, atol=1e-6)
+        if mode != "PHONG":             # (PHONG's coordinates are kept: new ones ask for a rebuild)
+            moved = coords.copy()
+            moved[:, :2] *= 0.5
+            t = table(src_a, moved)
+            np.testing.assert_allclose(kept.relight(SCENE, LIGHTS, VIEWER, materials=t), fresh(t),
+                                       rtol=REORDERED_SUM_RTOL, atol=1e-6)
+        else:
+            moved = coords.copy()
+            moved[:, :2] *= 0.5
+            assert not kept.accepts(table(src_a, moved))

@@ -368,3 +368,30 @@ def test_relight_cd_cache_follows_the_image_and_the_coordinates():
             moved = coords.copy()
             moved[:, :2] *= 0.5
             assert not kept.accepts(table(src_a, moved))
+
+
+@pytest.mark.parametrize("mode", ["FLAT", "GOURAUD", "PHONG"])
+def test_materials_with_ray_traced_shadows(mode):
+    """Shadows and materials together: each texel of a two-material cube
+    under a blocker is its material's plain shadowed bake."""
+    from lib_shading import shadows
+    from lib_shading.lighting import ShadeOptions
+
+    mesh = cube_with_uv()
+    blocker = np.array([[[-3.0, -3.0, 2.0], [3.0, -3.0, 2.0], [0.0, 1.0, 2.0]]])      # over part of the top
+    tris = np.concatenate([mesh.positions[mesh.corner_verts[mesh.tri_corners]], blocker])
+    options = ShadeOptions(shadows=shadows.Shadows(tris))
+    lights = [Light("POINT", position=(0.5, 0.5, 4.0), color=(1.0, 1.0, 1.0))]
+    face_mat = np.array([0, 1, 0, 1, 1, 0])
+    table = table_for(mesh, face_mat, [MaterialEntry(RED), MaterialEntry(BLUE)])
+    n = 36
+    got = bake.bake_texture(mesh, mode, SCENE, lights, VIEWER, options=options, resolution=n, margin=0,
+                            materials=table).image
+    plain = [bake.bake_texture(mesh, mode, m, lights, VIEWER, options=options, resolution=n, margin=0).image
+             for m in (RED, BLUE)]
+    ii, jj = np.meshgrid(np.arange(n), np.arange(n))
+    face = np.minimum(((ii + 0.5) / n * 3).astype(int), 2) + 3 * np.minimum(((jj + 0.5) / n * 2).astype(int), 1)
+    want = np.where((face_mat[face] == 0)[..., None], plain[0], plain[1])
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=2e-6)
+    unshadowed = bake.bake_texture(mesh, mode, RED, lights, VIEWER, resolution=n, margin=0).image
+    assert not np.allclose(plain[0], unshadowed)                     # the blocker casts a shadow

@@ -153,6 +153,23 @@ def texture_lines(tri, repeat):
     t_on, res = best(on, repeat)
     t_cy = cycles_bake(n)
     c = sh["s"].counts()
+    # Live relighting: the kept samples and the kept visibility (Shadows(keep=True)).
+    kept = shadows.Shadows(tri, keep=True)
+    buf = bake.bake_texture(mesh, "PHONG", mat, lights, None, options=ShadeOptions(shadows=kept), resolution=n,
+                            margin=16, keep=True).surface
+    buf.relight(mat, lights, None, ShadeOptions(shadows=kept))            # the kept samples' own order, once
+    other = Material(ka=0.0, kd=0.5, ks=0.0)
+    t_coef, _ = best(lambda: buf.relight(other, lights, None, ShadeOptions(shadows=kept)), repeat)
+    moves = iter(range(1000))
+
+    def move():
+        k = next(moves)
+        moved = [Light("POINT", position=LIGHT + np.array([0.05 * (k + 1), 0.0, 0.0]))]
+        return buf.relight(mat, moved, None, ShadeOptions(shadows=kept))
+
+    t_move, _ = best(move, repeat)
+    print(f"live, {n}^2 with shadows: a coefficient change relights in {t_coef:.3f} s (no ray), "
+          f"a moved light in {t_move:.2f} s")
     print(f"texture PHONG {n}^2: ours without shadows {t_off:.2f} s, with shadows {t_on:.2f} s "
           f"({c['traced']} rays traced, {c['skipped']} skipped); Cycles DIFFUSE direct 1 sample {t_cy:.2f} s")
     return [
@@ -162,6 +179,10 @@ def texture_lines(tri, repeat):
         f"({c['traced']} shadow rays traced, {c['skipped']} skipped as facing away); Cycles' DIFFUSE bake "
         f"(direct light, 1 sample, CPU, margin 16), which traces shadows too: {t_cy:.2f} s. Cycles / ours with "
         f"shadows: {t_cy / t_on:.2f}x (goal 1.5x: {'met' if t_cy / t_on >= 1.5 else 'not met'}).",
+        "",
+        f"Live relighting of that texture with shadows (the kept samples and visibility, `Shadows(keep=True)`): "
+        f"a coefficient change {t_coef:.3f} s with no ray; a moved light {t_move:.2f} s, all of it the light's "
+        f"shadow rays again (goal 0.5 s: {'met' if t_move <= 0.5 else 'not met'}).",
     ], (t_on, t_cy)
 
 

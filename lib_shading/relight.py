@@ -134,6 +134,7 @@ class LiveTexture:
         :attr:`image` (in place, runs straight into the image, the rest
         scattered), then the margin's copies. Returns :attr:`image`."""
         buffer = self.buffer
+        shader.prefetch(buffer.chunks)          # kept shadows: this buffer's rays in one batch
         texels = self.image.reshape(-1).view(_TEXEL)
         flat = self.image.reshape(-1, 4)
 
@@ -222,4 +223,5 @@ def relight_render(buffer: surface.SurfaceBuffer, material: Material, lights, op
     filter, coverage), band by band on ``threads`` threads: ``(h, w, 4)
     float32`` premultiplied RGBA, row 0 at the bottom, as ``render`` gives."""
     shader = buffer.shader(buffer.lighting(material, lights, viewer, options, materials))   # (tables: thread-safe)
+    shader.prefetch(buffer.chunks)
     return _resolve_render(buffer, shader, threads)

@@ -154,16 +154,76 @@ class Shadows:
             kept = self._kept.get(key)
             if kept is not None:
                 with self._lock:
-                    self.rays_reused += kept[1]
+                    if kept[2]:
+                        self._kept[key] = (kept[0], kept[1], False)   # traced by prefetch for this shade
+                    else:
+                        self.rays_reused += kept[1]
                 return None if kept[0] is None else kept[0].astype(dt, copy=False)
         vis, traced = self._visibility(light, P, N, ndl, att, origin, dt)
         if key is not None:
             size = 0 if vis is None else vis.nbytes
             with self._lock:
                 if self._kept_bytes + size <= KEEP_BYTES:
-                    self._kept[key] = (vis, traced)
+                    self._kept[key] = (vis, traced, False)
                     self._kept_bytes += size
         return vis
+
+    def prefetch(self, rows, lighting) -> None:
+        """Trace, in one batch per light, the visibility of every chunk of
+        ``rows`` (a list of ``(P, N)`` ``(3, k)`` rows as the kernel gets
+        them, relative to ``lighting.options.origin``) that is not kept yet,
+        and keep it (``keep=True`` only). N.L and the attenuation are formed
+        as ``lighting.shade_rows`` forms them, so each chunk's later
+        :meth:`visibility` call finds exactly its entry."""
+        if not self.keep:
+            return
+        from .lighting import attenuation, dot3, light_shines, normalize_rows
+
+        options = lighting.options
+        dt, o = options.dtype, options.origin
+        for light in lighting.lights:
+            if not light_shines(light, o):
+                continue
+            todo = []
+            for P, N in rows:
+                P = np.asarray(P, dtype=dt)
+                N = np.asarray(N, dtype=dt)
+                with np.errstate(all="ignore"):
+                    d2 = at_light = cos_spot = None
+                    if light.kind == "SUN":
+                        L = (-light.axis).astype(dt)[:, None]
+                    else:
+                        L = (light.position - o).astype(dt)[:, None] - P
+                        _, d2, at_light = normalize_rows(L, dt)
+                        if light.kind == "SPOT":
+                            cos_spot = dot3(L, -light.axis.astype(dt)[:, None])
+                    ndl = dot3(N, L)
+                    att = attenuation(light, d2, at_light, cos_spot, options)
+                key = self._key(light, P, N, o, att)
+                if key not in self._kept:
+                    todo.append((key, P, N, ndl, att))
+            if not todo:
+                continue
+            # One wavefront for all the chunks: their points side by side.
+            P = np.concatenate([t[1] for t in todo], axis=1)
+            N = np.concatenate([t[2] for t in todo], axis=1)
+            ndl = np.concatenate([t[3] for t in todo])
+            atts = [t[4] for t in todo]
+            att = None if all(a is None for a in atts) else np.concatenate(
+                [np.ones(t[1].shape[1], dt) if a is None else a for t, a in zip(todo, atts)])
+            vis, traced = self._visibility(light, P, N, ndl, att, o, dt)
+            at = 0
+            with self._lock:
+                for key, p, _, _, _ in todo:
+                    k = p.shape[1]
+                    part = None if vis is None else np.ascontiguousarray(vis[at:at + k])
+                    if part is not None and (part == 1).all():
+                        part = None
+                    size = 0 if part is None else part.nbytes
+                    if self._kept_bytes + size <= KEEP_BYTES:
+                        self._kept[key] = (part, traced * k // max(1, P.shape[1]), True)
+                        self._kept_bytes += size
+                    at += k
 
     def _visibility(self, light, P, N, ndl, att, origin, dt):
         """:meth:`visibility` without what is kept: ``(vis or None, rays traced)``."""

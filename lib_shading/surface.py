@@ -348,6 +348,19 @@ class Shader:
         values = interpolate(sr, planes)
         return self.shade(phong_samples(values, sr.pixel, None), out=rgba)
 
+    def prefetch(self, chunks) -> None:
+        """Before shading many small kept chunks: with kept ray-traced
+        shadows (``options.shadows.keep``), trace the PHONG chunks' shadow
+        rays in one batch (:meth:`shadows.Shadows.prefetch`), so that each
+        chunk's :meth:`shade` finds its visibility kept (a wavefront of a few
+        hundred rays costs about as many NumPy calls as one of a million)."""
+        sh = self.lighting.options.shadows
+        if sh is None or not getattr(sh, "keep", False) or self.table is not None:
+            return
+        rows = [(c.position, c.normal) for c in chunks if c.method == PHONG and len(c)]
+        if rows:
+            sh.prefetch(rows, self.lighting)
+
     # ------------------------------------------------------------ samples
     def shade(self, samples: SurfaceSamples, out: np.ndarray | None = None) -> np.ndarray:
         """``(k, 4) float32`` RGBA of the chunk (alpha 1), in ``out`` if given."""

@@ -532,7 +532,9 @@ def shadow_terminator():
     normals = _world_vertex_normals(mesh)
     (p, nn), cov, _ = rasterize(ortho_xy(pos, 1.1), -pos[..., 2], [pos, normals[tc]], SIZE, SIZE)
     nn = nn / np.maximum(np.linalg.norm(nn, axis=-1, keepdims=True), 1e-300)
-    sh = shadows.Shadows(pos)
+    # A floor far below keeps the sphere from being a convex mesh alone (which traces no ray).
+    floor = np.array([[[-9, -9, -5.0], [9, -9, -5.0], [9, 9, -5.0]], [[-9, -9, -5.0], [9, 9, -5.0], [-9, 9, -5.0]]])
+    sh = shadows.Shadows(np.concatenate([pos, floor]))
     opts = ShadeOptions(dtype=np.float64, shadows=sh)
     off = np.zeros(cov.shape + (3,))
     on = np.zeros(cov.shape + (3,))
@@ -550,7 +552,8 @@ def shadow_terminator():
               "faces the light a little past the edge where the flat triangles turn away from it, so there "
               "the shadow ray meets the sphere's own next triangle: the light is cut off in the triangles' "
               "jagged outline instead of the smooth terminator. Cycles offers *Shadow Terminator* settings "
-              "(a geometry offset) for this; Shading Lab traces the mesh as it is."),
+              "(a geometry offset) for this; Shading Lab traces the mesh as it is (here with a floor far below; a "
+              "closed convex mesh alone traces no ray, so it shows no terminator)."),
         errors=[("pixels facing the light by their normal but self-shadowed", float(self_shadowed.mean())),
                 ("largest error against the exact sphere, shadows off", np.abs(off - truth)[both].max()),
                 ("largest error against the exact sphere, ray traced", np.abs(on - truth)[both].max())])

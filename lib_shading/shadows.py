@@ -17,7 +17,10 @@ lighting kernel (``lighting.shade_rows``) calls it per light through
 
 A (point, light) pair with no unshadowed contribution traces nothing: no
 normal, ``N.L <= 0``, or an attenuation of 0 (outside a spot's cone). Its
-factor is 1 (the term is 0 anyway). The rays traced and skipped are counted
+factor is 1 (the term is 0 anyway). Occluders that are one closed convex
+mesh (:func:`closed_convex`; up to ``CONVEX_CHECK_TRIANGLES`` triangles)
+trace nothing at all: a ray that leaves such a surface never meets it again,
+so ``N.L`` alone decides (the factor is 1). The rays traced and skipped are counted
 (:attr:`Shadows.rays_traced`, :attr:`Shadows.rays_skipped`; per ray, an area
 light's samples count one each).
 
@@ -52,6 +55,40 @@ SHADOW_MODES = ("OFF", "RAY_TRACED")
 AREA_SHAPES = ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE")
 DEFAULT_AREA_SAMPLES = 16
 MAX_AREA_SAMPLES = 1024
+
+#: Occluders of at most this many triangles are checked for being one closed
+#: convex mesh (the check is O(triangles x vertices)).
+CONVEX_CHECK_TRIANGLES = 2048
+
+#: A vertex more than this times the mesh's size outside a face's plane
+#: makes the mesh non-convex.
+CONVEX_REL = 1e-6
+
+
+def closed_convex(triangles) -> bool:
+    """Whether ``triangles (t, 3, 3)`` form one closed convex surface: every
+    edge (by vertex position) shared by exactly two triangles, and every
+    vertex on one side of every non-degenerate triangle's plane (within
+    ``CONVEX_REL`` of the size). False above ``CONVEX_CHECK_TRIANGLES``."""
+    tri = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
+    t = tri.shape[0]
+    if t < 4 or t > CONVEX_CHECK_TRIANGLES:
+        return False
+    verts, inv = np.unique(tri.reshape(-1, 3), axis=0, return_inverse=True)
+    ids = inv.reshape(t, 3)
+    edges = np.sort(np.concatenate([ids[:, [0, 1]], ids[:, [1, 2]], ids[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    if not (counts == 2).all():
+        return False
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    length = np.linalg.norm(n, axis=1)
+    ok = length > 0
+    n = n[ok] / length[ok, None]
+    size = float(np.max(verts.max(axis=0) - verts.min(axis=0)))
+    d = verts @ n.T - (n * tri[ok, 0]).sum(axis=1)[None, :]          # (vertices, faces) signed distances
+    tol = CONVEX_REL * size
+    return bool(((d <= tol).all(axis=0) | (d >= -tol).all(axis=0)).all())
+
 
 #: At most this many bytes of kept visibility factors (4 per point and light).
 KEEP_BYTES = 256 << 20
@@ -92,6 +129,8 @@ class Shadows:
         self.area_samples = n
         self.bvh = built if built is not None else bvh_mod.build(np.zeros((0, 3, 3)) if triangles is None
                                                                  else triangles)
+        #: One closed convex mesh: no ray is ever traced (see the module docstring).
+        self.convex = built is None and triangles is not None and closed_convex(triangles)
         self.threads = threads
         self.rays_traced = 0
         self.rays_skipped = 0
@@ -233,7 +272,7 @@ class Shadows:
             need &= att > 0
         idx = np.flatnonzero(need)
         m = idx.size
-        if m == 0 or self.bvh.ref_tri.size == 0:
+        if m == 0 or self.bvh.ref_tri.size == 0 or self.convex:
             with self._lock:
                 self.rays_skipped += n * self._rays_per_point(light)
             return None, 0
@@ -264,4 +303,4 @@ class Shadows:
         return self.area_samples if light.kind == "AREA" else 1
 
 
-__all__ = ["Shadows", "area_points", "SHADOW_MODES", "AREA_SHAPES", "DEFAULT_AREA_SAMPLES", "MAX_AREA_SAMPLES"]
+__all__ = ["Shadows", "area_points", "closed_convex", "SHADOW_MODES", "AREA_SHAPES", "DEFAULT_AREA_SAMPLES", "MAX_AREA_SAMPLES"]

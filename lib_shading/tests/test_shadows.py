@@ -80,7 +80,8 @@ def test_nothing_blocked_gives_the_unshadowed_image(mode):
 def test_pairs_with_no_contribution_trace_nothing():
     """A sphere lit by a point light: only points with N.L > 0 trace; a spot
     traces only inside its cone; a light of zero intensity traces nothing."""
-    tri = uv_sphere(np.zeros(3), 1.0, 32, 16)
+    floor = np.array([[[-9, -9, -5.0], [9, -9, -5.0], [9, 9, -5.0]]])
+    tri = np.concatenate([uv_sphere(np.zeros(3), 1.0, 32, 16), floor])     # not one convex mesh alone
     sh = shadows.Shadows(tri)
     rng = np.random.default_rng(0)
     nrm = rng.normal(size=(5000, 3))
@@ -175,3 +176,28 @@ def test_kept_visibility_traces_only_what_changed():
     fresh = bake.bake_texture(plane_mesh(), "PHONG", MAT, [brighter, moved], None,
                               options=ShadeOptions(shadows=shadows.Shadows(occluders)), resolution=64, margin=0)
     np.testing.assert_allclose(relit[covered], fresh.image[covered], rtol=2e-6)
+
+
+def test_a_closed_convex_mesh_alone_traces_no_ray():
+    from lib_shading.tests.test_trace import box
+
+    from lib_shading.tests.conftest import make_icosphere
+
+    ico = make_icosphere(3)
+    sphere = ico.positions[ico.corner_verts[ico.tri_corners]]          # shared vertices, as in Blender
+    cube, _ = box(np.array([-1.0, -1, -1]), np.array([1.0, 1, 1]))
+    assert shadows.closed_convex(sphere) and shadows.closed_convex(cube)
+    assert not shadows.closed_convex(sphere[: len(sphere) // 2])                 # open
+    assert not shadows.closed_convex(np.concatenate([sphere, sphere + [3.0, 0, 0]]))   # two
+    dent = sphere.copy()
+    top = sphere.reshape(-1, 3)[np.argmax(sphere.reshape(-1, 3)[:, 2])]
+    dent[(dent == top).all(-1)] = top * 0.5                                      # a vertex pushed in
+    assert not shadows.closed_convex(dent)
+    sh = shadows.Shadows(sphere)
+    rng = np.random.default_rng(0)
+    nrm = rng.normal(size=(3000, 3))
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    light = Light("POINT", position=(0.0, 0.0, 5.0))
+    alone = shade_points(nrm, nrm, None, MAT, [light], None, ShadeOptions(shadows=sh))
+    assert sh.counts() == {"traced": 0, "skipped": 3000}
+    np.testing.assert_array_equal(alone, shade_points(nrm, nrm, None, MAT, [light], None))

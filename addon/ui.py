@@ -27,10 +27,56 @@ LIGHT_ICONS = {"POINT": "LIGHT_POINT", "SUN": "LIGHT_SUN", "SPOT": "LIGHT_SPOT",
 
 
 def reason(layout, text, icon="INFO"):
-    """A greyed-out row's explanation."""
-    row = layout.row()
-    row.label(text=text, icon=icon)
-    return row
+    """A greyed-out row's explanation, over as many label rows as the
+    sidebar's width needs (:func:`fit_lines`): Blender cuts a label that is
+    too long in its middle."""
+    col = layout.column(align=True)
+    for i, line in enumerate(fit_lines(text)):
+        col.row().label(text=line, icon=icon if i == 0 else "BLANK1")
+    return col
+
+
+# Beside a label's text: the panel's and a box's margins, the icon, the
+# sidebar's tab column, in UI units (20 px at scale 1), and a safety factor.
+_LABEL_MARGIN_UNITS = 5.0
+_LABEL_SAFETY = 0.92
+
+
+def fit_lines(text, context=None, chars=None):
+    """``text`` split at spaces into lines that fit the current region's
+    width, measured with the UI font (``blf``). Without a region to draw in
+    (background mode, the tests' recording layout) lines of ``chars``
+    characters, or the text as one line if ``chars`` is None.
+    """
+    context = context or bpy.context
+    region = getattr(context, "region", None)
+    if bpy.app.background or region is None or region.width <= 1:
+        if chars is None:
+            return [text]
+
+        def too_long(trial):
+            return len(trial) > chars
+    else:
+        import blf
+
+        prefs = context.preferences
+        scale = prefs.system.ui_scale
+        blf.size(0, prefs.ui_styles[0].widget.points * scale)
+        room = (region.width - _LABEL_MARGIN_UNITS * 20 * scale) * _LABEL_SAFETY
+
+        def too_long(trial):
+            return blf.dimensions(0, trial)[0] > room
+    lines, line = [], ""
+    for word in text.split():
+        trial = f"{line} {word}".strip()
+        if line and too_long(trial):
+            lines.append(line)
+            line = word
+        else:
+            line = trial
+    if line:
+        lines.append(line)
+    return lines or [""]
 
 
 def scene_lights(scene):
@@ -77,8 +123,10 @@ class SHADINGLAB_PT_main(_SidebarPanel, bpy.types.Panel):
         box = layout.box()
         row = box.row(align=True)
         row.prop(settings, "show_after_shade", text="Show After Shade")
+        # The display mode on a row of its own: beside Show and Restore, at the
+        # sidebar's default width, Blender cut its name ("Solid: At…").
+        box.row(align=True).prop(settings, "show_mode", text="")
         row = box.row(align=True)
-        row.prop(settings, "show_mode", text="")
         show = row.row(align=True)
         if settings.target == "RENDER":
             show.enabled = False
@@ -362,17 +410,10 @@ class SHADINGLAB_PT_material_properties(bpy.types.Panel):
 
 
 def _wrap(text, width=48):
-    """Split a long message into sidebar-sized lines."""
-    words, lines, line = text.split(), [], ""
-    for word in words:
-        if line and len(line) + 1 + len(word) > width:
-            lines.append(line)
-            line = word
-        else:
-            line = f"{line} {word}".strip()
-    if line:
-        lines.append(line)
-    return lines or [""]
+    """Split a long message into sidebar-sized lines: as many as the
+    sidebar's width holds (:func:`fit_lines`), or ``width`` characters
+    where there is no region to measure."""
+    return fit_lines(text, chars=width)
 
 
 classes = (SHADINGLAB_PT_main, SHADINGLAB_PT_coefficients, SHADINGLAB_PT_lights, SHADINGLAB_PT_output,

@@ -17,12 +17,13 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from PIL import Image, ImageOps
+from PIL import Image, ImageFilter, ImageOps
 
 from conftest import REAL, SCRIPTS, USER_DIR
 
 SCREEN = (1280, 1600)   # tall enough for the whole panel with every sub-panel open
-OCR_SCALE = 3           # the UI's 11 px text, enlarged for tesseract
+PSM = "4"  # a block of text lines; "11" (sparse text) is the second reading
+OCR_SCALE = 2           # the UI's 11 px text, enlarged for tesseract
 
 
 @dataclass
@@ -130,17 +131,25 @@ class Window:
     def type(self, text):
         self.run("xdotool", "type", "--delay", "50", text)
 
-    def ocr(self, image: np.ndarray, box) -> list[Word]:
+    def ocr(self, image: np.ndarray, box, psm=PSM) -> list[Word]:
         """The words tesseract reads in ``box`` = (left, top, right, bottom) of a screenshot."""
         left, top, right, bottom = box
-        crop = Image.fromarray(image[top:bottom, left:right])
-        crop = crop.resize((crop.width * OCR_SCALE, crop.height * OCR_SCALE), Image.LANCZOS)
-        # Light text on dark grey, greyed-out text included: inverted and stretched.
-        crop = ImageOps.autocontrast(ImageOps.invert(ImageOps.grayscale(crop)), cutoff=1)
+        # The smallest channel: white text stays white on a blue (selected) button.
+        grey = image[top:bottom, left:right].min(axis=2)
+        # Colour swatches (wide white blocks) blanked: beside them tesseract misses the labels.
+        grey = np.where(_wide_runs(grey >= 235, 25), 0, grey).astype(np.uint8)
+        # Light text on dark greys (panels, fields, buttons), greyed-out text
+        # included: the brightness above the local background (the darkest
+        # pixel near by) stretched, then inverted (dark text on white).
+        crop = Image.fromarray(grey)
+        local = np.asarray(crop.filter(ImageFilter.MinFilter(9))).astype(int)
+        lift = np.clip((grey.astype(int) - local) * 3, 0, 255).astype(np.uint8)
+        crop = Image.fromarray(lift).resize((crop.width * OCR_SCALE, crop.height * OCR_SCALE), Image.LANCZOS)
+        crop = ImageOps.invert(crop)
         fd, path = tempfile.mkstemp(suffix=".png", dir=self.control)
         os.close(fd)
         crop.save(path)
-        tsv = self.run("tesseract", path, "-", "--psm", "4", "tsv")
+        tsv = self.run("tesseract", path, "-", "--psm", psm, "tsv")
         os.unlink(path)
         words = []
         for row in tsv.splitlines()[1:]:
@@ -150,6 +159,28 @@ class Window:
             l, t, w, h = (int(c) // OCR_SCALE for c in cols[6:10])
             words.append(Word(cols[11].strip(), left + l, top + t, w, h, tuple(cols[2:5])))
         return words
+
+
+def read_whole(window, image, box, texts):
+    """The texts not read whole in ``box``, and the words cut with an
+    ellipsis: a first reading as text lines, then, for what it missed, a
+    second in tesseract's sparse-text mode."""
+    words = window.ocr(image, box)
+    missing, cut = missing_texts(texts, words), cut_words(words)
+    if missing:
+        again = window.ocr(image, box, psm="11")
+        missing, cut = missing_texts(missing, again), cut + cut_words(again)
+    return missing, cut
+
+
+def _wide_runs(mask: np.ndarray, n: int) -> np.ndarray:
+    """Pixels of ``mask`` (H, W) bool in a horizontal run of at least ``n`` (H, W) bool."""
+    c = np.concatenate([np.zeros((mask.shape[0], 1), int), np.cumsum(mask, axis=1)], axis=1)
+    full = np.zeros(mask.shape, bool)
+    full[:, : mask.shape[1] - n + 1] = (c[:, n:] - c[:, :-n]) == n   # a run of n starts here
+    d = np.concatenate([np.zeros((mask.shape[0], 1), int), np.cumsum(full, axis=1)], axis=1)
+    lo = np.maximum(np.arange(mask.shape[1]) - n + 1, 0)
+    return (d[:, np.arange(mask.shape[1]) + 1] - d[:, lo]) > 0
 
 
 def sidebar_box(geometry) -> tuple:
@@ -187,6 +218,7 @@ def missing_texts(texts, words: list[Word]) -> list[str]:
     ("View transform '…olours on screen"): its middle words are not on the
     screen, and the text is missing."""
     read = [w for word in words for w in words_of(word.text)]
+    stream = "".join(read)
     missing = []
     for text in texts:
         want = words_of(text)
@@ -203,9 +235,28 @@ def missing_texts(texts, words: list[Word]) -> list[str]:
             if i == len(want):
                 found = True
                 break
-        if not found:
+        if not found and not _in_stream(text, stream):
             missing.append(text)
     return missing
+
+
+def _squeeze(text: str) -> str:
+    return "".join(words_of(text))
+
+
+def _in_stream(text: str, stream: str) -> bool:
+    """``text``'s letters and digits, spaces left out (OCR joins short words:
+    "Nowarnings"), within the reading's, a letter in eight misread allowed."""
+    want = _squeeze(text)
+    n = len(want)
+    if n < 4:
+        return False
+    for start in range(0, max(1, len(stream) - n + 1)):
+        if stream[start] != want[0] and stream[start + 1:start + 2] != want[1:2]:
+            continue
+        if difflib.SequenceMatcher(None, stream[start:start + n], want).ratio() >= 0.875:
+            return True
+    return False
 
 
 def cut_words(words: list[Word]) -> list[str]:

@@ -123,7 +123,7 @@ def sphere_state(window):
 
 
 def test_shade_press_status_report_undo_and_live_update(window):
-    window.ask("set_mode('GOURAUD', 'VERTEX_COLORS'); bpy.context.scene.shading_lab.kd = 0.7; result = None")
+    window.ask("bpy.context.scene.shading_lab.kd = 0.7; set_mode('GOURAUD', 'VERTEX_COLORS'); result = None")
     before = sphere_state(window)
     assert not before["attribute"] and not before["live"]
     geo = window.geometry

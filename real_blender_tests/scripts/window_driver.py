@@ -84,7 +84,17 @@ def expected_labels():
 def set_mode(mode, target):
     s = bpy.context.scene.shading_lab
     s.mode, s.target = mode, target
+    undo_push("Shading Lab mode and target")
     redraw()
+
+
+def undo_push(message):
+    """An undo step, as a user's own edit in the window makes one (changes
+    made from here make none)."""
+    win = bpy.context.window_manager.windows[0]
+    area, _, main = view3d()
+    with bpy.context.temp_override(window=win, area=area, region=main):
+        bpy.ops.ed.undo_push(message=message)
 
 
 def redraw():
@@ -134,6 +144,7 @@ def select_tab():
         ui.active_panel_category = "Shading Lab"
     except (AttributeError, TypeError) as err:
         print("window_driver: cannot select the tab:", err)
+    undo_push("Scene set up")
     redraw()
     return None
 
@@ -144,7 +155,7 @@ def poll():
     if not os.path.exists(cmd):
         return 0.1
     env = {"bpy": bpy, "result": None, "geometry": geometry, "expected_labels": expected_labels,
-           "set_mode": set_mode, "view3d": view3d, "redraw": redraw}
+           "set_mode": set_mode, "view3d": view3d, "redraw": redraw, "undo_push": undo_push}
     error = None
     try:
         with open(cmd, encoding="utf-8") as f:

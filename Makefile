@@ -48,3 +48,10 @@ bench-sweep: setup
 .PHONY: pictures
 pictures: setup
 	blender_tests/blender -b --python-exit-code 1 --python docs/make_pictures.py
+
+# The real window's pictures in README.md and docs/first-five-minutes.md: the real Blender 5.2
+# under Xvfb (the Debian root of tools/debian_root.sh; needs root and the network the first time).
+.PHONY: real-pictures
+real-pictures: setup
+	tools/debian_root.sh
+	$(PY53) real_blender_tests/make_window_pictures.py

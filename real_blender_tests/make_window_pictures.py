@@ -14,25 +14,16 @@ import os
 import shutil
 import sys
 
-import numpy as np
 from PIL import Image
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 from conftest import ROOT, USER_DIR  # noqa: E402
-from window import Window, sidebar_box, viewport_box  # noqa: E402
+from window import Window, panel_bottom, sidebar_box, viewport_box  # noqa: E402
 from test_real_window import shade_button  # noqa: E402
 
 IMAGES = os.path.join(ROOT, "docs", "images")
-
-
-def panel_bottom(shot, box):
-    """The last screen row of the sidebar with text on it, plus a margin."""
-    left, top, right, bottom = box
-    part = shot[top:bottom, left:right].min(axis=2)
-    rows = np.nonzero((part > 150).sum(axis=1) > 3)[0]
-    return min(bottom, top + int(rows.max()) + 24) if len(rows) else bottom
 
 
 def main():

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from window import Window, missing_texts, read_whole, sidebar_box, viewport_box
+from window import Window, missing_texts, panel_bottom, read_whole, sidebar_box, viewport_box
 
 MODES = ("FLAT", "GOURAUD", "PHONG", "AUTO")
 TARGETS = ("VERTEX_COLORS", "TEXTURE", "RENDER")
@@ -37,7 +37,8 @@ def not_black(image, box):
 
 
 def find_word(words, text, below=None):
-    hits = [w for w in words if w.text.strip(".,:;'\"‘’") == text and (below is None or w.top > below)]
+    hits = [w for w in words if w.text.strip(".,:;'\"‘’|").lower() == text.lower()
+            and (below is None or w.top > below)]
     assert hits, (text, [w.text for w in words])
     return hits
 
@@ -69,6 +70,7 @@ def check_panel(window, mode, target, name):
     shot = window.screenshot(name)
     box = sidebar_box(window.geometry)
     assert not_black(shot, box), "the sidebar is black"
+    box = box[:3] + (panel_bottom(shot, box),)
     texts = [t for panel in expected.values() for t in panel["texts"]]
     missing, cut = read_whole(window, shot, box, texts)
     return expected, texts, missing, cut
@@ -162,15 +164,14 @@ def test_shade_press_status_report_undo_and_live_update(window):
     undone = sphere_state(window)
     assert undone == before, (undone, before)
 
-    # Live Update: a click on its toggle, then Kd typed into its field.
-    shot = window.screenshot("live-off")
-    words = window.ocr(shot, sidebar_box(geo))
+    # Live Update: a click on its toggle, then Kd typed into its field (both
+    # where the first reading found them: the rows above Last Run stay put).
     live = find_word(words, "Live")[0]
+    kd_label = find_word(words, "Kd")[0]
     window.click(*live.centre)
     assert sphere_state(window)["live"]
     window.ask("result = None")
     shot = window.screenshot("live-on")
-    kd_label = find_word(window.ocr(shot, sidebar_box(geo)), "Kd")[0]
     field_x = (kd_label.left + kd_label.width + sidebar_box(geo)[2]) // 2 + 20
     lit = shot.copy()
     window.run("xdotool", "mousemove", field_x, kd_label.centre[1], "sleep", "0.3", "click", "--repeat", "2",

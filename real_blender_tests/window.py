@@ -191,6 +191,15 @@ def sidebar_box(geometry) -> tuple:
     return r["x"], win_h - (r["y"] + r["height"]), r["x"] + r["width"] - tabs, win_h - r["y"]
 
 
+def panel_bottom(image, box) -> int:
+    """The screen row below the last line of text in ``box`` (the panels'
+    end: the viewport below them has no bright pixels), with a margin."""
+    left, top, right, bottom = box
+    part = image[top:bottom, left:right].min(axis=2)
+    rows = np.nonzero((part > 150).sum(axis=1) > 3)[0]
+    return min(bottom, top + int(rows.max()) + 60) if len(rows) else bottom
+
+
 def viewport_box(geometry) -> tuple:
     win_h = geometry["window"]["height"]
     r, side = geometry["viewport"], geometry["sidebar"]

@@ -11,6 +11,7 @@
 # run starts that root again from the beginning.
 # Needs root (debootstrap and chroot) and the network.
 set -euo pipefail
+export PATH="$PATH:/usr/sbin:/sbin"  # unshare, chroot
 root="$(cd "$(dirname "$0")/.." && pwd)"
 dir="${1:-$root/.venv/debian-sid}"
 stamp="$dir/.shading-lab-root"

@@ -131,7 +131,7 @@ class Window:
     def type(self, text):
         self.run("xdotool", "type", "--delay", "50", text)
 
-    def ocr(self, image: np.ndarray, box, psm=PSM) -> list[Word]:
+    def ocr(self, image: np.ndarray, box, psm=PSM, scale=OCR_SCALE) -> list[Word]:
         """The words tesseract reads in ``box`` = (left, top, right, bottom) of a screenshot."""
         left, top, right, bottom = box
         # The smallest channel: white text stays white on a blue (selected) button.
@@ -144,7 +144,7 @@ class Window:
         crop = Image.fromarray(grey)
         local = np.asarray(crop.filter(ImageFilter.MinFilter(9))).astype(int)
         lift = np.clip((grey.astype(int) - local) * 3, 0, 255).astype(np.uint8)
-        crop = Image.fromarray(lift).resize((crop.width * OCR_SCALE, crop.height * OCR_SCALE), Image.LANCZOS)
+        crop = Image.fromarray(lift).resize((crop.width * scale, crop.height * scale), Image.LANCZOS)
         crop = ImageOps.invert(crop)
         fd, path = tempfile.mkstemp(suffix=".png", dir=self.control)
         os.close(fd)
@@ -156,19 +156,21 @@ class Window:
             cols = row.split("\t")
             if len(cols) < 12 or not cols[11].strip():
                 continue
-            l, t, w, h = (int(c) // OCR_SCALE for c in cols[6:10])
+            l, t, w, h = (int(c) // scale for c in cols[6:10])
             words.append(Word(cols[11].strip(), left + l, top + t, w, h, tuple(cols[2:5])))
         return words
 
 
 def read_whole(window, image, box, texts):
     """The texts not read whole in ``box``, and the words cut with an
-    ellipsis: a first reading as text lines, then, for what it missed, a
-    second in tesseract's sparse-text mode."""
+    ellipsis: a first reading as text lines, then, for what it missed, one
+    in tesseract's sparse-text mode, then one enlarged more."""
     words = window.ocr(image, box)
     missing, cut = missing_texts(texts, words), cut_words(words)
-    if missing:
-        again = window.ocr(image, box, psm="11")
+    for psm, scale in (("11", OCR_SCALE), ("4", OCR_SCALE + 1)):
+        if not missing:
+            break
+        again = window.ocr(image, box, psm=psm, scale=scale)
         missing, cut = missing_texts(missing, again), cut + cut_words(again)
     return missing, cut
 

@@ -211,7 +211,7 @@ class SHADINGLAB_PT_lights(_SidebarPanel, bpy.types.Panel):
         layout.prop(settings, "shadows")
         row = layout.row()
         row.enabled = settings.shadows == "RAY_TRACED"
-        row.prop(settings, "area_samples")
+        row.prop(settings, "area_samples", text="Area Samples")  # the full name is cut at the default width
         layout.prop(settings, "lights")
         lights = scene_lights(scene)
         if not lights:

@@ -20,7 +20,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 from conftest import ROOT, USER_DIR  # noqa: E402
-from window import Window, panel_bottom, sidebar_box, viewport_box  # noqa: E402
+from window import Window, panel_bottom, sidebar_box  # noqa: E402
 from test_real_window import shade_button  # noqa: E402
 
 IMAGES = os.path.join(ROOT, "docs", "images")
@@ -45,10 +45,9 @@ def main():
         w.click(*shade_button(words).centre)
         w.ask("result = bpy.context.scene.shading_lab.last_object")
         shot = w.screenshot("shaded")
-        v = viewport_box(geo)
         # The sphere's part of the viewport and the whole sidebar beside it.
-        top = max(0, v[1] + 300)
-        bottom = max(panel_bottom(shot, box), top + 600)
+        top = box[1] - 4
+        bottom = panel_bottom(shot, box)
         Image.fromarray(shot[top:bottom, 300:box[2] + 26]).save(os.path.join(IMAGES, "real-shaded.png"))
         print("wrote", os.path.join(IMAGES, "real-panel.png"), "and", os.path.join(IMAGES, "real-shaded.png"))
     finally:

@@ -68,7 +68,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import pipelines, surface
+from . import eye_rays, pipelines, surface
 from .camera import Camera
 from .geometry import Mesh
 from .lighting import Material, ShadeOptions, ShadingError
@@ -118,10 +118,17 @@ class RenderSettings:
     normals: str = "BLENDER"
     interpolation: str = "PERSPECTIVE"
     supersample: int = 1
+    #: How the screen samples find their surface: ``RASTER`` (the
+    #: rasterizer and its depth pass) or ``RAYS`` (one ray per sample,
+    #: :mod:`lib_shading.eye_rays`); the same samples, shading and resolve.
+    visibility: str = "RASTER"
 
     def validate(self) -> "RenderSettings":
         self.mode = str(self.mode).upper()
         self.interpolation = str(self.interpolation).upper()
+        self.visibility = str(self.visibility).upper()
+        if self.visibility not in eye_rays.VISIBILITIES:
+            raise ShadingError(f"visibility must be RASTER or RAYS, got {self.visibility!r}")
         if self.mode not in MODES and self.mode != MIXED:
             raise ShadingError(f"mode must be one of {', '.join(MODES)} or {MIXED}, got {self.mode!r}")
         if self.interpolation not in INTERPOLATIONS:
@@ -151,6 +158,10 @@ class RenderResult:
       test), ``select`` (each run's samples that won the depth test),
       ``interpolate`` (the visible samples' attributes), ``shade``,
       ``resolve`` (box filter) and ``masks`` (interior masks).
+    - ``rays``: with ray-cast visibility, the rays cast from the eye (one
+      per screen sample; 0 when rasterized); ``stages`` then has ``tree``
+      (the BVH's build) and ``trace`` (the rays) instead of ``rasterize``,
+      ``depth`` and ``select``, and ``triangles`` counts the tree's.
     - ``surface``: with ``keep=True``, the visible surface samples
       (:class:`surface.SurfaceBuffer`; ``surface.relight(...)`` gives a new
       ``rgba``), else None.
@@ -163,6 +174,7 @@ class RenderResult:
     pixels: int = 0
     samples: int = 0
     hidden: int = 0
+    rays: int = 0
     seconds: dict = field(default_factory=dict)
     stages: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
@@ -607,7 +619,12 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
                                       for o in objects]) if objects else np.zeros(0, np.int8)
     shader = surface.Shader(geometry, lighting, tri_methods)
     t_geometry = time.perf_counter()
-    drawn = _screen_triangles(objects, geometry, camera, s)
+    eyes = None
+    if settings.visibility == "RAYS":
+        drawn = _Drawn(np.zeros((0, 3, 2)), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 3, 3)),
+                       np.zeros(0, bool), np.zeros(0, bool), np.zeros((0, 3, 2)))
+    else:
+        drawn = _screen_triangles(objects, geometry, camera, s)
     t1 = time.perf_counter()
 
     band_rows = max(1, min(H, max(BAND_SAMPLES // max(Ws * s, 1), MIN_BAND_ROWS // s)))   # pixel rows per band
@@ -624,6 +641,9 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     band = _Band(drawn, camera, band_settings, geometry, band_methods)
     band.with_bc = shader.with_bc          # a varying Cd: every sample carries its weights or Cd coordinates
     band.tri_coord = shader.table.tri_coord if shader.with_bc else None
+    if settings.visibility == "RAYS":
+        eyes = _eye_rays(objects, geometry, camera, s, band)
+    t_tree = time.perf_counter()
     rgba = np.zeros((H, W, 4), np.float32)
     int_obj = np.zeros((H, W), bool)
     int_face = np.zeros((H, W), bool)
@@ -639,13 +659,19 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
         clock = surface.StageClock()
         sel = np.flatnonzero((ymax >= lo - 1.0) & (ymin <= hi + 1.0))
         hidden = np.flatnonzero((h_ymax >= lo - 1.0) & (h_ymin <= hi + 1.0)) if len(h_ymin) else None
-        chunks, win = band.visible(sel, lo, hi, hidden, clock)
+        if eyes is not None:
+            chunks, src = eyes.visible(lo, hi, clock)
+            win = src
+        else:
+            chunks, win = band.visible(sel, lo, hi, hidden, clock)
+            src = None
         rgba[r0:r1] = _box_filter(chunks, shader, lo, hi, Ws, s, clock)
         # Interior masks: every sample of the pixel on the same object / face.
         if s == 1:
             int_obj[r0:r1] = int_face[r0:r1] = (win >= 0).reshape(r1 - r0, W)
         else:
-            src = np.where(win >= 0, drawn.src[sel][np.maximum(win, 0)] if len(sel) else 0, -1)
+            if src is None:
+                src = np.where(win >= 0, drawn.src[sel][np.maximum(win, 0)] if len(sel) else 0, -1)
             obj_key = np.where(src >= 0, band.corners.object_of(np.maximum(src, 0)), -1)
             face_key = np.where(src >= 0, geometry.tri_face[np.maximum(src, 0)] if geometry.n_triangles else 0, -1)
             shape = (r1 - r0, s, W, s)
@@ -671,10 +697,33 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
             kept.extra["bands"].append((r0, r1, len(kept.chunks), len(kept.chunks) + len(chunks)))
             kept.chunks.extend(chunks)
     t2 = time.perf_counter()
-    return RenderResult(rgba, int_obj, int_face, triangles=len(drawn.src), hidden=len(drawn.hidden),
+    if eyes is not None:
+        stages["tree"] = t_tree - t1
+    return RenderResult(rgba, int_obj, int_face, hidden=len(drawn.hidden),
+                        triangles=len(drawn.src) if eyes is None else len(eyes.tree_tri),
+                        rays=0 if eyes is None else eyes.rays,
                         pixels=int(np.count_nonzero(rgba[..., 3])), samples=covered_total,
                         seconds={"setup": t1 - t0, "raster_shade": t2 - t1, "total": t2 - t0},
                         stages={"geometry": t_geometry - t0, "screen": t1 - t_geometry, **stages}, surface=kept)
+
+
+def _eye_rays(objects, geometry, camera: Camera, s: int, band: "_Band") -> eye_rays.EyeRays:
+    """Ray-cast visibility for this render: the tree over every triangle
+    the rasterizer could draw (culled back faces and non-finite triangles
+    left out), with the same back-face rule (:func:`_facing`) and the same
+    methods and PHONG corners as the band."""
+    back, keep = [], []
+    for obj, sob in zip(objects, geometry.objects):
+        if obj.mesh.n_triangles == 0:
+            continue
+        with np.errstate(invalid="ignore", over="ignore"):
+            b = ~_facing(obj.mesh, sob.world, camera)
+        back.append(b)
+        keep.append(~b if obj.cull_backfaces else np.ones(len(b), bool))
+    back = np.concatenate(back) if back else np.zeros(0, bool)
+    keep = np.concatenate(keep) if keep else np.zeros(0, bool)
+    return eye_rays.EyeRays(geometry, camera, s, keep, back, band.code, band.tri_methods, band.affine,
+                            band.corners.phong)
 
 
 _SAMPLE = np.dtype("V16")          # one RGBA float32 sample

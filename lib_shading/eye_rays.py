@@ -131,6 +131,31 @@ class EyeRays:
         o += cam.clip_start * d
         return o, d
 
+    def _barycentrics(self, o, d, local, b1, b2) -> np.ndarray:
+        """``(3, k) float64``: the weights of the hit triangles' corners,
+        recomputed in float64 from the world corners and the float64 ray
+        (Moller-Trumbore; the engine's float32 ones on a triangle thousands
+        of units wide are off by its coordinates' float32 rounding), clipped
+        to [0, 1] and summing to 1; the engine's where the triangle is
+        degenerate to the ray."""
+        p = np.take(self._positions, local, axis=0)                          # (k, 3, 3) float64
+        e1 = p[:, 1] - p[:, 0]
+        e2 = p[:, 2] - p[:, 0]
+        pv = np.cross(d, e2)
+        det = np.einsum("ij,ij->i", e1, pv)
+        tv = o - p[:, 0]
+        qv = np.cross(tv, e1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.einsum("ij,ij->i", tv, pv) / det
+            v = np.einsum("ij,ij->i", d, qv) / det
+        ok = np.isfinite(u) & np.isfinite(v)
+        u = np.where(ok, u, b1)
+        v = np.where(ok, v, b2)
+        bc = np.stack([1.0 - u - v, u, v])
+        np.clip(bc, 0.0, 1.0, out=bc)                  # a centre on an edge: rounding, no weight below 0
+        bc /= np.maximum(bc.sum(axis=0), 1e-300)
+        return bc
+
     def visible(self, lo: int, hi: int, clock=None):
         """``(chunks, src)``: the band's surface samples (a list of
         :class:`surface.SurfaceSamples`, one per method present) and ``src
@@ -155,20 +180,15 @@ class EyeRays:
         local = hits.tri[hit].astype(np.int64)
         tri = np.take(self.tree_tri, local)
         src[hit] = tri
-        b1, b2 = hits.b1[hit], hits.b2[hit]
-        bc = np.empty((3, len(hit)), np.float32)
-        bc[1], bc[2] = b1, b2
-        bc[0] = 1.0 - b1 - b2
-        np.clip(bc, 0.0, 1.0, out=bc)                   # rounding at an edge: no weight below 0
+        bc = self._barycentrics(o[hit], d[hit], local, hits.b1[hit], hits.b2[hit])
         if self.affine:
             # Screen-space weights: lambda_v proportional to bc_v * z_v.
             cam = self.camera
-            pos = self._positions[local]                                      # (k, 3, 3)
+            pos = np.take(self._positions, local, axis=0)                     # (k, 3, 3)
             z = -((pos - cam.location) @ cam.rotation[:, 2])                  # (k, 3) depths
-            w = bc.T.astype(np.float64) * z
+            w = bc.T * z
             w /= np.maximum(w.sum(axis=1, keepdims=True), 1e-300)
-            bc = np.ascontiguousarray(w.T, dtype=np.float32)
-        bc /= np.maximum(bc.sum(axis=0), np.float32(1e-30))
+            bc = np.ascontiguousarray(w.T)
         index = hit + base
         methods = np.full(len(hit), self.code, np.int8) if self.tri_methods is None else self.tri_methods[tri]
         back = np.take(self.back, tri)
@@ -179,18 +199,20 @@ class EyeRays:
                 np.flatnonzero(methods == code)
             idx = index if sel is None else index[sel]
             t = tri if sel is None else tri[sel]
-            w = bc if sel is None else np.ascontiguousarray(bc[:, sel])
+            w = bc if sel is None else np.ascontiguousarray(bc[:, sel])          # float64
             b = back if sel is None else back[sel]
             if code == surface.PHONG:
                 corners = self.corner_phong(t)                                # (k, 3, 6) float64
                 if b.any():
                     corners[b, :, 3:] *= -1.0                                 # back faces: normals flipped
-                values = np.einsum("vk,kvc->ck", w.astype(np.float64), corners).astype(np.float32)
+                values = np.empty((6, len(t)), np.float32)
+                for c in range(6):                     # in float64: positions thousands of units out stay exact
+                    values[c] = w[0] * corners[:, 0, c] + w[1] * corners[:, 1, c] + w[2] * corners[:, 2, c]
                 ch = surface.phong_samples(values, idx, t)
-                ch.bc = w
+                ch.bc = w.astype(np.float32)
                 chunks.append(ch)
             else:
-                chunks.append(surface.SurfaceSamples(code, idx, t, b if b.any() else None, bc=w))
+                chunks.append(surface.SurfaceSamples(code, idx, t, b if b.any() else None, bc=w.astype(np.float32)))
         clock.lap("interpolate")
         return chunks, src
 

@@ -38,6 +38,19 @@ REORDERED_SUM_RTOL = 2e-6
 #: values of its per-triangle terms: far above their float64 rounding.
 ENCLOSED_VOLUME_REL = 1e-9
 
+#: Ray-cast visibility against the rasterizer (lib_shading.eye_rays): a
+#: sample may see another triangle only where its centre lies within this
+#: many samples of a triangle's edge (the rasterizer's snapped fixed point),
+#: plus EYE_RAY_EDGE_TIE_REL times the size of its coordinates (measured from
+#: the scene's centre) and its distance, in scene units (the ray test's
+#: float32, 16 ulp); and where both see the same triangle
+#: their colours agree to this (float32 interpolation of the same corners:
+#: the rasterizer's planes stepped along runs, the ray's barycentrics;
+#: measured up to 2.1e-5 under a specular exponent of 24).
+EYE_RAY_EDGE_TIE = 1e-3
+EYE_RAY_EDGE_TIE_REL = 2.0 ** -20
+EYE_RAY_COLOUR_ATOL = 5e-5
+
 __all__ = [
     "DEGENERATE_AREA_REL",
     "MIN_DISTANCE",
@@ -46,4 +59,7 @@ __all__ = [
     "CHUNK_POINTS",
     "REORDERED_SUM_RTOL",
     "ENCLOSED_VOLUME_REL",
+    "EYE_RAY_EDGE_TIE",
+    "EYE_RAY_EDGE_TIE_REL",
+    "EYE_RAY_COLOUR_ATOL",
 ]

@@ -105,6 +105,8 @@ def add_shade_arguments(p: argparse.ArgumentParser, leave_out=()) -> None:
     enum("--shadows", "off (the lecture's model), or ray-traced: a shadow ray per point and light",
          "off", "ray-traced")
     number("--area-samples", int, "N", "ray-traced shadows only: rays per point to an area light, 1-1024")
+    enum("--visibility", "render only: what each sample sees, found by the rasterizer or by one ray from the "
+                         "eye per sample", "raster", "rays")
     number("--resolution", int, "N", "texture only: the square image's size in texels, 1-16384")
     number("--supersample", int, "S", "render only: S x S samples per pixel, box-filtered, 1-16")
     number("--margin", int, "PX", "texture only: texels filled around the UV islands, 0-4096")
@@ -122,8 +124,8 @@ def add_shade_arguments(p: argparse.ArgumentParser, leave_out=()) -> None:
 
 PARAM_OPTIONS = (
     "mode", "target", "ka", "kd", "ks", "shininess", "base_color", "specular_color", "ambient_color",
-    "specular_model", "normals", "attenuation", "units", "interpolation", "resolution", "supersample",
-    "margin", "attribute_name", "image_name", "overwrite", "tolerance", "shadows", "area_samples",
+    "specular_model", "normals", "attenuation", "units", "interpolation", "visibility", "resolution",
+    "supersample", "margin", "attribute_name", "image_name", "overwrite", "tolerance", "shadows", "area_samples",
 )
 
 

@@ -22,6 +22,8 @@ SPECULAR = ("PHONG", "BLINN")
 ATTENUATION = ("NONE", "INVERSE_SQUARE")
 UNITS = ("LECTURE", "PHYSICAL")
 INTERPOLATION = ("PERSPECTIVE", "AFFINE")
+#: The render: rasterized (the default) or ray cast from the eye (lib_shading.eye_rays).
+VISIBILITY = ("RASTER", "RAYS")
 LIGHT_SETS = ("VISIBLE", "PICKED")
 SHADOWS = ("OFF", "RAY_TRACED")
 MAX_AREA_SAMPLES = 1024
@@ -50,6 +52,7 @@ class ShadeParams:
     attenuation: str = "NONE"
     units: str = "LECTURE"
     interpolation: str = "PERSPECTIVE"
+    visibility: str = "RASTER"
     lights: str = "VISIBLE"
     resolution: int = 1024
     supersample: int = 1
@@ -70,7 +73,8 @@ class ShadeParams:
         for name, allowed in (
             ("mode", MODES), ("target", TARGETS), ("normals", NORMALS),
             ("specular_model", SPECULAR), ("attenuation", ATTENUATION), ("units", UNITS),
-            ("interpolation", INTERPOLATION), ("lights", LIGHT_SETS), ("shadows", SHADOWS),
+            ("interpolation", INTERPOLATION), ("visibility", VISIBILITY), ("lights", LIGHT_SETS),
+            ("shadows", SHADOWS),
         ):
             value = str(getattr(self, name)).upper().replace("-", "_")
             if value not in allowed:
@@ -110,7 +114,7 @@ class ShadeParams:
         options = self.options()
         options.shadows = shadows if self.shadows == "RAY_TRACED" else None
         return Job(self.mode, self.material(), options, self.normals, self.tolerance, self.resolution,
-                   self.margin, self.interpolation, self.supersample)
+                   self.margin, self.interpolation, self.supersample, visibility=self.visibility)
 
     def with_overrides(self, **overrides) -> "ShadeParams":
         known = {f.name for f in fields(self)}

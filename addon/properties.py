@@ -59,6 +59,11 @@ INTERPOLATION_ITEMS = (
     ("PERSPECTIVE", "Perspective", "Perspective-correct interpolation in camera renders"),
     ("AFFINE", "Affine", "The lecture's screen-space interpolation (shows the warping)"),
 )
+VISIBILITY_ITEMS = (
+    ("RASTER", "Rasterized", "Camera renders find what each sample sees with the rasterizer and its depth buffer"),
+    ("RAYS", "Ray cast", "Camera renders cast one ray from the eye through each sample's centre; "
+                         "the same surface samples, shading and resolve"),
+)
 SHADOW_ITEMS = (
     ("OFF", "Off", "No shadows: the lecture's local model (every light reaches every point that faces it)"),
     ("RAY_TRACED", "Ray Traced", "A shadow ray from each shaded point to each light: occluded light adds nothing"),
@@ -107,6 +112,7 @@ def shade_properties(update=None) -> dict:
         "units": EnumProperty(name="Units", items=UNITS_ITEMS, default=_D.units, **up),
         "interpolation": EnumProperty(name="Interpolation", items=INTERPOLATION_ITEMS,
                                       default=_D.interpolation, **up),
+        "visibility": EnumProperty(name="Visibility", items=VISIBILITY_ITEMS, default=_D.visibility, **up),
         "lights": EnumProperty(name="Lights", items=LIGHTS_ITEMS, default=_D.lights, **up),
         "shadows": EnumProperty(name="Shadows", items=SHADOW_ITEMS, default=_D.shadows, **up),
         "area_samples": IntProperty(name="Area Shadow Samples", default=_D.area_samples, min=1, soft_max=64,

@@ -9,7 +9,7 @@ choice depends on the lights) one :class:`Kept` record holds:
   (positions, Blender's normals, topology, the UV map for a texture, the
   object's transform; so modifiers and edits show through the evaluated
   mesh), the target, its size and name, the mode, the normals method, and
-  for a render the camera, the supersampling, the interpolation and each
+  for a render the camera, the supersampling, the interpolation, the visibility and each
   object's backface culling. The mesh arrays are kept and compared whole (a
   digest of them cost more than reading them);
 - the data: for vertex colours the points where the model is evaluated
@@ -180,7 +180,7 @@ def rebuild_key(context, obj, params) -> tuple:
     for o in visible_meshes(context.scene, context.view_layer):
         arrays.update(_mesh_arrays(read_mesh(o, depsgraph, params), uv=False, prefix=f"{o.name}."))
         objects.append((o.name, _cull(o)))
-    settings += (params.supersample, params.interpolation, params.image_name, tuple(objects))
+    settings += (params.supersample, params.interpolation, params.visibility, params.image_name, tuple(objects))
     return (settings, arrays), None
 
 

@@ -131,6 +131,8 @@ def render_scene_steps(context, obj, params, result, progress=None):
     result.output = img.name
     result.auto = auto
     result.rays = rays
+    if res.rays:
+        result.rays = dict(result.rays or {}, eye=int(res.rays))
     result.seconds = {"read": read_s, "shade": (t1 - t0) - read_s, "write": t2 - t1, "total": t2 - t0}
     # shade.shade_steps adds the settings shared by every target.
     result.settings = {"objects": [o.name for o in objs], "size": [int(camera.width), int(camera.height)]}

@@ -47,8 +47,10 @@ class ShadeResult:
     settings: dict = field(default_factory=dict)
     #: Auto mode only (else None): what it chose and why, ``lib_shading.jobs.auto_dict``.
     auto: dict = None
-    #: Ray-traced shadows only (else None): shadow rays ``{"traced": n, "skipped": n}``
-    #: (skipped: point and light pairs with no unshadowed contribution).
+    #: Rays traced (else None): the shadow rays ``"traced"`` and ``"skipped"``
+    #: (skipped: point and light pairs with no unshadowed contribution) with
+    #: ray-traced shadows, ``"eye"`` (one per screen sample) with ray-cast
+    #: visibility, and ``"reflection"``, the mirror rays per bounce.
     rays: dict = None
 
     def to_dict(self) -> dict:

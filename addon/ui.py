@@ -278,6 +278,7 @@ class SHADINGLAB_PT_output(_SidebarPanel, bpy.types.Panel):
                 reason(layout, av.NO_UV, "ERROR")
         if target == "RENDER":
             layout.prop(settings, "supersample")
+            layout.prop(settings, "visibility")
             if scene.camera is None:
                 reason(layout, av.RENDER_NO_CAMERA, "ERROR")
         row = layout.row()

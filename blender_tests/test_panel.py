@@ -71,7 +71,7 @@ def test_main_panel_has_every_setting(scene):
             drawn |= {i.name for i in draw(panel(name)).find("prop", data=s)}
     wanted = {"mode", "ka", "kd", "ks", "shininess", "base_color", "specular_color", "ambient_color",
               "specular_model", "normals", "attenuation", "units", "lights", "target", "live_update",
-              "resolution", "margin", "supersample", "interpolation", "attribute_name", "image_name"}
+              "resolution", "margin", "supersample", "interpolation", "visibility", "attribute_name", "image_name"}
     assert wanted <= drawn, wanted - drawn
     header = draw(panel("SHADINGLAB_PT_main"), method="draw_header_preset")
     assert header.one("menu", "SHADINGLAB_MT_presets")
@@ -161,6 +161,7 @@ def test_target_options(scene, extension):
     s.target, s.mode = "RENDER", "PHONG"
     out = draw(panel("SHADINGLAB_PT_output"))
     assert out.find("prop", "supersample", s) and out.one("prop", "interpolation", s).enabled
+    assert out.find("prop", "visibility", s)
     s.mode = "FLAT"
     assert not draw(panel("SHADINGLAB_PT_output")).one("prop", "interpolation", s).enabled
     uvs = bpy.context.active_object.data.uv_layers

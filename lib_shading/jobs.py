@@ -33,7 +33,8 @@ class Job:
     - ``normals``: ``BLENDER``, ``MEAN``, ``AREA`` or ``ANGLE``.
     - ``tolerance``: Auto's largest error per channel (linear), > 0.
     - ``resolution``, ``margin``: the texture's size and margin in texels.
-    - ``interpolation``, ``supersample``: the render's.
+    - ``interpolation``, ``supersample``, ``visibility`` (``RASTER`` or
+      ``RAYS``): the render's.
     - ``materials``: a ``materials.MaterialTable`` over the triangles (the
       render: of all objects, in order), or None: ``material`` everywhere.
       Auto's estimate then uses ``materials.envelope()`` (Cd multiplies
@@ -50,6 +51,7 @@ class Job:
     interpolation: str = "PERSPECTIVE"
     supersample: int = 1
     materials: object = None
+    visibility: str = "RASTER"
 
     @property
     def general(self) -> bool:
@@ -172,7 +174,7 @@ def render(objects, camera, lights, job: Job, progress=None, keep: bool = False)
     if mode == AUTO:
         report = auto_dict(choose_face_methods(objects, camera, lights, job), "RENDER")
         mode = render_mod.MIXED
-    settings = render_mod.RenderSettings(mode, job.normals, job.interpolation, job.supersample)
+    settings = render_mod.RenderSettings(mode, job.normals, job.interpolation, job.supersample, job.visibility)
     res = render_mod.render(objects, camera, job.material, lights, job.options, settings, progress, keep=keep,
                             materials=job.materials)
     return JobResult(res.rgba, None, list(res.warnings), report, rendered=res)

@@ -131,6 +131,9 @@ class Viewer:
 
     - ``PERSPECTIVE``: ``position (3,)`` world location; V = normalize(position - P).
     - ``ORTHOGRAPHIC``: ``direction (3,)`` the camera's world +Z axis; V = direction.
+    - ``RAYS``: ``direction (3, n)``, one V per shading point (unit, or zero:
+      no specular there), for points seen along rays (reflections: V is the
+      reversed ray direction). :meth:`take` gives the viewer of a subset.
     """
 
     kind: str = "PERSPECTIVE"
@@ -139,12 +142,25 @@ class Viewer:
 
     def __post_init__(self):
         self.kind = str(self.kind).upper()
-        if self.kind not in ("PERSPECTIVE", "ORTHOGRAPHIC"):
+        if self.kind not in ("PERSPECTIVE", "ORTHOGRAPHIC", "RAYS"):
             raise ShadingError(f"unknown viewer kind {self.kind!r}")
         self.position = np.asarray(self.position, dtype=np.float64).reshape(3)
+        if self.kind == "RAYS":
+            d = np.array(self.direction, dtype=np.float64).reshape(3, -1)
+            normalize_rows(d, np.float64)
+            self.direction = d
+            return
         d = np.asarray(self.direction, dtype=np.float64).reshape(3)
         length = np.linalg.norm(d)
         self.direction = d / length if np.isfinite(length) and length > 0 else np.array([0.0, 0.0, 1.0])
+
+
+    def take(self, sel) -> "Viewer":
+        """The viewer of the points ``sel`` (an index or mask) of these: itself
+        but for ``RAYS``, whose directions are taken."""
+        if self.kind != "RAYS":
+            return self
+        return Viewer("RAYS", direction=self.direction[:, sel])
 
 
 def physical_light_color(kind: str, color, power: float) -> np.ndarray:
@@ -336,6 +352,8 @@ def shade_rows(P, N, valid, material: Material, lights, viewer: Viewer | None,
             if viewer.kind == "PERSPECTIVE":
                 V = (viewer.position - o).astype(dt)[:, None] - P
                 normalize_rows(V, dt)                       # V = 0 where the viewer is at P
+            elif viewer.kind == "RAYS":
+                V = np.asarray(viewer.direction, dtype=dt)           # (3, n): one per point
             else:
                 V = np.asarray(viewer.direction, dtype=dt)[:, None]
             ndv = dot3(N, V)

@@ -68,7 +68,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import eye_rays, pipelines, surface
+from . import eye_rays, pipelines, reflect, surface
 from .camera import Camera
 from .geometry import Mesh
 from .lighting import Material, ShadeOptions, ShadingError
@@ -122,6 +122,8 @@ class RenderSettings:
     #: rasterizer and its depth pass) or ``RAYS`` (one ray per sample,
     #: :mod:`lib_shading.eye_rays`); the same samples, shading and resolve.
     visibility: str = "RASTER"
+    #: Mirror bounces where a material has Kr > 0 (spec 11; 0: none).
+    reflection_depth: int = reflect.DEFAULT_DEPTH
 
     def validate(self) -> "RenderSettings":
         self.mode = str(self.mode).upper()
@@ -129,6 +131,7 @@ class RenderSettings:
         self.visibility = str(self.visibility).upper()
         if self.visibility not in eye_rays.VISIBILITIES:
             raise ShadingError(f"visibility must be RASTER or RAYS, got {self.visibility!r}")
+        self.reflection_depth = reflect.check_depth(self.reflection_depth)
         if self.mode not in MODES and self.mode != MIXED:
             raise ShadingError(f"mode must be one of {', '.join(MODES)} or {MIXED}, got {self.mode!r}")
         if self.interpolation not in INTERPOLATIONS:
@@ -162,6 +165,8 @@ class RenderResult:
       per screen sample; 0 when rasterized); ``stages`` then has ``tree``
       (the BVH's build) and ``trace`` (the rays) instead of ``rasterize``,
       ``depth`` and ``select``, and ``triangles`` counts the tree's.
+    - ``reflection_rays``: mirror rays traced per bounce (a list, empty
+      without reflections; :mod:`lib_shading.reflect`).
     - ``surface``: with ``keep=True``, the visible surface samples
       (:class:`surface.SurfaceBuffer`; ``surface.relight(...)`` gives a new
       ``rgba``), else None.
@@ -175,6 +180,7 @@ class RenderResult:
     samples: int = 0
     hidden: int = 0
     rays: int = 0
+    reflection_rays: list = field(default_factory=list)
     seconds: dict = field(default_factory=dict)
     stages: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
@@ -577,7 +583,7 @@ class _Corners:
 
 def render(objects, camera: Camera, material: Material, lights, options: ShadeOptions | None = None,
            settings: RenderSettings | None = None, progress=None, *, keep: bool = False,
-           threads: int | None = None, materials=None) -> RenderResult:
+           threads: int | None = None, materials=None, world_color=None) -> RenderResult:
     """Render ``objects`` (a sequence of :class:`SceneObject`) seen by ``camera``.
 
     The viewer of the lighting model is the camera (spec 3). ``progress``, if
@@ -587,6 +593,8 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     in parallel (default: the number of CPUs, at most 8); the image does not
     depend on it. ``materials``: a :class:`materials.MaterialTable` over the
     objects' triangles (in order), or None (``material`` everywhere).
+    ``world_color`` ``(3,)``: what a mirror ray that hits nothing sees
+    (default black; spec 11).
     """
     settings = (settings or RenderSettings()).validate()
     material.validate()
@@ -604,7 +612,9 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
             except ShadingError as exc:
                 raise ShadingError(f"mode MIXED needs face_modes on every object: one 0, 1 or 2 per face "
                                    f"({obj.name or 'an object'}: {exc})") from None
-    normals = None if settings.mode == "FLAT" else settings.normals
+    # Reflected hits are PHONG whatever the mode: they need corner normals.
+    mirrored = settings.reflection_depth > 0 and reflect.any_mirror(material, materials)
+    normals = None if settings.mode == "FLAT" and not mirrored else settings.normals
     flat_faces = settings.mode == "FLAT" or (settings.mode == MIXED and any(
         np.any(np.asarray(o.face_modes) == surface.FLAT) for o in objects))
     worlds = [o.world if o.world is not None and (normals is None or o.world.corner_normals is not None)
@@ -643,12 +653,19 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     band.tri_coord = shader.table.tri_coord if shader.with_bc else None
     if settings.visibility == "RAYS":
         eyes = _eye_rays(objects, geometry, camera, s, band)
+    mirrors = None
+    if settings.reflection_depth and reflect.tri_kr(lighting, geometry.n_triangles).any():
+        every = eyes is not None and len(eyes.tree_tri) == geometry.n_triangles
+        mirrors = reflect.Mirrors(geometry, band.corners.phong, settings.reflection_depth, world_color,
+                                  tree=eyes.bvh if every else None, tree_tri=eyes.tree_tri if every else None,
+                                  camera=camera, s=s)
+        shader = reflect.ReflectingShader(shader, mirrors, lighting.viewer)
     t_tree = time.perf_counter()
     rgba = np.zeros((H, W, 4), np.float32)
     int_obj = np.zeros((H, W), bool)
     int_face = np.zeros((H, W), bool)
     kept = surface.SurfaceBuffer(geometry, Ws, H * s, [], tri_methods, _resolve_render,
-                                 {"s": s, "bands": [], "size": (W, H)}) if keep else None
+                                 {"s": s, "bands": [], "size": (W, H), "mirrors": mirrors}) if keep else None
     if keep and shader.with_bc:
         kept.extra["tri_coord"] = shader.table.tri_coord
     def do_band(rows, cancelled):
@@ -697,11 +714,12 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
             kept.extra["bands"].append((r0, r1, len(kept.chunks), len(kept.chunks) + len(chunks)))
             kept.chunks.extend(chunks)
     t2 = time.perf_counter()
-    if eyes is not None:
+    if eyes is not None or mirrors is not None:
         stages["tree"] = t_tree - t1
     return RenderResult(rgba, int_obj, int_face, hidden=len(drawn.hidden),
                         triangles=len(drawn.src) if eyes is None else len(eyes.tree_tri),
                         rays=0 if eyes is None else eyes.rays,
+                        reflection_rays=[] if mirrors is None else mirrors.rays.tolist(),
                         pixels=int(np.count_nonzero(rgba[..., 3])), samples=covered_total,
                         seconds={"setup": t1 - t0, "raster_shade": t2 - t1, "total": t2 - t0},
                         stages={"geometry": t_geometry - t0, "screen": t1 - t_geometry, **stages}, surface=kept)
@@ -762,6 +780,9 @@ def _resolve_render(buffer: surface.SurfaceBuffer, shader: surface.Shader, threa
     premultiplied RGBA, row 0 at the bottom."""
     W, H = buffer.extra["size"]
     s = buffer.extra["s"]
+    mirrors = buffer.extra.get("mirrors")
+    if mirrors is not None:
+        shader = reflect.ReflectingShader(shader, mirrors, shader.lighting.viewer)
     rgba = np.zeros((H, W, 4), np.float32)
     chunks_of = {(r0, r1): (c0, c1) for r0, r1, c0, c1 in buffer.extra["bands"]}
 

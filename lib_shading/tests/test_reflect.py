@@ -1,0 +1,116 @@
+"""Mirror reflections (lib_shading.reflect) against analytic truth:
+termination as a geometric series between two facing mirrors, no ray
+re-hitting the point it leaves, and clear errors for bad input."""
+
+import numpy as np
+import pytest
+
+from conftest import make_uv_sphere
+from lib_shading.camera import Camera
+from lib_shading.lighting import Light, Material, ShadingError
+from lib_shading.render import RenderSettings, SceneObject, render
+from test_camera import look
+from test_render import quad
+
+CD = (0.2, 0.3, 0.4)
+
+
+def facing_mirrors():
+    """Planes z = 0 (facing up) and z = 4 (facing down), 100 units wide; a
+    camera halfway looking straight down with a narrow view: every mirror ray
+    bounces straight back and forth."""
+    a = quad([[-50, -50, 0], [50, -50, 0], [50, 50, 0], [-50, 50, 0]], normal=(0, 0, 1))
+    b = quad([[-50, -50, 4], [-50, 50, 4], [50, 50, 4], [50, -50, 4]], normal=(0, 0, -1))
+    cam = Camera(matrix_world=look((0, 0, 2), (0, 0, 0), up=(0, 1, 0)), width=8, height=8, lens=100)
+    return [SceneObject(a), SceneObject(b)], cam
+
+
+@pytest.mark.parametrize("visibility", ["RASTER", "RAYS"])
+@pytest.mark.parametrize("mode", ["PHONG", "GOURAUD", "FLAT"])
+def test_two_facing_mirrors_sum_a_geometric_series(visibility, mode):
+    """Ambient only (Ka = 1, Ia = 1): the local colour is Cd everywhere, so the
+    sample sees Cd (1 + Kr + ... + Kr^depth); nothing is added at the depth limit."""
+    objects, cam = facing_mirrors()
+    for kr in (0.3, 0.9, 1.0):
+        m = Material(ka=1.0, kd=0.0, ks=0.0, base_color=CD, kr=kr)
+        for depth in (0, 1, 2, 5, 8):
+            res = render(objects, cam, m, [], settings=RenderSettings(mode, "ANGLE", reflection_depth=depth,
+                                                                     visibility=visibility),
+                         world_color=(5.0, 5.0, 5.0))
+            want = np.array(CD) * sum(kr ** k for k in range(depth + 1))
+            np.testing.assert_allclose(res.rgba[..., :3], np.broadcast_to(want, (8, 8, 3)), rtol=1e-5)
+            assert res.reflection_rays == [64] * depth
+
+
+def test_mirror_rays_that_miss_see_the_world_colour_and_depth_zero_is_off():
+    objects, cam = facing_mirrors()
+    m = Material(ka=1.0, kd=0.0, ks=0.0, base_color=CD, kr=0.5)
+    one = render(objects[:1], cam, m, [], settings=RenderSettings("PHONG", "ANGLE"), world_color=(1.0, 0.5, 0.0))
+    np.testing.assert_allclose(one.rgba[4, 4, :3], np.array(CD) + 0.5 * np.array([1.0, 0.5, 0.0]), rtol=1e-6)
+    black = render(objects[:1], cam, m, [], settings=RenderSettings("PHONG", "ANGLE"))
+    np.testing.assert_allclose(black.rgba[4, 4, :3], CD, rtol=1e-6)
+    off = render(objects[:1], cam, m, [], settings=RenderSettings("PHONG", "ANGLE", reflection_depth=0),
+                 world_color=(1.0, 0.5, 0.0))
+    np.testing.assert_allclose(off.rgba[4, 4, :3], CD, rtol=1e-6)
+    assert off.reflection_rays == []
+
+
+@pytest.mark.parametrize("elevation", [1.0, 3.0, 10.0, 30.0, 60.0, 89.0])
+def test_a_mirror_ray_never_hits_the_point_it_leaves_a_plane(elevation):
+    """A mirror plane far from the origin seen at grazing to steep angles:
+    every mirror ray must leave it and see the world (local + Kr * world)."""
+    e = np.radians(elevation)
+    c = np.array([3000.0, -2000.0, 500.0])
+    plane = quad(c + np.array([[-40, -40, 0], [40, -40, 0], [40, 40, 0], [-40, 40, 0]]), normal=(0, 0, 1))
+    eye = c + 3.0 * np.array([0.0, -np.cos(e), np.sin(e)])
+    cam = Camera(matrix_world=look(eye, c), width=24, height=24, lens=50, clip_end=1e4)
+    m = Material(ka=1.0, kd=0.0, ks=0.0, base_color=CD, kr=1.0)
+    for visibility in ("RASTER", "RAYS"):
+        res = render([SceneObject(plane)], cam, m, [], settings=RenderSettings("PHONG", visibility=visibility),
+                     world_color=(1.0, 1.0, 1.0))
+        full = res.rgba[..., 3] == 1
+        assert full.sum() > 100
+        np.testing.assert_allclose(res.rgba[..., :3][full], np.broadcast_to(np.array(CD) + 1.0, (full.sum(), 3)),
+                                   rtol=1e-6)
+
+
+def test_a_mirror_ray_never_hits_its_own_convex_object():
+    """A flat-shaded convex sphere (FLAT: the mirror normal is the face's):
+    no mirror ray can meet it again, so every sample is local + world."""
+    sphere = make_uv_sphere(24, 12)
+    cam = Camera(matrix_world=look((0.4, -4.0, 1.5), (0, 0, 0)), width=64, height=64)
+    m = Material(ka=1.0, kd=0.0, ks=0.0, base_color=CD, kr=1.0)
+    for visibility in ("RASTER", "RAYS"):
+        res = render([SceneObject(sphere)], cam, m, [], settings=RenderSettings("FLAT", "ANGLE", visibility=visibility),
+                     world_color=(0.0, 1.0, 0.0))
+        full = res.rgba[..., 3] == 1
+        assert full.sum() > 500
+        np.testing.assert_allclose(res.rgba[..., :3][full], np.broadcast_to(np.array(CD) + [0, 1, 0], (full.sum(), 3)),
+                                   rtol=1e-6)
+
+
+def test_relighting_a_kept_render_keeps_its_reflections():
+    objects, cam = facing_mirrors()
+    lights = [Light("POINT", position=(0.5, 0.2, 2.5))]
+    m = Material(ka=0.2, kd=0.6, ks=0.3, base_color=CD, kr=0.6)
+    other = Material(ka=0.1, kd=0.8, ks=0.0, base_color=(0.9, 0.1, 0.1), kr=0.25)
+    first = render(objects, cam, m, lights, settings=RenderSettings("PHONG", "ANGLE", reflection_depth=3),
+                   keep=True)
+    again = first.surface.relight(other, lights, cam.viewer())
+    fresh = render(objects, cam, other, lights, settings=RenderSettings("PHONG", "ANGLE", reflection_depth=3))
+    np.testing.assert_allclose(again, fresh.rgba, rtol=1e-5, atol=1e-6)
+    assert np.abs(again - first.rgba).max() > 0.05
+
+
+@pytest.mark.parametrize("kr", [-0.1, 1.5, float("nan")])
+def test_kr_out_of_range_is_an_error(kr):
+    objects, cam = facing_mirrors()
+    with pytest.raises(ShadingError, match=r"Kr must lie in \[0, 1\]"):
+        render(objects, cam, Material(kr=kr), [])
+
+
+@pytest.mark.parametrize("depth", [-1, 9, 2.5, True, "2"])
+def test_reflection_depth_out_of_range_is_an_error(depth):
+    objects, cam = facing_mirrors()
+    with pytest.raises(ShadingError, match="reflection depth must be a whole number from 0 to 8"):
+        render(objects, cam, Material(kr=0.5), [], settings=RenderSettings(reflection_depth=depth))

@@ -74,7 +74,10 @@ class EyeRays:
     - ``affine``: screen-space weights instead of perspective-correct ones;
     - ``corner_phong``: a function of global triangles ``(n,) int64`` giving
       their PHONG corners ``(n, 3, 6) float64`` (position minus the origin,
-      then the normal), as the rasterizer's band uses.
+      then the normal), as the rasterizer's band uses;
+    - ``tri_coord`` ``(T, 3, 3)`` or None: where Cd varies, each triangle's
+      corner Cd coordinates (``materials.MaterialTable.tri_coord``), which
+      PHONG samples carry interpolated (``coord``), as the rasterizer's do.
 
     ``rays`` counts the rays cast, ``stats`` (:class:`trace.TraceStats`) the
     traversal's work; both summed over bands (threads add under the GIL
@@ -83,7 +86,7 @@ class EyeRays:
     """
 
     def __init__(self, geometry: surface.SurfaceGeometry, camera: Camera, s: int, keep: np.ndarray,
-                 back: np.ndarray, code, tri_methods, affine: bool, corner_phong):
+                 back: np.ndarray, code, tri_methods, affine: bool, corner_phong, tri_coord=None):
         self.geometry = geometry
         self.camera = camera
         self.s = int(s)
@@ -93,6 +96,7 @@ class EyeRays:
         self.tri_methods = tri_methods
         self.affine = bool(affine) and not camera.orthographic
         self.corner_phong = corner_phong
+        self.tri_coord = tri_coord
         tris, positions = [], []
         for sob in geometry.objects:
             mesh = sob.mesh
@@ -210,11 +214,20 @@ class EyeRays:
                     values[c] = w[0] * corners[:, 0, c] + w[1] * corners[:, 1, c] + w[2] * corners[:, 2, c]
                 ch = surface.phong_samples(values, idx, t)
                 ch.bc = w.astype(np.float32)
+                if self.tri_coord is not None:
+                    ch.coord = _weighted(w, np.take(self.tri_coord, t, axis=0))
                 chunks.append(ch)
             else:
                 chunks.append(surface.SurfaceSamples(code, idx, t, b if b.any() else None, bc=w.astype(np.float32)))
         clock.lap("interpolate")
         return chunks, src
+
+
+def _weighted(w: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """``(c, k) float32``: corner values ``corners (k, 3, c)`` weighted by ``w (3, k)``."""
+    c = corners.astype(np.float64)
+    return np.ascontiguousarray((w[0][:, None] * c[:, 0] + w[1][:, None] * c[:, 1] + w[2][:, None] * c[:, 2]).T,
+                                dtype=np.float32)
 
 
 __all__ = ["EyeRays", "VISIBILITIES"]

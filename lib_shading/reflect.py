@@ -216,7 +216,12 @@ class Mirrors:
                                          normal=np.ascontiguousarray(N.T, np.float32),
                                          bc=np.ascontiguousarray(bc, np.float32))
         lit = replace(lighting, viewer=Viewer("RAYS", direction=V.T))
-        return surface.Shader(self.geometry, lit).shade(samples)[:, :3].astype(np.float64)
+        shader = surface.Shader(self.geometry, lit)
+        if shader.with_bc:                       # a varying Cd: the hit's Cd coordinates, as PHONG samples carry
+            c = np.take(shader.table.tri_coord, tri, axis=0).astype(np.float64)     # (k, 3, 3)
+            samples.coord = np.ascontiguousarray((bc[0][:, None] * c[:, 0] + bc[1][:, None] * c[:, 1]
+                                                  + bc[2][:, None] * c[:, 2]).T, dtype=np.float32)
+        return shader.shade(samples)[:, :3].astype(np.float64)
 
 
 class ReflectingShader:

@@ -741,7 +741,7 @@ def _eye_rays(objects, geometry, camera: Camera, s: int, band: "_Band") -> eye_r
     back = np.concatenate(back) if back else np.zeros(0, bool)
     keep = np.concatenate(keep) if keep else np.zeros(0, bool)
     return eye_rays.EyeRays(geometry, camera, s, keep, back, band.code, band.tri_methods, band.affine,
-                            band.corners.phong)
+                            band.corners.phong, band.tri_coord)
 
 
 _SAMPLE = np.dtype("V16")          # one RGBA float32 sample

@@ -433,8 +433,9 @@ class Shader:
                            L.viewer, L.options, finite=True, texels=rgba, cd=cd)
                 return rgba
             for m, sel in groups:
+                viewer = None if L.viewer is None else L.viewer.take(sel)      # RAYS: one V per sample
                 rgb = shade_rows(samples.position[:, sel], samples.normal[:, sel], None, table.entries[m].material,
-                                 L.lights, L.viewer, L.options, finite=True, cd=cd[:, sel])
+                                 L.lights, viewer, L.options, finite=True, cd=cd[:, sel])
                 rgba[sel, :3] = rgb.T
             rgba[:, 3] = 1.0
             return rgba

@@ -114,3 +114,54 @@ def test_reflection_depth_out_of_range_is_an_error(depth):
     objects, cam = facing_mirrors()
     with pytest.raises(ShadingError, match="reflection depth must be a whole number from 0 to 8"):
         render(objects, cam, Material(kr=0.5), [], settings=RenderSettings(reflection_depth=depth))
+
+
+def _mirror_scene():
+    from lib_shading.materials import MaterialEntry, MaterialTable
+
+    sphere = make_uv_sphere(64, 32)
+    sphere.matrix_world = np.eye(4)
+    sphere.matrix_world[:3, 3] = (0.2, 0.5, 1.4)
+    floor = quad([[-30, -30, 0], [30, -30, 0], [30, 30, 0], [-30, 30, 0]], normal=(0, 0, 1))
+    mirror = Material(ka=0.0, kd=0.0, ks=0.0, kr=1.0)
+    ball = Material(ka=0.15, kd=0.6, ks=0.5, shininess=30.0, base_color=(0.9, 0.5, 0.2))
+    cam = Camera(matrix_world=look((0.0, -6.0, 2.0), (0.0, 0.0, 0.2)), width=96, height=96, lens=40)
+    light = Light("POINT", position=(2.5, -2.0, 4.0))
+    table = MaterialTable.build([MaterialEntry(ball), MaterialEntry(mirror)],
+                                [np.zeros(sphere.n_faces, int), np.ones(floor.n_faces, int)],
+                                [sphere.tri_faces, floor.tri_faces], None, [sphere.tri_corners, floor.tri_corners])
+    return sphere, floor, ball, cam, light, table
+
+
+@pytest.mark.parametrize("visibility", ["RASTER", "RAYS"])
+def test_a_perfect_mirror_shows_the_mirrored_scene(visibility):
+    """A sphere over a perfect mirror plane (Kr = 1, Ka = Kd = Ks = 0): the
+    reflection equals the render, without the mirror, of the sphere and the
+    light mirrored through the plane (a negative-determinant matrix_world),
+    seen by the same camera: at most 1 % of the reflection's pixels over 0.016."""
+    sphere, floor, ball, cam, light, table = _mirror_scene()
+    settings = RenderSettings("PHONG", "ANGLE", visibility=visibility, reflection_depth=1)
+    with_mirror = render([SceneObject(sphere, "ball"), SceneObject(floor, "mirror")], cam, ball, [light],
+                         settings=settings, materials=table, keep=True)
+    image = sphere.matrix_world.copy()
+    flip = np.diag([1.0, 1.0, -1.0, 1.0])
+    mirrored = make_uv_sphere(64, 32)
+    mirrored.matrix_world = flip @ image
+    mirrored_light = Light("POINT", position=light.position * [1, 1, -1])
+    alone = render([SceneObject(mirrored)], cam, ball, [mirrored_light],
+                   settings=RenderSettings("PHONG", "ANGLE", visibility=visibility))
+    # The reflection's pixels: the mirror render sees the floor, the mirrored render its sphere.
+    floor_tri = set(range(sphere.n_triangles, sphere.n_triangles + floor.n_triangles))
+    sees_floor = np.zeros(cam.width * cam.height, bool)
+    for ch in with_mirror.surface.chunks:
+        sees_floor[ch.index] = np.isin(ch.tri, list(floor_tri))
+    reflection = sees_floor.reshape(cam.height, cam.width) & (alone.rgba[..., 3] == 1)
+    assert reflection.sum() > 500
+    err = np.abs(with_mirror.rgba[..., :3] - alone.rgba[..., :3]).max(axis=2)[reflection]
+    share = np.mean(err > 0.016)
+    print(f"{visibility}: {reflection.sum()} reflection pixels, {100 * share:.2f} % over 0.016, max {err.max():.3g}")
+    assert share <= 0.01
+    assert with_mirror.reflection_rays == [int(sees_floor.sum())]
+    # The floor itself is black: where the reflection misses the sphere it shows the (black) world.
+    misses = sees_floor.reshape(cam.height, cam.width) & (alone.rgba[..., 3] == 0)
+    assert misses.sum() > 100 and with_mirror.rgba[..., :3][misses].max() == 0.0

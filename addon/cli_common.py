@@ -90,6 +90,8 @@ def add_shade_arguments(p: argparse.ArgumentParser, leave_out=()) -> None:
     for name, what in (("ka", "ambient"), ("kd", "diffuse"), ("ks", "specular")):
         number(f"--{name}", float, "K", f"the {what} coefficient {name.capitalize()}, in [0, 1]")
     number("--shininess", float, "N", "the specular exponent n, in [0, 10000]")
+    number("--kr", float, "K", "the mirror reflectance Kr, in [0, 1] (materials with their own settings keep theirs)")
+    number("--reflection-depth", int, "N", "mirror bounces traced where Kr > 0, 0-8 (0: none)")
     number("--base-color", _rgb, "R,G,B", "the base colour Cd, linear")
     number("--specular-color", _rgb, "R,G,B", "the specular colour Cs, linear")
     number("--ambient", _rgb, "R,G,B", "the ambient light Ia, linear", dest="ambient_color")
@@ -123,7 +125,8 @@ def add_shade_arguments(p: argparse.ArgumentParser, leave_out=()) -> None:
 
 
 PARAM_OPTIONS = (
-    "mode", "target", "ka", "kd", "ks", "shininess", "base_color", "specular_color", "ambient_color",
+    "mode", "target", "ka", "kd", "ks", "kr", "reflection_depth", "shininess", "base_color", "specular_color",
+    "ambient_color",
     "specular_model", "normals", "attenuation", "units", "interpolation", "visibility", "resolution",
     "supersample", "margin", "attribute_name", "image_name", "overwrite", "tolerance", "shadows", "area_samples",
 )

@@ -172,6 +172,15 @@ def engine_render(context, params, engine: str = "cycles", kind: str = "FORMULA"
     t0 = time.perf_counter()
     try:
         _setup_engine(scene, eng, samples, saved, kind == "PHYSICAL")
+        depth = int(getattr(params, "reflection_depth", 0))
+        if eng == "CYCLES" and kind == "FORMULA" and depth > 1:
+            # Mirrors (spec 11): Cycles counts the light that the last mirror
+            # ray meets (an emitting surface, the World) as direct light, so
+            # a Reflection Depth of d is d - 1 glossy bounces (measured between
+            # two facing mirrors: 0 and 1 bounces give one reflection, 2 and 3
+            # give three).
+            saved.set(scene.cycles, "max_bounces", depth - 1)
+            saved.set(scene.cycles, "glossy_bounces", depth - 1)
         with ReferenceSetup(context, params, kind):
             if not per_light:
                 rgba = _render_to_array(scene)

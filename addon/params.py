@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, fields, replace
 from ..lib_shading.auto import DEFAULT_TOLERANCE
 from ..lib_shading.jobs import Job
 from ..lib_shading.lighting import Material, ShadeOptions, ShadingError
+from ..lib_shading.reflect import DEFAULT_DEPTH, check_depth
 
 #: AUTO: per face the cheapest of FLAT, GOURAUD, PHONG within ``tolerance``.
 MODES = ("FLAT", "GOURAUD", "PHONG", "AUTO")
@@ -48,6 +49,10 @@ class ShadeParams:
     specular_color: tuple = _MATERIAL.specular_color
     ambient_color: tuple = _MATERIAL.ambient_color
     specular_model: str = _MATERIAL.specular_model
+    #: The scene default mirror reflectance (materials with their own settings have their own).
+    kr: float = _MATERIAL.kr
+    #: Mirror bounces traced where Kr > 0 (0 .. 8; 0: no reflections).
+    reflection_depth: int = DEFAULT_DEPTH
     normals: str = "BLENDER"
     attenuation: str = "NONE"
     units: str = "LECTURE"
@@ -81,6 +86,7 @@ class ShadeParams:
                 raise ShadingError(f"{name.replace('_', ' ')} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
             setattr(self, name, value)
         self.material().validate()
+        check_depth(self.reflection_depth)
         _int_in("resolution", self.resolution, 1, MAX_RESOLUTION)
         _int_in("supersample", self.supersample, 1, MAX_SUPERSAMPLE)
         _int_in("margin", self.margin, 0, 4096)
@@ -101,7 +107,7 @@ class ShadeParams:
         return Material(
             ka=self.ka, kd=self.kd, ks=self.ks, shininess=self.shininess,
             base_color=tuple(self.base_color), specular_color=tuple(self.specular_color),
-            ambient_color=tuple(self.ambient_color), specular_model=self.specular_model,
+            ambient_color=tuple(self.ambient_color), specular_model=self.specular_model, kr=self.kr,
         )
 
     def options(self) -> ShadeOptions:
@@ -114,7 +120,8 @@ class ShadeParams:
         options = self.options()
         options.shadows = shadows if self.shadows == "RAY_TRACED" else None
         return Job(self.mode, self.material(), options, self.normals, self.tolerance, self.resolution,
-                   self.margin, self.interpolation, self.supersample, visibility=self.visibility)
+                   self.margin, self.interpolation, self.supersample, visibility=self.visibility,
+                   reflection_depth=int(self.reflection_depth))
 
     def with_overrides(self, **overrides) -> "ShadeParams":
         known = {f.name for f in fields(self)}

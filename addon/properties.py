@@ -100,6 +100,12 @@ def shade_properties(update=None) -> dict:
                             soft_min=0.0, soft_max=1.0, **up),
         "shininess": FloatProperty(name="Shininess", description="Specular exponent n, in [0, 10000]",
                                    default=_D.shininess, soft_min=0.0, soft_max=512.0, **up),
+        "kr": FloatProperty(name="Kr", description="Mirror reflectance, in [0, 1]: the colour becomes local + Kr "
+                                                   "times what the mirror ray sees", default=_D.kr,
+                            soft_min=0.0, soft_max=1.0, **up),
+        "reflection_depth": IntProperty(name="Reflection Depth", default=_D.reflection_depth, soft_min=0,
+                                        soft_max=8, description="Mirror bounces traced where Kr > 0 (0 to 8; "
+                                                                "0: no reflections)", **up),
         "base_color": FloatVectorProperty(name="Base Color", subtype="COLOR", size=3, default=_D.base_color,
                                           soft_min=0.0, soft_max=1.0, **up),
         "specular_color": FloatVectorProperty(name="Specular Color", subtype="COLOR", size=3,
@@ -164,7 +170,8 @@ class SHADINGLAB_PG_material(PropertyGroup):
                       soft_min=0.0, soft_max=1.0, update=_live_update)
     shininess: FloatProperty(name="Shininess", description="Specular exponent n, in [0, 10000]",
                              default=_D.shininess, soft_min=0.0, soft_max=512.0, update=_live_update)
-    kr: FloatProperty(name="Kr", description="Mirror reflectance, in [0, 1] (used once reflections are traced)",
+    kr: FloatProperty(name="Kr", description="Mirror reflectance, in [0, 1]: the colour becomes local + Kr times "
+                                                   "what the mirror ray sees",
                       default=0.0, soft_min=0.0, soft_max=1.0, update=_live_update)
     base_color: FloatVectorProperty(name="Base Color", subtype="COLOR", size=3, default=_D.base_color,
                                     soft_min=0.0, soft_max=1.0, update=_live_update)

@@ -19,6 +19,18 @@ of strength 1 whose colour is spec 1 built from:
   objects (world location, world +Z axis), so moving a light updates the
   reference; colours (Il, with the chosen units) are set when it is built.
 
+Mirrors (spec 11): where the material has Kr > 0 and the Reflection Depth
+is above 0, the Emission is added to a Glossy BSDF of colour Kr and
+roughness 0 (GGX), which Cycles renders as a perfect mirror with no Fresnel
+term in Blender 4.5 and 5.3 (blender_tests/test_reflections.py measures it:
+the reflected world is Kr times its colour at every angle). The emission of
+what the mirror ray meets is evaluated with the Geometry node's Incoming,
+the reversed ray, as spec 11 asks. The lights are hidden from glossy rays
+(the model's lights are points, not objects a mirror shows), and the
+comparison sets Cycles' glossy bounces to the Reflection Depth minus one
+(Cycles counts the emission or World that the last mirror ray meets as
+direct light).
+
 PHYSICAL: a Diffuse BSDF of colour Kd*Cd; the lights are set to radius 0
 (sun angle 0), the world is removed, and the engine is asked for direct
 light only.
@@ -218,8 +230,17 @@ def _formula_tree(mat, params, lights, light_objs, flat: bool, camera=None, mate
     em = b.node("ShaderNodeEmission")
     b.links.new(total, em.inputs["Color"])
     em.inputs["Strength"].default_value = 1.0
+    surface = em.outputs[0]
+    if m.kr > 0 and int(getattr(params, "reflection_depth", 0)) > 0:
+        glossy = b.node("ShaderNodeBsdfGlossy", distribution="GGX")
+        glossy.inputs["Color"].default_value = (m.kr, m.kr, m.kr, 1.0)
+        glossy.inputs["Roughness"].default_value = 0.0
+        add = b.node("ShaderNodeAddShader")
+        b.links.new(surface, add.inputs[0])
+        b.links.new(glossy.outputs[0], add.inputs[1])
+        surface = add.outputs[0]
     out = b.node("ShaderNodeOutputMaterial", target="ALL")
-    b.links.new(em.outputs[0], out.inputs["Surface"])
+    b.links.new(surface, out.inputs["Surface"])
 
 
 def _physical_tree(mat, params, material=None, source=None):
@@ -302,6 +323,9 @@ class ReferenceSetup:
                 elif obj.data.type == "SUN":
                     self._set(obj.data, "angle", 0.0)
             self._set(scene, "world", None)
+        else:
+            for obj in lobjs:                                   # a mirror shows no lamp (spec 11)
+                self._set(obj, "visible_glossy", False)
         for obj in visible_meshes(scene, context.view_layer):
             if flat:
                 self._flat_copy(obj, depsgraph)

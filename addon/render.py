@@ -56,6 +56,29 @@ def visible_meshes(scene, view_layer):
             if o.type == "MESH" and o.visible_get(view_layer=view_layer) and not o.hide_render]
 
 
+def world_color(scene) -> tuple:
+    """What a mirror ray that hits nothing sees (spec 11): the World's
+    background, linear RGB: its Background node's Color times Strength (the
+    node feeding the World Output, as Cycles renders it; an unlinked colour
+    only), else the World's viewport colour; black without a World."""
+    world = scene.world
+    if world is None:
+        return (0.0, 0.0, 0.0)
+    tree = world.node_tree if getattr(world, "use_nodes", True) else None
+    if tree is not None:
+        out = next((n for n in tree.nodes if n.type == "OUTPUT_WORLD" and n.is_active_output), None) or \
+            next((n for n in tree.nodes if n.type == "OUTPUT_WORLD"), None)
+        link = out.inputs["Surface"].links[0] if out is not None and out.inputs["Surface"].is_linked else None
+        node = link.from_node if link is not None else None
+        if node is not None and node.type == "BACKGROUND":
+            colour, strength = node.inputs["Color"], node.inputs["Strength"]
+            k = float(strength.default_value)
+            return tuple(float(c) * k for c in colour.default_value[:3])
+        if out is not None:
+            return (0.0, 0.0, 0.0)              # a World whose surface is not a plain background: none
+    return tuple(float(c) for c in world.color[:3])
+
+
 def _cull(obj) -> bool:
     mat = obj.active_material
     return bool(mat is not None and getattr(mat, "use_backface_culling", False))
@@ -95,6 +118,7 @@ def render_arrays_steps(context, params, progress=None):
                 reader.add(o, me, mesh)
     if reader is not None:
         job.materials = reader.table()
+    job.world_color = world_color(scene)
     lights = blender_io.scene_lights(scene, depsgraph, params.units, params.lights)
     shadows = blender_io.scene_shadows(scene, depsgraph, params)
     job.options.shadows = shadows
@@ -133,6 +157,8 @@ def render_scene_steps(context, obj, params, result, progress=None):
     result.rays = rays
     if res.rays:
         result.rays = dict(result.rays or {}, eye=int(res.rays))
+    if res.reflection_rays:
+        result.rays = dict(result.rays or {}, reflection=[int(n) for n in res.reflection_rays])   # per bounce
     result.seconds = {"read": read_s, "shade": (t1 - t0) - read_s, "write": t2 - t1, "total": t2 - t0}
     # shade.shade_steps adds the settings shared by every target.
     result.settings = {"objects": [o.name for o in objs], "size": [int(camera.width), int(camera.height)]}

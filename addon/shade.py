@@ -110,6 +110,9 @@ def shade_steps(context, obj, params: ShadeParams, progress=None):
     depsgraph = context.evaluated_depsgraph_get()
     result = ShadeResult(object=obj.name, mode=params.mode, target=params.target,
                          blender_version=bpy.app.version_string)
+    if params.target != "RENDER" and params.reflection_depth > 0 and _mirrored(obj, params):
+        result.warnings.append("Kr > 0: mirror reflections are traced in renders only; this target holds the "
+                               "local model (with shadows if on)")
     if params.target in ("RENDER", "TEXTURE"):
         if params.target == "RENDER":
             yield from render.render_scene_steps(context, obj, params, result, progress)
@@ -217,6 +220,17 @@ class ShadeJob:
         while not self.poll():
             self._thread.join(interval)
         return self.result
+
+
+def _mirrored(obj, params: ShadeParams) -> bool:
+    """Some face of ``obj`` would reflect: the scene's Kr, or a material of its own with Kr > 0."""
+    from . import materials
+
+    own = [slot.material for slot in obj.material_slots if materials.uses_own_settings(slot.material)]
+    if len(own) < len(obj.material_slots) or not own:
+        if params.kr > 0:
+            return True
+    return any(materials.settings_of(m).kr > 0 for m in own)
 
 
 def _settings_dict(params: ShadeParams) -> dict:

@@ -171,6 +171,12 @@ class SHADINGLAB_PT_coefficients(_SidebarPanel, bpy.types.Panel):
         if settings.ks == 0:
             reason(layout, av.NO_SPECULAR)
 
+        mirror = layout.column()
+        mirror.prop(settings, "kr")
+        depth = mirror.row()
+        depth.enabled = settings.kr > 0 or settings.reflection_depth != 2
+        depth.prop(settings, "reflection_depth")
+
         col = layout.column()
         col.prop(settings, "base_color")
         col.prop(settings, "ambient_color")
@@ -376,8 +382,6 @@ def draw_material(layout, mat):
         if node is not None and node.image is not None:
             uv = materials.node_uv_map(node, [], mat) or "the active render UV map"
             reason(layout, f"Image '{node.image.name}', {uv}")
-    if s.kr > 0:
-        reason(layout, "Kr is kept for reflections; it has no effect yet")
 
 
 class SHADINGLAB_PT_material(_SidebarPanel, bpy.types.Panel):

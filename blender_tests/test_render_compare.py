@@ -30,7 +30,7 @@ SS, SPP = 4, 64
 def mods(extension):
     import importlib
 
-    for name in ("render", "compare", "images", "reference_material", "sheet"):
+    for name in ("render", "compare", "images", "reference_material", "sheet", "shade"):
         importlib.import_module(f"{extension.__name__}.addon.{name}")
     return extension.addon
 

@@ -52,6 +52,10 @@ class Job:
     supersample: int = 1
     materials: object = None
     visibility: str = "RASTER"
+    #: Mirror bounces where Kr > 0 (spec 11), and the colour a mirror ray that
+    #: hits nothing sees (the World's; black without one).
+    reflection_depth: int = 2
+    world_color: tuple = (0.0, 0.0, 0.0)
 
     @property
     def general(self) -> bool:
@@ -174,9 +178,10 @@ def render(objects, camera, lights, job: Job, progress=None, keep: bool = False)
     if mode == AUTO:
         report = auto_dict(choose_face_methods(objects, camera, lights, job), "RENDER")
         mode = render_mod.MIXED
-    settings = render_mod.RenderSettings(mode, job.normals, job.interpolation, job.supersample, job.visibility)
+    settings = render_mod.RenderSettings(mode, job.normals, job.interpolation, job.supersample, job.visibility,
+                                         job.reflection_depth)
     res = render_mod.render(objects, camera, job.material, lights, job.options, settings, progress, keep=keep,
-                            materials=job.materials)
+                            materials=job.materials, world_color=job.world_color)
     return JobResult(res.rgba, None, list(res.warnings), report, rendered=res)
 
 

@@ -64,9 +64,13 @@ def run(args) -> int:
         md = os.path.abspath(args.markdown)
         rel = os.path.relpath(out, os.path.dirname(md))
 
+        kept = _kept_sections(md)
+
         def write_md(tmp):
             with open(tmp, "w", encoding="utf-8") as f:
                 f.write(sweep.markdown(result, rel))
+                for section in kept:
+                    f.write("\n" + section)
         cli.write_atomic(md, write_md)
     for key, fit in sorted(result["fits"].get("texture", {}).items()):
         print(f"shading_lab: bench: order {key}: {fit['order']:.2f} (r2 {fit['r2']:.3f}, "
@@ -87,3 +91,22 @@ def register():
 
 def unregister():
     pass
+
+
+#: Sections of the sweep's page that another benchmark writes (between these
+#: markers); the sweep keeps them when it writes the page again.
+KEPT_SECTIONS = (("<!-- raster vs rays: written by benchmarks/bench_rays.py -->", "<!-- end of raster vs rays -->"),)
+
+
+def _kept_sections(path: str) -> list:
+    """The :data:`KEPT_SECTIONS` of the page at ``path`` as it is now (text with their markers)."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except OSError:
+        return []
+    out = []
+    for begin, end in KEPT_SECTIONS:
+        if begin in text and end in text:
+            out.append(text[text.index(begin):text.index(end) + len(end)] + "\n")
+    return out

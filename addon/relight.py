@@ -9,7 +9,8 @@ choice depends on the lights) one :class:`Kept` record holds:
   (positions, Blender's normals, topology, the UV map for a texture, the
   object's transform; so modifiers and edits show through the evaluated
   mesh), the target, its size and name, the mode, the normals method, and
-  for a render the camera, the supersampling, the interpolation, the visibility and each
+  for a render the camera, the supersampling, the interpolation, the visibility, the
+  reflections (on or off, their depth and the World colour) and each
   object's backface culling. The mesh arrays are kept and compared whole (a
   digest of them cost more than reading them);
 - the data: for vertex colours the points where the model is evaluated
@@ -180,7 +181,15 @@ def rebuild_key(context, obj, params) -> tuple:
     for o in visible_meshes(context.scene, context.view_layer):
         arrays.update(_mesh_arrays(read_mesh(o, depsgraph, params), uv=False, prefix=f"{o.name}."))
         objects.append((o.name, _cull(o)))
-    settings += (params.supersample, params.interpolation, params.visibility, params.image_name, tuple(objects))
+    # Reflections: a kept render holds its mirror rays' tree only if some
+    # material reflected when it was made, for its depth and World colour.
+    from .render import world_color
+    from .shade import _mirrored
+
+    mirrored = params.reflection_depth > 0 and any(
+        _mirrored(o, params) for o in visible_meshes(context.scene, context.view_layer))
+    settings += (params.supersample, params.interpolation, params.visibility, params.image_name, tuple(objects),
+                 mirrored, params.reflection_depth if mirrored else 0, world_color(context.scene) if mirrored else None)
     return (settings, arrays), None
 
 

@@ -160,7 +160,7 @@ def mirrored(lines, repeat):
     if bpy is None:
         lines += ["- Cycles: no bpy in this Python", ""]
         return out
-    t_c = cycles_time(ball, repeat)
+    t_c = cycles_time(ball, 2)                    # best of 2: the first render also loads the kernels
     lines += [f"- Cycles, 1 sample, 1 bounce, CPU: {t_c:.2f} s; ours / Cycles {t_o / t_c:.2f}x (goal <= 2x: "
               f"{'met' if t_o <= 2 * t_c else 'not met'})", ""]
     out["cycles_s"] = t_c

@@ -24,6 +24,13 @@ light gathered backward from the eye are the same quantity.
   (``pi Kd phi / (Omega_pix^2 d^2)``, ``d`` the hit's distance to the eye,
   times ``max(0, Ns.L) / |Ng.L|`` for the interpolated normal the model uses).
 
+The demo's scene (``examples/demo.py``: a UV sphere, Suzanne in her own blue
+material, a checker floor) is drawn three times by the product's render:
+the local model, then with the light's ray-traced shadow (where this build
+has shadows), then with the floor a mirror (Kr 0.35, Reflection Depth 2).
+Its meshes are made with ``bpy.ops`` as the demo makes them and read into
+``lib_shading`` here (this needs the ``bpy`` module, not the extension).
+
 Charted against N (10^4 to 10^7, cumulative): the share of the lit
 pixels that any photon reached, and the image's relative RMS error against
 the backward image. Every number in docs/ray-tracing.md is measured here.
@@ -195,6 +202,99 @@ def forward(objects, cam, tree, tri, corners, reference, rng):
     return rows, image.reshape(H, W)
 
 
+def demo_scene():
+    """The demo's objects as ``lib_shading`` meshes, its materials as a
+    table, its light and camera (the numbers of ``examples/demo.py``)."""
+    import bpy
+
+    from lib_shading.materials import CdSource, MaterialEntry, MaterialTable
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=24, ring_count=12, location=(-1.3, 0, 0))
+    bpy.ops.mesh.primitive_monkey_add(location=(1.3, 0, 0))
+    bpy.ops.mesh.primitive_plane_add(size=8.0, location=(0, 1.0, -1.0))
+    objects, coords = [], []
+    for obj, smooth in zip(bpy.context.scene.objects, (True, True, False)):
+        me = obj.data
+        if smooth:
+            me.shade_smooth()
+        n_v, n_l, n_f = len(me.vertices), len(me.loops), len(me.polygons)
+        pos = np.empty(n_v * 3)
+        me.vertices.foreach_get("co", pos)
+        cv = np.empty(n_l, np.int64)
+        me.loops.foreach_get("vertex_index", cv)
+        starts = np.empty(n_f, np.int64)
+        sizes = np.empty(n_f, np.int64)
+        me.polygons.foreach_get("loop_start", starts)
+        me.polygons.foreach_get("loop_total", sizes)
+        normals = np.empty(n_l * 3)
+        me.corner_normals.foreach_get("vector", normals)
+        mesh = Mesh(pos.reshape(-1, 3), cv, starts, sizes, matrix_world=np.array(obj.matrix_world))
+        mesh.corner_normals = normals.reshape(-1, 3)
+        uv = np.zeros(n_l * 2)
+        if me.uv_layers:
+            me.uv_layers[0].data.foreach_get("uv", uv)
+        c = np.zeros((n_l, 3), np.float32)
+        c[:, :2] = uv.reshape(-1, 2)
+        objects.append(SceneObject(mesh, obj.name))
+        coords.append(c)
+    y, x = np.indices((64, 64))
+    check = ((x // 8 + y // 8) % 2).astype(np.float32)
+    checker = np.stack([0.75 - 0.5 * check, 0.65 - 0.35 * check, 0.45 + 0.1 * check], axis=2)
+    scene_mat = Material()
+    blue = Material(ka=0.1, kd=0.75, ks=0.6, shininess=48.0, base_color=(0.15, 0.35, 0.9))
+
+    def table(floor_kr):
+        tiles = Material(ka=0.15, kd=0.8, ks=0.2, shininess=16.0, kr=floor_kr)
+        entries = [MaterialEntry(scene_mat), MaterialEntry(blue), MaterialEntry(tiles, CdSource("IMAGE", checker))]
+        return MaterialTable.build(entries, [np.full(o.mesh.n_faces, k) for k, o in enumerate(objects)],
+                                   [o.mesh.tri_faces for o in objects], coords, [o.mesh.tri_corners for o in objects])
+
+    light = Light("POINT", position=(2.0, -3.0, 3.0))
+    cam = Camera(matrix_world=look((0.0, -7.0, 1.5), (0.0, 0.0, 0.0)), width=480, height=270)
+    return objects, scene_mat, table, light, cam
+
+
+def demo_pictures():
+    """The three pictures of the demo's scene; returns what each shows and its rays."""
+    try:
+        objects, scene_mat, table, light, cam = demo_scene()
+    except ImportError:
+        print("  no bpy: the demo pictures are left as they are")
+        return None
+    options = ShadeOptions()
+    has_shadows = "shadows" in ShadeOptions.__dataclass_fields__
+    out = []
+    steps = [("local", "the local model", 0.0, False)]
+    if has_shadows:
+        steps.append(("shadows", "+ ray-traced shadows", 0.0, True))
+    steps.append(("reflections", "+ a mirror floor (Kr 0.35, depth 2)" + (", shadows" if has_shadows else ""),
+                  0.35, has_shadows))
+    for name, what, kr, shadows_on in steps:
+        opts = ShadeOptions()
+        if shadows_on:
+            from lib_shading import shadows as shadows_mod
+
+            tris = np.concatenate([np.take(pipelines_world(o), o.mesh.corner_verts[o.mesh.tri_corners], axis=0)
+                                   for o in objects])
+            opts.shadows = shadows_mod.Shadows(tris)
+        res = render(objects, cam, scene_mat, [light], opts, RenderSettings("PHONG", supersample=2),
+                     materials=table(kr))
+        rgb = np.clip(res.rgba[..., :3], 0, 1)
+        srgb = np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * rgb ** (1 / 2.4) - 0.055)
+        plt.imsave(os.path.join(OUT, f"demo_{name}.png"), srgb[::-1])
+        out.append({"name": name, "what": what, "reflection_rays": res.reflection_rays})
+        print(f"  demo {name}: {res.reflection_rays} mirror rays", flush=True)
+    del options
+    return out
+
+
+def pipelines_world(obj):
+    from lib_shading import pipelines
+
+    return pipelines.world_geometry(obj.mesh, None).positions
+
+
 def main():
     os.makedirs(OUT, exist_ok=True)
     objects = scene()
@@ -237,6 +337,7 @@ def main():
     axes[1].set_title("backward tracing: exact (error 0)", fontsize=9)
     fig.tight_layout()
     fig.savefig(os.path.join(OUT, "forward_vs_backward.png"), dpi=110)
+    results["demo"] = demo_pictures()
     with open(os.path.join(OUT, "forward.json"), "w") as f:
         json.dump(results, f, indent=1)
     write_page(results)
@@ -253,6 +354,15 @@ def write_page(results):
         f"{rs['counted']:,} | {100 * rs['reached']:.2f} % | {rs['rel_rms_error']:.3f} |"
         for r, rs in zip(big["forward"], small["forward"]))
     la = ", ".join(f"{x:.2f}" for x in results["load_average"])
+    demo = results.get("demo") or []
+    demo_md = ""
+    if demo:
+        head = " | ".join(d["what"] for d in demo)
+        demo_md = ("## What backward tracing adds\n\nThe demo's scene (`make demo`), rendered PHONG at 480 x 270 "
+                   "by the product: " + ", then ".join(d["what"] for d in demo) + ". The mirror's rays per bounce: "
+                   + ", ".join(f"{n:,}" for n in demo[-1]["reflection_rays"]) + ".\n\n| " + head + " |\n|"
+                   + "---|" * len(demo) + "\n| " + " | ".join(f"![](images/ray-tracing/demo_{d['name']}.png)"
+                                                            for d in demo) + " |\n\n")
     with open(PAGE, "w", encoding="utf-8") as f:
         f.write(f"""# Ray tracing: why backward, not forward
 
@@ -264,7 +374,7 @@ way, with the product's own ray engine (`lib_shading/trace.py`). It is made by
 `docs/make_ray_tracing.py` (`make ray-tracing`); every number below comes from
 its last run.
 
-## The experiment
+{demo_md}## Forward tracing: the experiment
 
 A UV sphere ({results['triangles']} triangles with the floor) on a floor, one
 point light, a perspective camera; diffuse only (Kd = {KD}, Ka = Ks = 0),

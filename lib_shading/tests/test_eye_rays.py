@@ -250,3 +250,31 @@ def test_far_plane_and_empty_scene():
     agreement(objects, cam, material, lights, RenderSettings("PHONG", "ANGLE"))
     res = render([], cam, material, lights, settings=RenderSettings(visibility="RAYS"))
     assert res.pixels == 0 and res.rgba.max() == 0
+
+
+def test_materials_and_an_image_base_colour_agree():
+    """Two materials, one with Cd from an image (PHONG samples carry their Cd
+    coordinates, GOURAUD and FLAT their corner weights): the same samples."""
+    from lib_shading.materials import CdSource, MaterialEntry, MaterialTable
+    from test_materials import plane
+
+    floor = plane(4, size=4.0)
+    ball = make_uv_sphere(32, 16)
+    ball.matrix_world = np.eye(4)
+    ball.matrix_world[:3, 3] = (0.3, 0.2, 1.0)
+    pixels = np.random.default_rng(4).random((8, 8, 3)).astype(np.float32)
+    coords = [np.zeros((ball.n_corners, 3), np.float32), np.zeros((floor.n_corners, 3), np.float32)]
+    coords[1][:, :2] = floor.uv
+    table = MaterialTable.build([MaterialEntry(SHINY), MaterialEntry(MATERIAL, CdSource("IMAGE", pixels))],
+                                [np.zeros(ball.n_faces, int), np.ones(floor.n_faces, int)],
+                                [ball.tri_faces, floor.tri_faces], coords, [ball.tri_corners, floor.tri_corners])
+    cam = camera((0.5, -4.5, 2.5), (0, 0, 0.3))
+    objects = [SceneObject(ball), SceneObject(floor)]
+    for mode, s in (("PHONG", 1), ("GOURAUD", 2), ("FLAT", 1)):
+        settings = RenderSettings(mode, "ANGLE", supersample=s)
+        raster = render(objects, cam, MATERIAL, LIGHTS, settings=settings, materials=table)
+        rays = render(objects, cam, MATERIAL, LIGHTS, settings=RenderSettings(**{**vars(settings), "visibility": "RAYS"}),
+                      materials=table)
+        same = (raster.rgba[..., 3] == 1) & (rays.rgba[..., 3] == 1) & raster.interior_face & rays.interior_face
+        assert same.sum() > 2000
+        np.testing.assert_allclose(rays.rgba[same], raster.rgba[same], rtol=0, atol=EYE_RAY_COLOUR_ATOL)

@@ -165,3 +165,49 @@ def test_a_perfect_mirror_shows_the_mirrored_scene(visibility):
     # The floor itself is black: where the reflection misses the sphere it shows the (black) world.
     misses = sees_floor.reshape(cam.height, cam.width) & (alone.rgba[..., 3] == 0)
     assert misses.sum() > 100 and with_mirror.rgba[..., :3][misses].max() == 0.0
+
+
+@pytest.mark.parametrize("visibility", ["RASTER", "RAYS"])
+def test_each_reflected_hit_takes_its_own_shadows(visibility):
+    """Two facing mirrors, a light between them off the axis and a small
+    occluder that shades the lower mirror's centre only (outside the view and
+    off the mirror rays' path): the centre sees a, b, a, b, ... with a in
+    shadow (ambient only) and b lit, each bounce weighted by Kr^k; with
+    shadows off a is lit too."""
+    from lib_shading import pipelines, shadows
+    from lib_shading.lighting import ShadeOptions
+
+    objects, cam = facing_mirrors()
+    blocker = quad([[0.9, -0.1, 1.5], [1.1, -0.1, 1.5], [1.1, 0.1, 1.5], [0.9, 0.1, 1.5]], normal=(0, 0, 1))
+    objects = objects + [SceneObject(blocker)]
+    light = Light("POINT", position=(2.0, 0.0, 3.0))
+    tris = np.concatenate([pipelines.world_geometry(o.mesh, None).positions[o.mesh.corner_verts[o.mesh.tri_corners]]
+                           for o in objects])
+    kr = 0.5
+    m = Material(ka=0.2, kd=0.6, ks=0.0, kr=kr)
+    # The path of pixel (4, 4)'s ray, bouncing between z = 0 and z = 4, in float64.
+    o, d = cam.pixel_ray(4.5, 4.5)
+    o, d = o[0], d[0] / np.linalg.norm(d[0])
+    points = []
+    for k in range(4):
+        plane_z = 0.0 if k % 2 == 0 else 4.0
+        o = o + (plane_z - o[2]) / d[2] * d
+        points.append(o.copy())
+        d = d * [1, 1, -1]
+
+    def local(k, shadows_on):
+        n = np.array([0, 0, 1.0]) if k % 2 == 0 else np.array([0, 0, -1.0])
+        L = light.position - points[k]
+        u = (1.5 - points[k][2]) / L[2]                      # where the way to the light crosses z = 1.5
+        x, y = points[k][:2] + u * L[:2]
+        blocked = 0 < u < 1 and 0.9 <= x <= 1.1 and -0.1 <= y <= 0.1
+        return 0.2 + (0.0 if shadows_on and blocked else 0.6 * max(0.0, n @ L / np.linalg.norm(L)))
+
+    assert local(0, True) == 0.2 and local(1, True) > 0.4          # the first mirror in shadow, the second lit
+    for depth in (1, 2, 3):
+        for on in (True, False):
+            opts = ShadeOptions(shadows=shadows.Shadows(tris)) if on else ShadeOptions()
+            res = render(objects, cam, m, [light], opts,
+                         RenderSettings("PHONG", "ANGLE", visibility=visibility, reflection_depth=depth))
+            want = sum(kr ** k * local(k, on) for k in range(depth + 1))
+            assert res.rgba[4, 4, 0] == pytest.approx(want, rel=1e-5), (depth, on)

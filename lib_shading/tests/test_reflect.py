@@ -171,14 +171,14 @@ def test_a_perfect_mirror_shows_the_mirrored_scene(visibility):
 def test_each_reflected_hit_takes_its_own_shadows(visibility):
     """Two facing mirrors, a light between them off the axis and a small
     occluder that shades the lower mirror's centre only (outside the view and
-    off the mirror rays' path): the centre sees a, b, a, b, ... with a in
+    off the mirror rays' path; the third hit, a reflected one, is in its shadow): the centre sees a, b, a, b, ... with a in
     shadow (ambient only) and b lit, each bounce weighted by Kr^k; with
     shadows off a is lit too."""
     from lib_shading import pipelines, shadows
     from lib_shading.lighting import ShadeOptions
 
     objects, cam = facing_mirrors()
-    blocker = quad([[0.9, -0.1, 1.5], [1.1, -0.1, 1.5], [1.1, 0.1, 1.5], [0.9, 0.1, 1.5]], normal=(0, 0, 1))
+    blocker = quad([[0.7, -0.3, 1.5], [1.3, -0.3, 1.5], [1.3, 0.3, 1.5], [0.7, 0.3, 1.5]], normal=(0, 0, 1))
     objects = objects + [SceneObject(blocker)]
     light = Light("POINT", position=(2.0, 0.0, 3.0))
     tris = np.concatenate([pipelines.world_geometry(o.mesh, None).positions[o.mesh.corner_verts[o.mesh.tri_corners]]
@@ -200,10 +200,11 @@ def test_each_reflected_hit_takes_its_own_shadows(visibility):
         L = light.position - points[k]
         u = (1.5 - points[k][2]) / L[2]                      # where the way to the light crosses z = 1.5
         x, y = points[k][:2] + u * L[:2]
-        blocked = 0 < u < 1 and 0.9 <= x <= 1.1 and -0.1 <= y <= 0.1
+        blocked = 0 < u < 1 and 0.7 <= x <= 1.3 and -0.3 <= y <= 0.3
         return 0.2 + (0.0 if shadows_on and blocked else 0.6 * max(0.0, n @ L / np.linalg.norm(L)))
 
-    assert local(0, True) == 0.2 and local(1, True) > 0.4          # the first mirror in shadow, the second lit
+    # The lower mirror in shadow at the first and the third hit (a reflected one), the upper one lit.
+    assert local(0, True) == local(2, True) == 0.2 and local(1, True) > 0.4 and local(3, True) > 0.4
     for depth in (1, 2, 3):
         for on in (True, False):
             opts = ShadeOptions(shadows=shadows.Shadows(tris)) if on else ShadeOptions()

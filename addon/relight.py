@@ -188,8 +188,9 @@ def rebuild_key(context, obj, params) -> tuple:
 
     mirrored = params.reflection_depth > 0 and any(
         _mirrored(o, params) for o in visible_meshes(context.scene, context.view_layer))
-    settings += (params.supersample, params.interpolation, params.visibility, params.image_name, tuple(objects),
-                 mirrored, params.reflection_depth if mirrored else 0, world_color(context.scene) if mirrored else None)
+    settings += (params.supersample, params.interpolation, params.visibility, params.image_name, mirrored,
+                 params.reflection_depth if mirrored else 0, world_color(context.scene) if mirrored else None,
+                 tuple(objects))                                   # the objects last (_material_table reads them)
     return (settings, arrays), None
 
 

@@ -274,6 +274,21 @@ def companion_mesh(obj, depsgraph, params: ShadeParams, result: ShadeResult):
     return new_me
 
 
+def rays_text(rays) -> str:
+    """One line for *Last Run*: the rays a shade traced (``ShadeResult.rays``), or ""."""
+    if not rays:
+        return ""
+    parts = []
+    if "traced" in rays:
+        parts.append(f"Shadow rays: {rays['traced']:,} traced, {rays.get('skipped', 0):,} skipped")
+    if "eye" in rays:
+        parts.append(f"eye rays: {rays['eye']:,}")
+    if "reflection" in rays:
+        parts.append("mirror rays: " + " + ".join(f"{n:,}" for n in rays["reflection"]))
+    text = "; ".join(parts)
+    return text[:1].upper() + text[1:]
+
+
 def record_last_run(scene, result: ShadeResult) -> None:
     s = scene.shading_lab
     s.last_object = result.object
@@ -282,6 +297,5 @@ def record_last_run(scene, result: ShadeResult) -> None:
     s.last_pixels = result.pixels
     s.last_warnings = "; ".join(result.warnings)
     s.last_auto = result.auto["summary"] if result.auto else ""
-    rays = result.rays
-    s.last_rays = f"Shadow rays: {rays['traced']:,} traced, {rays['skipped']:,} skipped" if rays else ""
+    s.last_rays = rays_text(result.rays)
     s.last_error = ""

@@ -333,6 +333,7 @@ def _title(scene, params, objects, engines, samples, size, blend_path) -> list:
         f"attenuation {p.attenuation.lower().replace('_', '-')}", f"{p.units.lower()} units",
         f"{p.interpolation.lower()} interpolation", f"ours {p.supersample}x{p.supersample} supersampled",
         f"shadows {getattr(p, 'shadows', 'OFF').lower().replace('_', '-')}",
+        f"Kr {p.kr:g}, reflection depth {p.reflection_depth}", f"{p.visibility.lower()} visibility",
         f"{size[0]}x{size[1]} px", f"Blender {bpy.app.version_string}",
     ]
     return [

@@ -173,9 +173,7 @@ class SHADINGLAB_PT_coefficients(_SidebarPanel, bpy.types.Panel):
 
         mirror = layout.column()
         mirror.prop(settings, "kr")
-        depth = mirror.row()
-        depth.enabled = settings.kr > 0 or settings.reflection_depth != 2
-        depth.prop(settings, "reflection_depth")
+        mirror.prop(settings, "reflection_depth")          # also for materials with a Kr of their own
 
         col = layout.column()
         col.prop(settings, "base_color")

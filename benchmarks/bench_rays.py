@@ -276,6 +276,9 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument("--quick", action="store_true", help="smaller sweep, one repeat")
     p.add_argument("--no-write", action="store_true", help="print only")
+    p.add_argument("--reuse-sweep", action="store_true",
+                   help="keep the crossover figures of the last full run (docs/images/bench/raster_vs_rays.json) "
+                        "and measure parts 1 and 2 only")
     args = p.parse_args()
     repeat = 1 if args.quick else 2
     before = load()
@@ -285,15 +288,34 @@ def main():
     print("\n".join(lines[-6:]), flush=True)
     mir = mirrored(lines, 1)
     print("\n".join(lines[-4:]), flush=True)
-    rows = crossover(lines, args.quick)
+    sweep_json = os.path.splitext(CHART)[0] + ".json"
+    if args.reuse_sweep and os.path.exists(sweep_json):
+        import json
+
+        with open(sweep_json, encoding="utf-8") as f:
+            kept = json.load(f)
+        rows = [tuple(r) for r in kept["rows"]]
+        lines.append(f"Crossover, 480 x 270, PHONG (best of 2), from the earlier full run (load average "
+                     f"{kept['load']}):")
+        lines += [f"- {n:,} triangles: rasterized {a:.3f} s, ray cast {b:.3f} s ({b / a:.1f}x)" for n, a, b in rows]
+        lines.append("")
+        sweep_load = kept["load"]
+    else:
+        rows = crossover(lines, args.quick)
+        sweep_load = None
     after = load()
     lines.append(f"Load average after: {after}")
     print("\n".join(lines))
     if args.no_write:
         return
-    write_chart(rows)
     m = _report.machine()
-    write_section(rows, f"{before} to {after}", _report.short_machine(m))
+    if sweep_load is None:
+        import json
+
+        write_chart(rows)
+        write_section(rows, f"{before} to {after}", _report.short_machine(m))
+        with open(sweep_json, "w", encoding="utf-8") as f:
+            json.dump({"rows": rows, "load": f"{before} to {after}"}, f)
     summary = []
     if "cycles_s" in mir:
         summary.append({"target": "Render", "workload": f"PHONG, 101,890 triangles, 1920 x 1080, "

@@ -71,7 +71,8 @@ def test_main_panel_has_every_setting(scene):
             drawn |= {i.name for i in draw(panel(name)).find("prop", data=s)}
     wanted = {"mode", "ka", "kd", "ks", "shininess", "base_color", "specular_color", "ambient_color",
               "specular_model", "normals", "attenuation", "units", "lights", "target", "live_update",
-              "resolution", "margin", "supersample", "interpolation", "visibility", "attribute_name", "image_name"}
+              "resolution", "margin", "supersample", "interpolation", "visibility", "attribute_name", "image_name",
+              "kr", "reflection_depth"}
     assert wanted <= drawn, wanted - drawn
     header = draw(panel("SHADINGLAB_PT_main"), method="draw_header_preset")
     assert header.one("menu", "SHADINGLAB_MT_presets")

@@ -55,6 +55,7 @@ pictures: setup
 real-pictures: setup
 	tools/debian_root.sh
 	$(PY53) real_blender_tests/make_window_pictures.py
+
 # docs/ray-tracing.md: forward tracing's cost against backward tracing, with the product's ray engine.
 .PHONY: ray-tracing
 ray-tracing:

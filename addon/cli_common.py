@@ -166,14 +166,37 @@ def check_output_path(path: str | None, allowed=(".exr", ".png"), what="output")
         raise CliError(f"--{what} {path}: the folder {folder} does not exist")
 
 
+def _file_mode(path: str) -> int:
+    """The permission bits a plain ``open(path, "w")`` would leave: an
+    existing file keeps its own, a new one gets 0666 minus the umask."""
+    try:
+        return os.stat(path).st_mode & 0o7777
+    except OSError:
+        mask = os.umask(0)          # reading the umask means setting it: put it straight back
+        os.umask(mask)
+        return 0o666 & ~mask
+
+
 def write_atomic(path: str, writer) -> None:
-    """Call ``writer(tmp_path)`` then rename onto ``path``; nothing is left on failure."""
+    """Call ``writer(tmp_path)`` then rename onto ``path``; nothing is left on failure.
+
+    ``tmp_path`` is a hidden, unique name beside ``path`` (same folder, so the
+    rename stays on one file system and a .blend's relative paths stay right)
+    that does not exist when the writer starts: a writer that backs up what
+    it overwrites, as Blender's save does (``.blend1``), finds nothing to back
+    up. The file gets the mode a plain ``open()`` would give (:func:`_file_mode`),
+    not the private 0600 of a temporary file.
+    """
     folder = os.path.dirname(os.path.abspath(path))
     ext = os.path.splitext(path)[1]
-    fd, tmp = tempfile.mkstemp(prefix=".shading_lab-", suffix=ext, dir=folder)
+    fd, tmp = tempfile.mkstemp(prefix=".shading_lab-", suffix=ext, dir=folder)   # a unique name ...
     os.close(fd)
+    os.remove(tmp)                                                               # ... not a file
     try:
         writer(tmp)
+        if not os.path.isfile(tmp):
+            raise OSError(f"{path}: nothing was written")
+        os.chmod(tmp, _file_mode(path))
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

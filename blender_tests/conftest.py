@@ -73,14 +73,16 @@ def empty_scene(extension):
     return scene
 
 
-def run_blender(*args, timeout=600, env=None):
-    """Run the ``blender`` stand-in with the test run's user folder."""
+def run_blender(*args, timeout=600, env=None, umask=None):
+    """Run the ``blender`` stand-in with the test run's user folder (and,
+    if given, the file-creation mask ``umask`` in the child only)."""
     full_env = dict(os.environ)
     full_env["BLENDER_USER_RESOURCES"] = USER_DIR
     full_env["BLENDER_PYTHON"] = sys.executable
     full_env.update(env or {})
     return subprocess.run([STANDIN, *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout, env=full_env)
+                          timeout=timeout, env=full_env,
+                          preexec_fn=None if umask is None else (lambda: os.umask(umask)))
 
 
 def read_attribute(me, name="ShadingLab"):

@@ -104,3 +104,47 @@ def test_python_script_mode(scene_file, tmp_path):
     proc = run_blender("-b", scene_file, "--python-exit-code", "1", "--python", script, "--", "flat", out)
     assert proc.returncode == 0, proc.stderr
     assert out.exists()
+
+
+def _listing_and_modes(folder):
+    return {p: os.stat(os.path.join(folder, p)).st_mode & 0o777 for p in sorted(os.listdir(folder))}
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077])
+def test_written_files_get_the_umask_mode_and_nothing_else_is_left(empty_scene, tmp_path, umask):
+    """--output, --report and --save each leave exactly their file, with the mode a plain open()
+    gives (0666 minus the umask, set in the child process), and no hidden temporary or backup."""
+    scenes.sphere_scene()
+    r = empty_scene.render
+    r.resolution_x, r.resolution_y, r.resolution_percentage = 24, 16, 100
+    scene_file = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(scene_file), copy=True)
+    want = 0o666 & ~umask
+    for option, name, extra in (("--output", "render.png", ["--target", "render", "--mode", "phong"]),
+                                ("--report", "REPORT.json", []),
+                                ("--save", "out.blend", [])):
+        out = tmp_path / option[2:]
+        out.mkdir()
+        proc = run_blender("--command", "shading_lab", "shade", scene_file, *extra, option, out / name,
+                           umask=umask)
+        assert proc.returncode == 0, proc.stderr
+        assert _listing_and_modes(out) == {name: want}, option
+    # Saving over an existing file (Blender would back it up as out.blend1): still the one file,
+    # and it keeps the mode it had, as open() over an existing file does.
+    os.chmod(tmp_path / "save" / "out.blend", 0o640)
+    proc = run_blender("--command", "shading_lab", "shade", scene_file, "--save", tmp_path / "save" / "out.blend",
+                       umask=umask)
+    assert proc.returncode == 0, proc.stderr
+    assert _listing_and_modes(tmp_path / "save") == {"out.blend": 0o640}
+
+
+def test_compare_folder_holds_its_files_only_with_the_umask_mode(empty_scene, tmp_path):
+    scenes.sphere_scene()
+    scene_file = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(scene_file), copy=True)
+    out = tmp_path / "cmp"
+    proc = run_blender("--command", "shading_lab", "compare", scene_file, "--engines", "cycles", "--samples", "1",
+                       "--supersample", "1", "--modes", "flat", "--size", "16x12", "--output", out, umask=0o027)
+    assert proc.returncode == 0, proc.stderr
+    names = ["compare.json", "cycles_flat.exr", "diff_cycles_flat.png", "ours_flat.exr", "sheet.png"]
+    assert _listing_and_modes(out) == {n: 0o640 for n in names}

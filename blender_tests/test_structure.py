@@ -1,9 +1,11 @@
-"""The add-on's modules import one another top-down, without circles.
+"""The add-on's modules, and lib_shading's, import one another top-down,
+without circles.
 
 Read statically from the source (every relative import, at module level or
 inside a function): module A depends on B if A imports B, or imports a name
-from B. The graph of addon/ must have no cycle, and lib_shading never
-imports the add-on or bpy.
+from B. The graphs of addon/ and of lib_shading/ (with its subpackages, but
+not its tests) must have no cycle, and lib_shading never imports the add-on
+or bpy.
 """
 
 import ast
@@ -11,25 +13,49 @@ import os
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ADDON = os.path.join(ROOT, "addon")
+LIB = os.path.join(ROOT, "lib_shading")
+
+
+def package_imports(folder: str, skip=("tests",)) -> dict:
+    """``{module: set of modules it imports}`` for every ``.py`` of the
+    package in ``folder`` and its subpackages (but those named in ``skip``),
+    modules named by dotted path inside the package (``evaluation.sweep``);
+    a package's ``__init__`` is the package's own name (``""`` at the top)."""
+    sources = {}
+    for here, dirs, files in os.walk(folder):
+        dirs[:] = sorted(d for d in dirs if d not in skip and not d.startswith(("_", ".")))
+        rel = os.path.relpath(here, folder)
+        parts = [] if rel == "." else rel.split(os.sep)
+        for f in files:
+            if f.endswith(".py"):
+                name = ".".join(parts + ([] if f == "__init__.py" else [f[:-3]]))
+                sources[name] = (os.path.join(here, f), parts)
+    graph = {}
+    for name, (path, package) in sorted(sources.items()):
+        with open(path, encoding="utf-8") as f:
+            tree = ast.parse(f.read(), path)
+        deps = set()
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.ImportFrom) or node.level < 1:
+                continue
+            base = package[:len(package) - (node.level - 1)] if node.level - 1 <= len(package) else None
+            if base is None:
+                continue                                      # above the package (checked elsewhere)
+            target = base + (node.module.split(".") if node.module else [])
+            dotted = ".".join(target)
+            if node.module:                                   # from .x import y: module (or package) x
+                deps.add(dotted)
+            for a in node.names:                              # from . import x, y: modules x, y
+                sub = ".".join(target + [a.name])
+                if sub in sources:
+                    deps.add(sub)
+        graph[name] = (deps & set(sources)) - {name, ""}
+    return graph
 
 
 def addon_imports() -> dict:
     """``{module: set of addon modules it imports}`` for every ``addon/*.py``."""
-    modules = {f[:-3] for f in os.listdir(ADDON) if f.endswith(".py")}
-    graph = {}
-    for name in sorted(modules):
-        with open(os.path.join(ADDON, name + ".py"), encoding="utf-8") as f:
-            tree = ast.parse(f.read(), name)
-        deps = set()
-        for node in ast.walk(tree):
-            if not isinstance(node, ast.ImportFrom) or node.level != 1:
-                continue
-            if node.module:                                   # from .x import y
-                deps.add(node.module.split(".")[0])
-            else:                                             # from . import x, y
-                deps.update(a.name for a in node.names)
-        graph[name] = (deps & modules) - {name, "__init__"}
-    return graph
+    return package_imports(ADDON)
 
 
 def cycles(graph: dict) -> list:
@@ -70,6 +96,18 @@ def test_the_graph_is_read_from_the_source():
 
 def test_the_addon_has_no_import_cycles():
     assert cycles(addon_imports()) == []
+
+
+def test_the_lib_shading_graph_is_read_from_the_source():
+    graph = package_imports(LIB)
+    assert {"surface", "raster", "margin", "relight"} <= graph["bake"]
+    assert {"bake", "render", "evaluation.analytic", "evaluation.metrics"} <= graph["evaluation.sweep"]   # ``from ..`` and ``from .``
+    assert "evaluation.sweep" in graph["evaluation.charts"]
+    assert not any(name.startswith("tests") for name in graph)
+
+
+def test_lib_shading_has_no_import_cycles():
+    assert cycles(package_imports(LIB)) == []
 
 
 def test_the_cycle_finder_finds_a_cycle():

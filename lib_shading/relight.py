@@ -31,7 +31,7 @@ The texture's resolve, kept too (:class:`LiveTexture`):
   uncovered texels stay as they are: zero, or the margin's copies, which are
   written again);
 - the margin as a map: ``margin_dst``, ``margin_src`` ``(m,) int64``, each
-  margin texel and the covered texel it copies (:func:`bake.fill_margin`,
+  margin texel and the covered texel it copies (:func:`margin.fill_margin`,
   run once on the texel indices), so a relight's margin is one gather.
 
 Memory: the buffer (40 bytes per covered texel for PHONG, 28 GOURAUD, 16
@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import surface
-from .bake import _TEXEL, _map, fill_margin
+from .margin import TEXEL, fill_margin, map_threads
 from .lighting import Material, ShadeOptions, Viewer
 from .render import _resolve_render
 
@@ -135,7 +135,7 @@ class LiveTexture:
         scattered), then the margin's copies. Returns :attr:`image`."""
         buffer = self.buffer
         shader.prefetch(buffer.chunks)          # kept shadows: this buffer's rays in one batch
-        texels = self.image.reshape(-1).view(_TEXEL)
+        texels = self.image.reshape(-1).view(TEXEL)
         flat = self.image.reshape(-1, 4)
 
         def chunk(k):
@@ -143,9 +143,9 @@ class LiveTexture:
             if start >= 0:
                 shader.shade(c, out=flat[start:start + len(c)])
             else:
-                texels[c.index] = shader.shade(c).reshape(-1).view(_TEXEL)
+                texels[c.index] = shader.shade(c).reshape(-1).view(TEXEL)
 
-        _map(chunk, len(buffer.chunks), self.threads)
+        map_threads(chunk, len(buffer.chunks), self.threads)
         if len(self.margin_dst):
             texels[self.margin_dst] = texels[self.margin_src]
         return self.image

@@ -13,7 +13,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from lib_shading import bake, pipelines, raster
+from lib_shading import bake, margin as margin_mod, pipelines, raster
 from lib_shading.evaluation import scanline
 from lib_shading.geometry import Mesh
 from lib_shading.lighting import Light, Material, ShadeOptions, ShadingError, Viewer, shade_points
@@ -494,7 +494,7 @@ def test_margin_fill_on_random_masks_equals_brute_force():
         margin = int(rng.integers(1, 12)) if trial < 16 else int(rng.integers(80, 200))  # wide reach too
         want = brute_force_margin(image, covered, margin)
         got = image.copy()
-        bake.fill_margin(got, covered, margin, threads=int(rng.integers(1, 3)))
+        margin_mod.fill_margin(got, covered, margin, threads=int(rng.integers(1, 3)))
         np.testing.assert_array_equal(got, want)
 
 
@@ -511,10 +511,10 @@ def test_margin_fill_of_a_few_holes_equals_brute_force():
         image[covered, :3] = rng.random((covered.sum(), 3))
         image[covered, 3] = 1.0
         margin = int(rng.integers(1, 6))
-        assert (~covered).sum() * bake.SPARSE_MARGIN_RATIO < covered.size or trial % 3 == 0
+        assert (~covered).sum() * margin_mod.SPARSE_MARGIN_RATIO < covered.size or trial % 3 == 0
         want = brute_force_margin(image, covered, margin)
         got = image.copy()
-        filled = bake.fill_margin(got, covered, margin, threads=int(rng.integers(1, 3)))
+        filled = margin_mod.fill_margin(got, covered, margin, threads=int(rng.integers(1, 3)))
         np.testing.assert_array_equal(got, want)
         assert filled == np.count_nonzero(want[..., 3]) - np.count_nonzero(covered)
 
@@ -522,8 +522,8 @@ def test_margin_fill_of_a_few_holes_equals_brute_force():
 def test_margin_fill_in_small_blocks_equals_brute_force(monkeypatch):
     # Blocks of a few rows, so that every block's halo reaches into its
     # neighbours (and past the image's edges), sparse and dense blocks alike.
-    monkeypatch.setattr(bake, "MARGIN_BLOCK_TEXELS", 1)
-    monkeypatch.setattr(bake, "MARGIN_BLOCK_REACHES", 1)
+    monkeypatch.setattr(margin_mod, "MARGIN_BLOCK_TEXELS", 1)
+    monkeypatch.setattr(margin_mod, "MARGIN_BLOCK_REACHES", 1)
     rng = np.random.default_rng(12)
     for trial in range(16):
         h, w = rng.integers(8, 70, 2)
@@ -535,7 +535,7 @@ def test_margin_fill_in_small_blocks_equals_brute_force(monkeypatch):
         margin = int(rng.integers(1, 9))
         want = brute_force_margin(image, covered, margin)
         got = image.copy()
-        filled = bake.fill_margin(got, covered, margin, threads=int(rng.integers(1, 3)))
+        filled = margin_mod.fill_margin(got, covered, margin, threads=int(rng.integers(1, 3)))
         np.testing.assert_array_equal(got, want)
         assert filled == np.count_nonzero(want[..., 3]) - np.count_nonzero(covered)
 

@@ -119,6 +119,9 @@ def add_shade_arguments(p: argparse.ArgumentParser, leave_out=()) -> None:
     opt("--overwrite", action="store_true", default=None,
         help="replace an attribute or image of that name that Shading Lab did not make; "
              "default: the scene's Shading Lab setting (off in a new scene)")
+    opt("--ignore-memory-limit", action="store_true", default=None,
+        help="shade even when the estimated memory exceeds the memory available (the shade is otherwise "
+             "refused before it starts); default: the scene's Shading Lab setting (off in a new scene)")
     opt("--preset", metavar="NAME",
         help="a bundled or user preset (for example 'Glossy Plastic'), applied to the scene's "
              "settings before the other options; default: none")
@@ -129,6 +132,7 @@ PARAM_OPTIONS = (
     "ambient_color",
     "specular_model", "normals", "attenuation", "units", "interpolation", "visibility", "resolution",
     "supersample", "margin", "attribute_name", "image_name", "overwrite", "tolerance", "shadows", "area_samples",
+    "ignore_memory_limit",
 )
 
 

@@ -70,6 +70,8 @@ class ShadeParams:
     shadows: str = "OFF"
     #: Rays per point to an area light (stratified over its shape).
     area_samples: int = 16
+    #: Shade even where the estimated memory exceeds what is available (lib_shading.memory).
+    ignore_memory_limit: bool = False
     extra: dict = field(default_factory=dict)
 
     def validate(self) -> "ShadeParams":

@@ -22,7 +22,8 @@ from dataclasses import asdict, dataclass, field
 
 import bpy
 
-from ..lib_shading import jobs
+from ..lib_shading import jobs, memory, surface
+from ..lib_shading.camera import render_size
 from ..lib_shading.lighting import ShadingError, needs_viewer
 from . import blender_io, materials, render, texture
 from .params import ShadeParams
@@ -52,6 +53,8 @@ class ShadeResult:
     #: ray-traced shadows, ``"eye"`` (one per screen sample) with ray-cast
     #: visibility, and ``"reflection"``, the mirror rays per bounce.
     rays: dict = None
+    #: The memory estimated before the shade started (``memory.Estimate.to_dict``) and what was available.
+    memory: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -110,6 +113,7 @@ def shade_steps(context, obj, params: ShadeParams, progress=None):
     depsgraph = context.evaluated_depsgraph_get()
     result = ShadeResult(object=obj.name, mode=params.mode, target=params.target,
                          blender_version=bpy.app.version_string)
+    result.memory = check_memory(context, obj, params, depsgraph)
     if params.target != "RENDER" and params.reflection_depth > 0 and _mirrored(obj, params):
         result.warnings.append("Kr > 0: mirror reflections are traced in renders only; this target holds the "
                                "local model (with shadows if on)")
@@ -152,6 +156,43 @@ def shade_steps(context, obj, params: ShadeParams, progress=None):
     result.settings = _settings_dict(params)
     record_last_run(scene, result)
     return result
+
+
+def _triangles(obj, depsgraph) -> int:
+    """The triangles of the evaluated mesh of ``obj``, counted without reading
+    it: a face of k corners makes k - 2."""
+    data = obj.evaluated_get(depsgraph).data
+    if not isinstance(data, bpy.types.Mesh):
+        return 0
+    return max(0, len(data.loops) - 2 * len(data.polygons))
+
+
+def estimate_memory(context, obj, params: ShadeParams, depsgraph=None) -> memory.Estimate:
+    """The shade's peak memory (``lib_shading.memory.estimate``), from the
+    counts of the evaluated meshes (a render: every visible mesh)."""
+    depsgraph = depsgraph or context.evaluated_depsgraph_get()
+    keep = params.extra.get("keep") is not None
+    threads = surface.worker_threads(None)
+    if params.target == "RENDER":
+        scene = context.scene
+        tris = sum(_triangles(o, depsgraph) for o in render.visible_meshes(scene, context.view_layer))
+        r = scene.render
+        w, h = render_size(r.resolution_x, r.resolution_y, r.resolution_percentage)
+        return memory.estimate("RENDER", tris, width=w, height=h, supersample=params.supersample,
+                               threads=threads, keep=keep)
+    return memory.estimate(params.target, _triangles(obj, depsgraph), resolution=params.resolution,
+                           threads=threads, keep=keep)
+
+
+def check_memory(context, obj, params: ShadeParams, depsgraph=None) -> dict:
+    """Estimate the shade's memory and refuse it (``memory.MemoryLimitError``,
+    a ShadingError) where that exceeds the memory available, unless
+    ``params.ignore_memory_limit``. Returns the estimate and the available
+    bytes (None: not known) for the report."""
+    est = estimate_memory(context, obj, params, depsgraph)
+    free = memory.available()
+    memory.check(est, params.ignore_memory_limit, free, params.target)
+    return {**est.to_dict(), "available": free}
 
 
 class ShadeJob:

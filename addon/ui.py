@@ -273,6 +273,7 @@ class SHADINGLAB_PT_output(_SidebarPanel, bpy.types.Panel):
         else:
             layout.prop(settings, "image_name")
         layout.prop(settings, "overwrite")
+        layout.prop(settings, "ignore_memory_limit")
 
         if target == "TEXTURE":
             layout.prop(settings, "resolution")

@@ -671,7 +671,7 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     def do_band(rows, cancelled):
         r0, r1 = rows
         if cancelled.is_set():
-            return [], {}
+            return [], 0, {}
         lo, hi = r0 * s, r1 * s
         clock = surface.StageClock()
         sel = np.flatnonzero((ymax >= lo - 1.0) & (ymin <= hi + 1.0))
@@ -697,7 +697,8 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
                 ref = k[:, :1, :, :1]
                 out[r0:r1] = np.all(k == ref, axis=(1, 3)) & (ref[:, 0, :, 0] >= 0)
         clock.lap("masks")
-        return chunks, clock.seconds
+        # Only a kept render holds on to its bands' samples (else they go with the band).
+        return (chunks if keep else None), sum(len(c) for c in chunks), clock.seconds
 
     # Bands depend on the image size alone, so the image does not depend on
     # the number of threads.
@@ -706,8 +707,8 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     results = surface.run_bands(bands, do_band, threads, report, lambda done: done / H, "shading_lab_render")
     covered_total = 0
     stages = {}
-    for (r0, r1), (chunks, band_seconds) in zip(bands, results):
-        covered_total += sum(len(c) for c in chunks)
+    for (r0, r1), (chunks, n_covered, band_seconds) in zip(bands, results):
+        covered_total += n_covered
         for stage, sec in band_seconds.items():
             stages[stage] = stages.get(stage, 0.0) + sec
         if keep:

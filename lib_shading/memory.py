@@ -58,12 +58,14 @@ TEXTURE_PER_TRIANGLE = 250.0
 TEXTURE_PER_BAND_TRIANGLE = 950.0
 TEXTURE_FIXED = 8 * MB
 #: Render: per pixel (our image, the interior masks, Blender's copy of the image).
-RENDER_PER_PIXEL = 40.0
+RENDER_PER_PIXEL = 22.5
 #: Render: per sample of the bands in flight (depth keys, winners, samples, box filter).
-RENDER_PER_BAND_SAMPLE = 60.0
-#: Render: per triangle (the mesh read, world geometry, the drawn triangles' screen set-up).
-RENDER_PER_TRIANGLE = 620.0
-RENDER_FIXED = 20 * MB
+RENDER_PER_BAND_SAMPLE = 80.0
+#: Render: per triangle (the mesh read, world geometry, the projection of every triangle).
+RENDER_PER_TRIANGLE = 470.0
+#: Render: per triangle of the bands in flight (the set-up of the triangles that reach them).
+RENDER_PER_BAND_TRIANGLE = 116.0
+RENDER_FIXED = 0
 #: A kept buffer for live relighting: per covered texel or visible sample, at most (PHONG: index,
 #: triangle, position, normal; the render adds a back-facing flag).
 KEPT_PER_SAMPLE = 41.0
@@ -122,7 +124,9 @@ def estimate(target: str, triangles: int, *, resolution: int = 0, width: int = 0
         in_flight = min(samples, band_rows * w * s * s * threads)
         parts["image"] = RENDER_PER_PIXEL * w * h
         parts["bands"] = RENDER_PER_BAND_SAMPLE * in_flight
+        bands = _bands(h, band_rows)
         parts["mesh"] = RENDER_PER_TRIANGLE * t
+        parts["bands' set-up"] = RENDER_PER_BAND_TRIANGLE * t * min(threads, bands) / bands
         parts["fixed"] = RENDER_FIXED
         if keep:
             parts["kept for relighting"] = KEPT_PER_SAMPLE * samples

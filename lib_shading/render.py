@@ -35,7 +35,7 @@ Conventions
   screen space for perspective cameras, ``z`` for orthographic ones, in
   float64). The depth test compares int64 keys: the depth's float64 bits
   with the low ``b`` bits replaced by the triangle index (``b`` the bit
-  length of the band's triangle count), so depths that agree to about
+  length of the count of drawn triangles, the same in every band), so depths that agree to about
   ``2**(b - 52)`` relative (below 1e-8 up to 16 M triangles) are ties,
   which go to the earlier object and triangle.
 - Interpolation: perspective-correct by default (attributes over ``z`` and
@@ -55,10 +55,16 @@ Conventions
   nothing is clipped). The proof assumes that no component intersects
   itself; see :func:`hidden_back_faces` for what else it needs.
 
-Memory is bounded: the image is processed in bands of :data:`BAND_SAMPLES`
-samples; the rasterizer's and the interpolation's per-triangle set-up is made
-per band, for the triangles that reach the band; the band's samples go
-through in chunks of :data:`CHUNK_SAMPLES` candidate samples.
+Memory is bounded: the triangles that cover no sample (a dense mesh: most
+of them) are dropped right after projection, by the bake's cull
+(:func:`raster.cull`, :data:`CULL_UNSEEN`), so what is held per triangle
+from then on grows with the triangles seen; the projection itself still
+runs over the whole mesh. The image is processed in bands of
+:data:`BAND_SAMPLES` samples; the rasterizer's and the interpolation's
+per-triangle set-up is made per band, for the triangles that reach the
+band; the band's samples go through in chunks of :data:`CHUNK_SAMPLES`
+candidate samples. A band's surface samples are held past it only for a
+kept render (``keep=True``).
 """
 
 from __future__ import annotations
@@ -72,7 +78,7 @@ from . import eye_rays, pipelines, reflect, surface
 from .camera import Camera
 from .geometry import Mesh
 from .lighting import Material, ShadeOptions, ShadingError
-from .raster import Rasterizer, subpixel_bits
+from .raster import MAX_SUBPIXEL_BITS, Rasterizer, cull, subpixel_bits
 from .tolerances import ENCLOSED_VOLUME_REL
 
 MODES = ("FLAT", "GOURAUD", "PHONG")
@@ -152,7 +158,9 @@ class RenderResult:
     - ``triangles``: triangles drawn after culling and clipping; ``pixels``:
       pixels with any coverage; ``samples``: covered samples; ``hidden``:
       back faces not rasterized because they are provably hidden
-      (:func:`hidden_back_faces`; not counted in ``triangles``).
+      (:func:`hidden_back_faces`; not counted in ``triangles``); ``unseen``:
+      of ``triangles``, those not set up because they cover no sample
+      (:data:`CULL_UNSEEN`).
     - ``seconds``: wall time of the set-up, of the bands and in total;
       ``stages``: where it went, in seconds of one thread: ``geometry``
       (world geometry, lighting), ``screen`` (cull, clip, project, hidden
@@ -181,6 +189,7 @@ class RenderResult:
     hidden: int = 0
     rays: int = 0
     reflection_rays: list = field(default_factory=list)
+    unseen: int = 0
     seconds: dict = field(default_factory=dict)
     stages: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
@@ -451,10 +460,16 @@ class _Drawn:
     - ``w`` ``(m, 3, 3) float64``: each vertex's weights on the source corners;
     - ``back`` ``(m,) bool``: back-facing (shaded with flipped normals);
     - ``cut`` ``(m,) bool``: made by clipping (else ``w`` is the identity);
-    - ``hidden`` ``(h, 3, 2) float64``: the sample-space vertices of the
-      hidden back faces left out (:func:`hidden_back_faces`). A band counts
-      them, and snaps with their precision, as if they were drawn, so that
-      its depth-test keys and its snap are those of the whole set.
+    - ``hidden``: the hidden back faces left out (:func:`hidden_back_faces`);
+      ``unseen``: the drawn triangles left out because they cover no sample
+      (:func:`raster.cull`, with :data:`CULL_UNSEEN`); ``m`` does not count
+      them;
+    - ``bits``: the snap precision of every band, that of all the drawn
+      triangles and the hidden ones (:func:`raster.subpixel_bits`);
+      ``key_bits``: the triangle's bits in the depth-test keys, the bit
+      length of their count. Both are those of the whole set, hidden and
+      unseen triangles included, so that leaving those out changes no
+      sample.
     """
 
     xy: np.ndarray
@@ -463,14 +478,28 @@ class _Drawn:
     w: np.ndarray
     back: np.ndarray
     cut: np.ndarray
-    hidden: np.ndarray = None
+    hidden: int = 0
+    unseen: int = 0
+    bits: int = 16
+    key_bits: int = 1
+
+
+#: Leave out the drawn triangles that cover no sample (:func:`raster.cull`,
+#: the bake's cull) before any per-triangle set-up. Off, every drawn
+#: triangle is set up and rasterized; the image is the same.
+CULL_UNSEEN = True
 
 
 def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera, s: int) -> _Drawn:
     """Cull, clip and project every object's triangles. Vertices are carried
     to camera space and projected once each; only the triangles with a
-    vertex outside the near plane or the guard band are clipped."""
-    out = {k: [] for k in ("xy", "z", "src", "w", "back", "cut", "hidden")}
+    vertex outside the near plane or the guard band are clipped. Then the
+    triangles that cover no sample are dropped (:data:`CULL_UNSEEN`), before
+    their clip weights are made: what a render holds per triangle after this
+    grows with the triangles it sees, not with the mesh."""
+    out = {k: [] for k in ("xy", "z", "src", "w", "back", "cut")}
+    Ws, Hs = camera.width * s, camera.height * s
+    bits, n_drawn, n_hidden, n_unseen = MAX_SUBPIXEL_BITS, 0, 0, 0
     for obj, sob in zip(objects, geometry.objects):
         mesh, world = obj.mesh, sob.world
         if mesh.n_triangles == 0:
@@ -495,15 +524,18 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
                 gx = e1[1] * e2[2] - e1[2] * e2[1]
                 gy = e1[2] * e2[0] - e1[0] * e2[2]
                 facing = -(gx * cam[0][:, 0] + gy * cam[1][:, 0] + gz * cam[2][:, 0]) * handed
+                del gx, gy
             back = facing < 0
             keep = finite & ~np.all(-cam[2] > camera.clip_end, axis=1)     # not wholly beyond the far plane
+        del cam, e1, e2, gz, facing, finite                                # whole-mesh arrays: gone before the next
         if obj.cull_backfaces:
             keep &= ~back
         elif HIDE_BACK_FACES:
             hide = hidden_back_faces(tv, world.positions, handed, inside_v, back, keep, proj_v, camera, s)
             if hide.any():
                 gone = np.flatnonzero(hide)
-                out["hidden"].append(np.take(proj_v[:, :2], tv[gone], axis=0) * s)
+                bits = min(bits, subpixel_bits(np.take(proj_v[:, :2], tv[gone], axis=0) * s, Ws, Hs))
+                n_hidden += len(gone)
                 keep &= ~hide
         idx = np.flatnonzero(keep)
         whole = np.take(inside_v, tv[idx]).all(axis=1)
@@ -513,7 +545,7 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
         src = [easy]
         w = [np.broadcast_to(np.eye(3), (len(easy), 3, 3))]
         if len(hard):
-            cam_h = np.stack([c[hard] for c in cam], axis=2)               # (h, 3, 3)
+            cam_h = np.take(cam_v, tv[hard], axis=0)                       # (h, 3, 3)
             sub, wh = clip_frame(cam_h, camera, s)
             cpos = np.einsum("mkj,mjc->mkc", wh, cam_h[sub])
             proj = camera.project_camera(cpos.reshape(-1, 3)).reshape(-1, 3, 3)
@@ -522,20 +554,33 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
             src.append(hard[sub])
             w.append(wh)
         src = np.concatenate(src)
-        order = np.argsort(src, kind="stable")
+        xy = np.concatenate(xy)
+        n_drawn += len(src)
+        if CULL_UNSEEN:
+            seen, b = cull(xy, Ws, Hs)                     # those that can cover a sample, and the snap of all
+            n_unseen += len(src) - len(seen)
+        else:
+            seen, b = np.arange(len(src)), subpixel_bits(xy, Ws, Hs)
+        bits = min(bits, b)
+        order = seen[np.argsort(src[seen], kind="stable")]  # by source triangle, as all of them would be
         src = src[order]
         z = np.concatenate(z)[order]
-        out["xy"].append(np.concatenate(xy)[order])
+        out["xy"].append(xy[order])
         out["z"].append(np.maximum(z, camera.clip_start) if not camera.orthographic else z)
         out["src"].append(src + sob.tri_offset)
-        out["w"].append(np.concatenate(w)[order])
+        cut = order >= len(easy)
+        wo = np.empty((len(order), 3, 3))
+        wo[~cut] = np.eye(3)
+        if len(hard):
+            wo[cut] = w[1][order[cut] - len(easy)]
+        out["w"].append(wo)
         out["back"].append(back[src])
-        out["cut"].append((order >= len(easy)))
-    hidden = np.concatenate(out["hidden"]) if out["hidden"] else np.zeros((0, 3, 2))
+        out["cut"].append(cut)
+    counts = dict(hidden=n_hidden, unseen=n_unseen, bits=bits, key_bits=int(n_drawn + n_hidden).bit_length())
     if not out["xy"]:
         return _Drawn(np.zeros((0, 3, 2)), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 3, 3)),
-                      np.zeros(0, bool), np.zeros(0, bool), hidden)
-    return _Drawn(*(np.concatenate(out[k]) for k in ("xy", "z", "src", "w", "back", "cut")), hidden)
+                      np.zeros(0, bool), np.zeros(0, bool), **counts)
+    return _Drawn(*(np.concatenate(out[k]) for k in ("xy", "z", "src", "w", "back", "cut")), **counts)
 
 
 def _to_camera(camera: Camera, points: np.ndarray) -> np.ndarray:
@@ -632,7 +677,7 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     eyes = None
     if settings.visibility == "RAYS":
         drawn = _Drawn(np.zeros((0, 3, 2)), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 3, 3)),
-                       np.zeros(0, bool), np.zeros(0, bool), np.zeros((0, 3, 2)))
+                       np.zeros(0, bool), np.zeros(0, bool))
     else:
         drawn = _screen_triangles(objects, geometry, camera, s)
     t1 = time.perf_counter()
@@ -642,8 +687,6 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     with np.errstate(invalid="ignore"):
         ymin = drawn.xy[:, :, 1].min(axis=1) if len(drawn.src) else np.zeros(0)
         ymax = drawn.xy[:, :, 1].max(axis=1) if len(drawn.src) else np.zeros(0)
-        h_ymin = drawn.hidden[:, :, 1].min(axis=1)
-        h_ymax = drawn.hidden[:, :, 1].max(axis=1)
     band_settings, band_methods = settings, tri_methods
     if tri_methods is not None and len(tri_methods) and np.all(tri_methods == tri_methods[0]):
         # Every face in one method (Auto chose one): rendered as that mode, no split by method.
@@ -675,12 +718,11 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
         lo, hi = r0 * s, r1 * s
         clock = surface.StageClock()
         sel = np.flatnonzero((ymax >= lo - 1.0) & (ymin <= hi + 1.0))
-        hidden = np.flatnonzero((h_ymax >= lo - 1.0) & (h_ymin <= hi + 1.0)) if len(h_ymin) else None
         if eyes is not None:
             chunks, src = eyes.visible(lo, hi, clock)
             win = src
         else:
-            chunks, win = band.visible(sel, lo, hi, hidden, clock)
+            chunks, win = band.visible(sel, lo, hi, clock)
             src = None
         rgba[r0:r1] = _box_filter(chunks, shader, lo, hi, Ws, s, clock)
         # Interior masks: every sample of the pixel on the same object / face.
@@ -717,8 +759,8 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     t2 = time.perf_counter()
     if eyes is not None or mirrors is not None:
         stages["tree"] = t_tree - t1
-    return RenderResult(rgba, int_obj, int_face, hidden=len(drawn.hidden),
-                        triangles=len(drawn.src) if eyes is None else len(eyes.tree_tri),
+    return RenderResult(rgba, int_obj, int_face, hidden=drawn.hidden, unseen=drawn.unseen,
+                        triangles=len(drawn.src) + drawn.unseen if eyes is None else len(eyes.tree_tri),
                         rays=0 if eyes is None else eyes.rays,
                         reflection_rays=[] if mirrors is None else mirrors.rays.tolist(),
                         pixels=int(np.count_nonzero(rgba[..., 3])), samples=covered_total,
@@ -817,13 +859,12 @@ class _Band:
     def _methods(self, src):
         return np.full(len(src), self.code, np.int8) if self.tri_methods is None else self.tri_methods[src]
 
-    def visible(self, sel: np.ndarray, lo: int, hi: int, hidden: np.ndarray | None = None, clock=None):
+    def visible(self, sel: np.ndarray, lo: int, hi: int, clock=None):
         """``(chunks, win)``: the band's visible surface samples (list of
         :class:`surface.SurfaceSamples`) and ``win ((hi - lo) * Ws,) int64``
         the winning drawn triangle of each sample (an index into ``sel``; -1
-        where none). ``hidden``: the hidden back faces that reach the band
-        (indices into ``drawn.hidden``), counted in the keys and the snap.
-        ``clock``: a :class:`surface.StageClock` that the stages' seconds are added to."""
+        where none). The snap and the keys' triangle bits are the whole
+        set's (``drawn.bits``, ``drawn.key_bits``). ``clock``: a :class:`surface.StageClock` that the stages' seconds are added to."""
         clock = clock or surface.StageClock()
         Ws = self.Ws
         n_band = (hi - lo) * Ws
@@ -841,9 +882,7 @@ class _Band:
             if np.any(grouped[1:] < grouped[:-1]):
                 rank = np.argsort(grouped, kind="stable")
                 sel = sel[rank]
-        n_hidden = 0 if hidden is None else len(hidden)
-        bits = subpixel_bits(d.hidden[hidden], Ws, self.Hs) if n_hidden else None
-        rast = Rasterizer(d.xy[sel], Ws, self.Hs, bits=bits)
+        rast = Rasterizer(d.xy[sel], Ws, self.Hs, bits=d.bits, culled=CULL_UNSEEN)
         src = d.src[sel]
         methods = self._methods(src)
         z = d.z[sel]
@@ -853,7 +892,7 @@ class _Band:
         else:
             depth = np.einsum("mrv,mv->mr", bc_planes, z)
         depth = np.ascontiguousarray(depth.T)                                # (3, m)
-        tb = int(len(sel) + n_hidden).bit_length()
+        tb = d.key_bits
         keys = np.full(n_band, _EMPTY, np.int64)
         parts = []
         clock.lap("rasterize")

@@ -1,0 +1,44 @@
+"""A dense mesh in a small image: the render drops the triangles that cover
+no sample before their set-up (render.CULL_UNSEEN, the bake's cull), and
+the image is the one it gives with that cull off: the same coverage and
+winners sample for sample (integer work), the same colours to rounding."""
+
+import numpy as np
+import pytest
+
+from conftest import make_icosphere
+from lib_shading import render as render_mod
+from lib_shading.camera import Camera
+from lib_shading.lighting import Light, Material
+from lib_shading.render import RenderSettings, SceneObject, render
+from lib_shading.tolerances import REORDERED_SUM_RTOL
+from test_camera import look
+
+MATERIAL = Material(ka=0.1, kd=0.7, ks=0.5, shininess=24.0, base_color=(0.8, 0.5, 0.3))
+LIGHTS = [Light("POINT", position=(3.0, -2.0, 4.0)), Light("POINT", position=(-3.0, -1.5, 1.0))]
+
+
+@pytest.fixture(scope="module")
+def dense():
+    sphere = make_icosphere(8)                            # 1,310,720 triangles
+    assert sphere.n_triangles == 1_310_720
+    sphere.vertex_normals = sphere.positions.copy()       # Blender's normals, as a smooth sphere has them
+    return sphere
+
+
+@pytest.mark.parametrize("mode, supersample, size", [("PHONG", 1, (160, 90)), ("GOURAUD", 2, (64, 40))])
+def test_the_cull_drops_work_never_samples(dense, monkeypatch, mode, supersample, size):
+    # Off-centre, so that the sphere's silhouette and the frame's edge both cut triangles.
+    cam = Camera(matrix_world=look((0.9, -3.2, 0.8), (0.35, 0, 0.1)), width=size[0], height=size[1], lens=40)
+    settings = RenderSettings(mode, "BLENDER", supersample=supersample)
+    on = render([SceneObject(dense)], cam, MATERIAL, LIGHTS, settings=RenderSettings(**vars(settings)))
+    with monkeypatch.context() as m:
+        m.setattr(render_mod, "CULL_UNSEEN", False)
+        off = render([SceneObject(dense)], cam, MATERIAL, LIGHTS, settings=RenderSettings(**vars(settings)))
+    assert off.unseen == 0 and on.unseen > 0.5 * on.triangles            # most of the work is gone
+    assert on.triangles == off.triangles and on.hidden == off.hidden and on.samples == off.samples
+    assert np.array_equal(on.rgba[..., 3], off.rgba[..., 3])              # coverage, sample for sample
+    assert np.array_equal(on.interior_object, off.interior_object)
+    assert np.array_equal(on.interior_face, off.interior_face)            # the same winning faces' edges
+    np.testing.assert_allclose(on.rgba, off.rgba, rtol=REORDERED_SUM_RTOL, atol=1e-7)
+    assert on.pixels > 0.2 * cam.width * cam.height

@@ -23,6 +23,20 @@ bake texels/s / render samples/s (goal <= 1.5), Auto / PHONG (goal <= 1.15).
 Not a test: it measures. Run with a venv's python (bpy):
 
     .venv/blender-5.3/bin/python benchmarks/bench_render.py [--size 1920x1080] [--repeat 3] [--eevee]
+
+``--dense``: instead, the dense case, a smooth UV-mapped sphere of 7,991,928
+triangles (2828 segments x 1414 rings, built in bulk from arrays as
+``bench_texture_cycles.py --dense`` does), the same lights and camera. Each
+side runs once, cold, in its own child process through the ``blender``
+stand-in: ours PHONG at 1920x1080 on the command line, Cycles at 1 sample
+(``compare.engine_render``, in a ``--python`` script), and ours PHONG as a
+8192² texture; for each the wall time, the seconds it reports and the
+child's peak RSS (``wait4``). For ours it prints where the memory goes:
+the parts of the estimate the shade made before it started
+(``lib_shading.memory``) against the measured peak. Heavy (about 10 GB of
+memory in all, a few minutes on 2 cores):
+
+    .venv/blender-5.3/bin/python benchmarks/bench_render.py --dense [--segments 2828 --rings 1414]
 """
 
 import argparse
@@ -176,12 +190,135 @@ def coarse_auto(width, height, repeat):
     return float(np.median(t_auto)), float(np.median(t_phong)), done.auto["counts"]
 
 
+DENSE = (2828, 1414)
+DENSE_TEXTURE = 8192
+
+CYCLES_SCRIPT = """
+import importlib, json, sys, time, bpy
+compare = importlib.import_module("bl_ext.user_default.shading_lab.addon.compare")
+params = bpy.context.scene.shading_lab.to_params().with_overrides(mode="PHONG", target="RENDER").validate()
+t0 = time.perf_counter()
+compare.engine_render(bpy.context, params, "cycles", "FORMULA", samples=1)
+print("CYCLES " + json.dumps({"seconds": time.perf_counter() - t0}))
+"""
+
+
+def child(args):
+    """Run the stand-in with ``args``; returns ``(stdout, wall seconds, peak RSS MB)`` of that child alone
+    (``os.wait4``'s resource use of that process)."""
+    env = dict(os.environ, BLENDER_PYTHON=sys.executable)
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen([STANDIN, *map(str, args)], stdout=out, stderr=err, text=True, env=env)
+        _pid, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t0
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        err.seek(0)
+        if proc.returncode != 0:
+            raise RuntimeError(err.read()[-2000:])
+        return out.read(), wall, usage.ru_maxrss / 1024
+
+
+def dense(args):
+    """The dense case (see the module docstring)."""
+    import _scene
+
+    segments, rings = args.segments or DENSE[0], args.rings or DENSE[1]
+    install()
+    bpy.ops.wm.read_homefile(use_empty=True)
+    sc = bpy.context.scene
+    t0 = time.perf_counter()
+    me = _scene.uv_sphere_mesh(segments, rings)
+    obj = bpy.data.objects.new("Sphere", me)
+    sc.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    for kind, loc in (("POINT", (2, -2.5, 3)), ("POINT", (-3, -1.5, 1))):
+        lo = bpy.data.objects.new(kind, bpy.data.lights.new(kind, kind))
+        sc.collection.objects.link(lo)
+        lo.location = loc
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    sc.collection.objects.link(cam)
+    cam.location, cam.rotation_euler = (0, -4.2, 0), (1.5707963, 0, 0)
+    sc.camera = cam
+    sc.render.resolution_x, sc.render.resolution_y, sc.render.resolution_percentage = 1920, 1080, 100
+    tris = len(me.loops) - 2 * len(me.polygons)
+    out_dir = tempfile.mkdtemp(prefix="shading_lab_bench_dense_")
+    path = os.path.join(out_dir, "scene.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    built = time.perf_counter() - t0
+    load0 = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    print(f"bench_render --dense: blender {bpy.app.version_string}, {os.cpu_count()} CPUs, load average {load0}; "
+          f"UV sphere {segments} x {rings}, {tris:,} triangles, built and saved in {built:.1f} s")
+    bpy.ops.wm.read_homefile(use_empty=True)                       # this process lets the mesh go
+    runs = {}
+    report = os.path.join(out_dir, "report.json")
+    # One after another, each in its own child process.
+    script = os.path.join(out_dir, "cycles.py")
+    with open(script, "w") as f:
+        f.write(CYCLES_SCRIPT)
+    out, wall, rss = child(["-b", path, "--python-exit-code", "1", "--python", script])
+    cyc = json.loads([x for x in out.splitlines() if x.startswith("CYCLES ")][-1][7:])
+    runs["cycles"] = {"wall": wall, "seconds": cyc["seconds"], "rss": rss}
+    print(f"  Cycles 1 sample 1920x1080: render {cyc['seconds']:.2f} s, process wall {wall:.2f} s, "
+          f"peak RSS {rss:.0f} MB")
+    for label, extra in (("render", ("--target", "render", "--mode", "phong")),
+                         ("texture", ("--target", "texture", "--mode", "phong", "--resolution", DENSE_TEXTURE))):
+        out, wall, rss = child(["--command", "shading_lab", "shade", path, *extra, "--report", report])
+        with open(report) as fh:
+            rep = json.load(fh)
+        runs[label] = {"wall": wall, "seconds": rep["seconds"], "rss": rss, "memory": rep["memory"]}
+        sec = rep["seconds"]
+        print(f"  ours PHONG {label} (command line, cold): wall {wall:.2f} s (read {sec['read']:.2f}, shade "
+              f"{sec['shade']:.2f}, write {sec['write']:.2f}, total {sec['total']:.2f}); peak RSS {rss:.0f} MB")
+        mem = rep["memory"]
+        print(f"    estimated before the start: {mem['estimate'] / 2**20:.0f} MB over the scene: "
+              + ", ".join(f"{k} {v / 2**20:.0f} MB" for k, v in mem["parts"].items()))
+    load1 = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    ratio_t = runs["cycles"]["wall"] / runs["render"]["wall"]
+    ratio_m = runs["render"]["rss"] / runs["cycles"]["rss"]
+    print(f"  Cycles / ours, process wall: {ratio_t:.2f} (goal > 1); ours / Cycles peak RSS: {ratio_m:.2f} "
+          f"(goal < 1); texture {DENSE_TEXTURE}² peak RSS {runs['texture']['rss'] / 1024:.2f} GB (goal <= 4 GB); "
+          f"load average after: {load1}")
+    if (segments, rings) != DENSE:
+        print("(not written to docs/performance.md: not the dense case's mesh)")
+        return
+    import _report
+
+    lines = [f"A smooth UV-mapped sphere of {tris:,} triangles ({segments} x {rings}), two point lights, 1920 x 1080; "
+             "each side once, cold, in its own process (the `blender` stand-in), one after another; "
+             f"load average {load0} before, {load1} after (the machine is shared: figures under load).", "",
+             "| | process wall | reported | peak RSS |", "|---|---|---|---|",
+             f"| Cycles 1 sample | {runs['cycles']['wall']:.2f} s | render {runs['cycles']['seconds']:.2f} s | "
+             f"{runs['cycles']['rss']:.0f} MB |"]
+    for label in ("render", "texture"):
+        r = runs[label]
+        what = "PHONG render 1920 x 1080" if label == "render" else f"PHONG texture {DENSE_TEXTURE}²"
+        lines.append(f"| ours {what} | {r['wall']:.2f} s | total {r['seconds']['total']:.2f} s (read "
+                     f"{r['seconds']['read']:.2f}, shade {r['seconds']['shade']:.2f}) | {r['rss']:.0f} MB |")
+    lines += ["", f"Cycles / ours (process wall): {ratio_t:.2f}, goal above 1. Ours / Cycles (peak RSS): "
+              f"{ratio_m:.2f}, goal below 1. Texture {DENSE_TEXTURE}² peak RSS: "
+              f"{runs['texture']['rss'] / 1024:.2f} GB, goal at most 4 GB.", "",
+              "Where the memory goes (the estimate each shade makes before it starts, over the scene already "
+              "loaded):", "", "| | " + " | ".join(["part", "MB"]) + " |", "|---|---|---|"]
+    for label in ("render", "texture"):
+        for k, v in runs[label]["memory"]["parts"].items():
+            lines.append(f"| {label} | {k} | {v / 2**20:.0f} |")
+    _report.record("render-dense", "Render and texture, dense mesh: memory and time against Cycles", lines,
+                   f"{_report.python()} benchmarks/bench_render.py --dense")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--size", default="1920x1080")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--eevee", action="store_true")
+    ap.add_argument("--dense", action="store_true", help="the 8M-triangle case instead (see the docstring)")
+    ap.add_argument("--segments", type=int, help="--dense: the sphere's segments (2828)")
+    ap.add_argument("--rings", type=int, help="--dense: the sphere's rings (1414)")
     args = ap.parse_args()
+    if args.dense:
+        return dense(args)
     w, h = (int(v) for v in args.size.split("x"))
     addon = install()
     obj = scene(w, h)

@@ -108,3 +108,37 @@ def test_the_command_line_refuses_and_writes_nothing(empty_scene, tmp_path, limi
     report = json.loads((out / "REPORT.json").read_text())
     assert report["memory"]["available"] == 1 << 20 and report["memory"]["estimate"] > 1 << 20
     assert sorted(os.listdir(out)) == ["REPORT.json", "out.blend", "r.exr"]
+
+
+def test_a_live_rebuild_counts_its_kept_buffer_and_frees_the_old_one_first(extension, empty_scene, monkeypatch):
+    from importlib import import_module
+
+    live = import_module(extension.__name__ + ".addon.live")
+    relight = import_module(extension.__name__ + ".addon.relight")
+    shade = import_module(extension.__name__ + ".addon.shade")
+    memory = import_module(extension.__name__ + ".lib_shading.memory")
+    live.cancel()
+    live.free()
+    obj = scenes.sphere_scene(segments=12, rings=6)
+    s = empty_scene.shading_lab
+    s.target, s.mode = "RENDER", "PHONG"
+    r = empty_scene.render
+    r.resolution_x, r.resolution_y, r.resolution_percentage = 40, 30, 100
+    live.cancel()
+    try:
+        assert relight.live_shade(bpy.context, obj, s.to_params())[1] == "rebuild"
+        assert relight.kept_bytes() > 0
+        r.resolution_x = 44                                  # a rebuild: the kept samples no longer fit
+        params = s.to_params()
+        plain = shade.estimate_memory(bpy.context, obj, params).total
+        params.extra["keep"] = print
+        kept = shade.estimate_memory(bpy.context, obj, params)
+        assert kept.total > plain and kept.parts["kept for relighting"] > 0
+        monkeypatch.setenv(memory.ENV_AVAILABLE, str((plain + kept.total) // 2))
+        with pytest.raises(memory.MemoryLimitError):
+            relight.live_shade(bpy.context, obj, s.to_params())
+        assert relight.kept_bytes() == 0                     # freed before the new estimate was checked
+        shade.shade_object(bpy.context, obj, s.to_params())  # the same shade keeping nothing fits
+    finally:
+        live.cancel()
+        live.free()

@@ -49,9 +49,9 @@ def test_estimate_is_within_its_tolerance_of_the_measured_peak(extension, target
 
 @pytest.fixture
 def limited(monkeypatch):
-    """A forced limit of 1 MB available, in this process and in its children."""
-    monkeypatch.setenv("SHADING_LAB_MEMORY_AVAILABLE", "1M")
-    return {"SHADING_LAB_MEMORY_AVAILABLE": "1M"}
+    """A forced limit of 100 kB available (below any shade's estimate), in this process and its children."""
+    monkeypatch.setenv("SHADING_LAB_MEMORY_AVAILABLE", "100K")
+    return {"SHADING_LAB_MEMORY_AVAILABLE": "100K"}
 
 
 def _state():
@@ -66,7 +66,7 @@ def test_the_operator_refuses_a_shade_over_the_limit_and_changes_nothing(empty_s
     s = empty_scene.shading_lab
     s.target, s.mode = target, mode
     before = _state()
-    with pytest.raises(RuntimeError, match=r"needs about .* but 1 MB is available.*Decimate"):
+    with pytest.raises(RuntimeError, match=r"needs about .* but 0.1 MB is available.*Decimate"):
         bpy.ops.shading_lab.shade()
     assert _state() == before
     assert "Ignore Memory Limit" in s.last_error
@@ -99,14 +99,14 @@ def test_the_command_line_refuses_and_writes_nothing(empty_scene, tmp_path, limi
                        *writes, env=limited)
     assert proc.returncode == 1
     line, = error_lines(proc.stderr)
-    assert "a 64x32 render of" in line and "needs about" in line and "1 MB is available" in line, line
+    assert "a 64x32 render of" in line and "needs about" in line and "0.1 MB is available" in line, line
     assert "resolution" in line and "supersampling" in line and "Decimate" in line, line
     assert os.listdir(out) == [] and scene_file.read_bytes() == data
     proc = run_blender("--command", "shading_lab", "shade", scene_file, "--target", "render", "--mode", "phong",
                        *writes, "--ignore-memory-limit", env=limited)
     assert proc.returncode == 0, proc.stderr
     report = json.loads((out / "REPORT.json").read_text())
-    assert report["memory"]["available"] == 1 << 20 and report["memory"]["estimate"] > 1 << 20
+    assert report["memory"]["available"] == 100 << 10 and report["memory"]["estimate"] > 100 << 10
     assert sorted(os.listdir(out)) == ["REPORT.json", "out.blend", "r.exr"]
 
 

@@ -11,9 +11,12 @@ a vertex per triangle) with ``blender_tests/memory_probe.py``, which reads
 the kernel's peak resident set (``VmHWM``) of a child process after
 resetting it; ``blender_tests/test_memory.py`` checks the estimate against
 that measurement at three sizes per target (within :data:`TOLERANCE`).
-Where a mesh has more corners or vertices per triangle, or a texture or
-render is Flat or Gouraud, the estimate is on the high side (it counts
-Phong's per-sample normal and position for every mode).
+The texture and render costs are Phong's (the vertex colours' Gouraud's),
+used for every mode: Flat and Gouraud hold less per sample, so for them the
+estimate is on the high side. A mesh with more corners or vertices per
+triangle than the spheres (all triangles: three corners per triangle, not
+two), or Auto's choice, which runs before the shade, take more than it
+says.
 
 The check (:func:`check`) compares the estimate with the memory the system
 can give without swapping (:func:`available`: ``MemAvailable`` of
@@ -173,7 +176,9 @@ class MemoryLimitError(ShadingError):
 
 
 def _size(n: float) -> str:
-    return f"{n / (1 << 30):.1f} GB" if n >= 1 << 30 else f"{n / MB:.0f} MB"
+    if n >= 1 << 30:
+        return f"{n / (1 << 30):.1f} GB"
+    return f"{n / MB:.0f} MB" if n >= 10 * MB else f"{n / MB:.1f} MB"
 
 
 def check(est: Estimate, ignore: bool = False, free: int | None = None, target: str = "") -> None:

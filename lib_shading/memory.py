@@ -191,9 +191,10 @@ def check(est: Estimate, ignore: bool = False, free: int | None = None, target: 
         return
     lower = {"TEXTURE": "the texture's resolution",
              "RENDER": "the render's resolution (or its percentage) or the supersampling"}.get(target, "")
-    biggest = max(est.parts, key=est.parts.get)
+    biggest = max((k for k in est.parts if k != "fixed"), key=est.parts.get, default=None)
+    most = f" (most for the {biggest})" if biggest else ""
     raise MemoryLimitError(
-        f"not started: {est.what} needs about {_size(est.total)} (most for the {biggest}), "
+        f"not started: {est.what} needs about {_size(est.total)}{most}, "
         f"but {_size(free)} is available; lower {lower + ', or ' if lower else ''}the triangle count "
         "(a Decimate modifier), or close other programs; to shade anyway, turn on Ignore Memory Limit "
         "(--ignore-memory-limit on the command line)")

@@ -142,7 +142,7 @@ def shade_properties(update=None) -> dict:
                                    description="Auto mode: the largest error (per channel, linear) that Auto "
                                                "may leave against Phong on the same mesh; greater than 0", **up),
         "ignore_memory_limit": BoolProperty(
-            name="Ignore Memory Limit", default=False,
+            name="No Memory Limit", default=False,
             description="Shade even when the estimated memory of the shade exceeds the memory available "
                         "(Blender may then run out of memory and be killed, losing unsaved work)"),
     }

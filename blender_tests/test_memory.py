@@ -69,7 +69,7 @@ def test_the_operator_refuses_a_shade_over_the_limit_and_changes_nothing(empty_s
     with pytest.raises(RuntimeError, match=r"needs about .* but 0.1 MB is available.*Decimate"):
         bpy.ops.shading_lab.shade()
     assert _state() == before
-    assert "Ignore Memory Limit" in s.last_error
+    assert "No Memory Limit" in s.last_error
     s.ignore_memory_limit = True                          # the user knows better: it shades
     assert bpy.ops.shading_lab.shade() == {"FINISHED"}
     assert _state() != before

@@ -23,7 +23,7 @@ can give without swapping (:func:`available`: ``MemAvailable`` of
 ``/proc/meminfo`` on Linux; where that is not known there is no check) and
 raises :class:`MemoryLimitError`, a :class:`lighting.ShadingError` whose
 message gives both figures and what to lower. ``ignore=True`` (the scene
-setting *Ignore Memory Limit*, ``--ignore-memory-limit`` on the command
+setting *No Memory Limit*, ``--ignore-memory-limit`` on the command
 line) skips it.
 
 The environment variable ``SHADING_LAB_MEMORY_AVAILABLE`` (bytes, or a
@@ -196,5 +196,5 @@ def check(est: Estimate, ignore: bool = False, free: int | None = None, target: 
     raise MemoryLimitError(
         f"not started: {est.what} needs about {_size(est.total)}{most}, "
         f"but {_size(free)} is available; lower {lower + ', or ' if lower else ''}the triangle count "
-        "(a Decimate modifier), or close other programs; to shade anyway, turn on Ignore Memory Limit "
+        "(a Decimate modifier), or close other programs; to shade anyway, tick No Memory Limit "
         "(--ignore-memory-limit on the command line)")

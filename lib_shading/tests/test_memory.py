@@ -29,7 +29,7 @@ def test_check_refuses_above_what_is_free_only():
     assert isinstance(err.value, ShadingError)
     text = str(err.value)
     assert "8192x8192 texture of 8,000,000 triangles" in text and "Decimate" in text and "resolution" in text
-    assert f"{est.total / (1 << 30):.1f} GB" in text and "Ignore Memory Limit" in text
+    assert f"{est.total / (1 << 30):.1f} GB" in text and "No Memory Limit" in text
 
 
 def test_not_known_means_no_check(monkeypatch):

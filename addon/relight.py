@@ -184,7 +184,7 @@ def rebuild_key(context, obj, params) -> tuple:
     # Reflections: a kept render holds its mirror rays' tree only if some
     # material reflected when it was made, for its depth and World colour.
     from .render import world_color
-    from .shade import _mirrored
+    from .mirrors import _mirrored
 
     mirrored = params.reflection_depth > 0 and any(
         _mirrored(o, params) for o in visible_meshes(context.scene, context.view_layer))

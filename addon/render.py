@@ -84,6 +84,18 @@ def _cull(obj) -> bool:
     return bool(mat is not None and getattr(mat, "use_backface_culling", False))
 
 
+def read_scene_objects(objs, depsgraph, reader=None) -> list:
+    """The evaluated meshes of ``objs`` as ``lib_shading.render.SceneObject``
+    (in order), each added to ``reader`` (a ``materials.TableReader``) if given."""
+    scene_objects = []
+    for o in objs:
+        with blender_io.EvaluatedMesh(o, depsgraph) as (mesh, me):
+            scene_objects.append(render_mod.SceneObject(mesh, o.name, _cull(o)))
+            if reader is not None:
+                reader.add(o, me, mesh)
+    return scene_objects
+
+
 def render_arrays(context, params, progress=None):
     """Read the scene and render; returns ``(lib RenderResult, camera, objects, lights, seconds_read,
     auto dict or None)``."""
@@ -105,17 +117,12 @@ def render_arrays_steps(context, params, progress=None):
     for o in objs:
         if o.mode == "EDIT":
             raise ShadingError(f"object '{o.name}' is in Edit Mode: switch to Object Mode (Tab) and shade again")
-    scene_objects = []
     job = params.job()
     # Materials (spec 10): a table over every drawn triangle, when some object has a material of its own.
     table_warnings = []
     reader = materials.TableReader(job.material, table_warnings) \
         if any(materials.object_uses_materials(o) for o in objs) else None
-    for o in objs:
-        with blender_io.EvaluatedMesh(o, depsgraph) as (mesh, me):
-            scene_objects.append(render_mod.SceneObject(mesh, o.name, _cull(o)))
-            if reader is not None:
-                reader.add(o, me, mesh)
+    scene_objects = read_scene_objects(objs, depsgraph, reader)
     if reader is not None:
         job.materials = reader.table()
     job.world_color = world_color(scene)

@@ -25,7 +25,7 @@ import bpy
 from ..lib_shading import jobs, memory, surface
 from ..lib_shading.camera import render_size
 from ..lib_shading.lighting import ShadingError, needs_viewer
-from . import blender_io, materials, render, texture
+from . import blender_io, materials, mirrors, render, texture
 from .params import ShadeParams
 from .steps import Heavy, run_inline
 
@@ -114,9 +114,6 @@ def shade_steps(context, obj, params: ShadeParams, progress=None):
     result = ShadeResult(object=obj.name, mode=params.mode, target=params.target,
                          blender_version=bpy.app.version_string)
     result.memory = check_memory(context, obj, params, depsgraph)
-    if params.target != "RENDER" and params.reflection_depth > 0 and _mirrored(obj, params):
-        result.warnings.append("Kr > 0: mirror reflections are traced in renders only; this target holds the "
-                               "local model (with shadows if on)")
     if params.target in ("RENDER", "TEXTURE"):
         if params.target == "RENDER":
             yield from render.render_scene_steps(context, obj, params, result, progress)
@@ -132,16 +129,19 @@ def shade_steps(context, obj, params: ShadeParams, progress=None):
     # Faces are read only if the shading needs them (not for Gouraud with
     # Blender's per-vertex normals): everything that uses them is in this block.
     own = materials.object_uses_materials(obj)
-    with blender_io.EvaluatedMesh(obj, depsgraph, need_triangles=params.mode == "AUTO" or own,
+    mirrored = mirrors.reflects(obj, params)
+    with blender_io.EvaluatedMesh(obj, depsgraph, need_triangles=params.mode == "AUTO" or own or mirrored,
                                   lazy_faces=True) as (mesh, me_eval):
         lights, viewer = blender_io.scene_inputs(scene, depsgraph, params, mesh, result)
         shadows = blender_io.scene_shadows(scene, depsgraph, params)
         job = params.job(shadows)
         if own:
             job.materials = materials.read_table([(obj, me_eval, mesh)], job.material, result.warnings)
+        if mirrored:
+            job.mirror_scene = mirrors.mirror_scene(context, depsgraph, obj, me_eval, mesh, params, job, result.warnings)
         t1 = time.perf_counter()
         done = jobs.shade_corners(mesh, lights, viewer, job)
-        result.rays = shadows.counts() if shadows is not None else None
+        result.rays = mirrors.rays_of(shadows, job)
         rgb, index = done.values, done.index
         result.warnings.extend(done.warnings)
         result.auto = done.auto
@@ -261,17 +261,6 @@ class ShadeJob:
         while not self.poll():
             self._thread.join(interval)
         return self.result
-
-
-def _mirrored(obj, params: ShadeParams) -> bool:
-    """Some face of ``obj`` would reflect: the scene's Kr, or a material of its own with Kr > 0."""
-    from . import materials
-
-    own = [slot.material for slot in obj.material_slots if materials.uses_own_settings(slot.material)]
-    if len(own) < len(obj.material_slots) or not own:
-        if params.kr > 0:
-            return True
-    return any(materials.settings_of(m).kr > 0 for m in own)
 
 
 def _settings_dict(params: ShadeParams) -> dict:

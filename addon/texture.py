@@ -9,7 +9,7 @@ import bpy
 
 from ..lib_shading import bake, jobs
 from ..lib_shading.lighting import ShadingError
-from . import blender_io, materials
+from . import blender_io, materials, mirrors
 from .image_store import check_image_writable, show_in_image_editor, store_image
 from .steps import Heavy
 
@@ -34,6 +34,9 @@ def bake_texture_steps(context, obj, params, result, progress=None):
         lights, viewer = blender_io.scene_inputs(scene, depsgraph, params, mesh, result)
         if materials.object_uses_materials(obj):
             job.materials = materials.read_table([(obj, me_eval, mesh)], job.material, result.warnings)
+        if mirrors.reflects(obj, params):
+            job.mirror_scene = mirrors.mirror_scene(context, depsgraph, obj, me_eval, mesh, params, job,
+                                                    result.warnings)
     t1 = time.perf_counter()
     # Live relighting (addon.relight) asks for the bake's surface samples: it gets the BakeResult.
     keep = params.extra.get("keep")
@@ -49,7 +52,7 @@ def bake_texture_steps(context, obj, params, result, progress=None):
         raise
     t2 = time.perf_counter()
     result.auto = done.auto
-    result.rays = shadows.counts() if shadows is not None else None
+    result.rays = mirrors.rays_of(shadows, job)
     result.warnings.extend(done.warnings)
     img = store_image(name, done.values, params.overwrite)
     if keep is not None:

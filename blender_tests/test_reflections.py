@@ -148,15 +148,40 @@ def test_cli_reflections_options_report_and_errors(mods, empty_scene, tmp_path):
     assert proc.returncode == 1 and len(lines) == 1 and "camera" in lines[0], proc.stderr
 
 
-def test_texture_and_vertex_colours_warn_that_reflections_are_rendered_only(mods, empty_scene):
-    sphere, _ = _mirror_scene()
+def test_cli_texture_bake_traces_reflections_and_counts_their_rays(mods, empty_scene, tmp_path):
+    """The floor (Kr 0.7) baked through the command line: no warning that
+    reflections are left out, one mirror ray per texel at the first bounce
+    and fewer (those that met the sphere, Kr 0.4) at the second; --kr 0 on
+    an object without materials of its own gives none."""
+    _mirror_scene()
+    path = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    report, out = tmp_path / "REPORT.json", tmp_path / "t.exr"
+    proc = run_blender("--command", "shading_lab", "shade", path, "--object", "Floor", "--target", "texture",
+                       "--mode", "phong", "--resolution", "16", "--kr", "0.5", "--reflection-depth", "2",
+                       "--output", out, "--report", report)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(report.read_text())
+    assert not [w for w in data["warnings"] if "reflection" in w], data["warnings"]
+    bounces = data["rays"]["reflection"]
+    assert len(bounces) == 2 and bounces[0] == 16 * 16 and 0 < bounces[1] < bounces[0], bounces
+
+
+def test_vertex_colours_trace_reflections_per_corner(mods, empty_scene):
+    """The floor's four corners each send a mirror ray (Gouraud); with depth 0
+    there are none, and the colours are the local model's."""
+    sphere, floor = _mirror_scene()
     s = empty_scene.shading_lab
     s.target, s.mode = "VERTEX_COLORS", "GOURAUD"
-    result = mods.shade.shade_object(bpy.context, sphere, s.to_params())
-    assert any("reflections are traced in renders only" in w for w in result.warnings)
-    s.reflection_depth = 0
-    result = mods.shade.shade_object(bpy.context, sphere, s.to_params())
-    assert not any("reflections" in w for w in result.warnings)
+    result = mods.shade.shade_object(bpy.context, floor, s.to_params())
+    assert not [w for w in result.warnings if "reflection" in w], result.warnings
+    assert result.rays["reflection"][0] == len(floor.data.loops)
+    lit = np.array([c for d in floor.data.attributes[s.attribute_name].data for c in d.color[:3]])
+    s.reflection_depth, s.overwrite = 0, True
+    result = mods.shade.shade_object(bpy.context, floor, s.to_params())
+    assert not (result.rays or {}).get("reflection")
+    local = np.array([c for d in floor.data.attributes[s.attribute_name].data for c in d.color[:3]])
+    assert np.all(lit >= local - 1e-6) and np.any(lit > local + 0.01)    # + Kr times the World, at least
 
 
 def test_cycles_counts_the_last_mirror_ray_as_direct_light(mods, empty_scene):

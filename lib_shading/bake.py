@@ -83,7 +83,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import pipelines, surface
+from . import pipelines, reflect, surface
 from .geometry import Mesh
 from .lighting import Material, ShadeOptions, ShadingError, Viewer, needs_viewer
 from .margin import TEXEL, fill_margin
@@ -153,6 +153,8 @@ class BakeStats:
     subpixel_bits: int = 0
     threads: int = 1
     mode_texels: dict = field(default_factory=dict)
+    #: Mirror rays traced per bounce (empty without reflections).
+    reflection_rays: list = field(default_factory=list)
 
 
 @dataclass
@@ -227,7 +229,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
                  resolution: int = DEFAULT_RESOLUTION, margin: int = DEFAULT_MARGIN, *,
                  progress=None, threads: int | None = None, margin_filler=None,
                  chunk_samples: int = CHUNK_SAMPLES, face_modes=None, keep: bool = False,
-                 materials=None) -> BakeResult:
+                 materials=None, mirror_scene=None) -> BakeResult:
     """Bake ``mesh`` shaded in ``mode`` into an ``(N, N, 4) float32`` texture.
 
     - ``mesh``: a :class:`Mesh` with ``uv (c, 2)`` per corner (the active
@@ -287,6 +289,15 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     lighting = surface.Lighting(material, list(lights), viewer, pipelines._with_origin(options, world.origin),
                                 materials)
     shader = surface.Shader(geometry, lighting, tri_modes)
+    mirrors = None
+    if mirror_scene is not None and mirror_scene.depth > 0:
+        mirrors, hit_lighting = reflect.scene_mirrors(mirror_scene, mesh, world, normals_method, lighting)
+        if reflect.tri_kr(hit_lighting, mirrors.geometry.n_triangles)[:mesh.n_triangles].any():
+            if viewer is None:
+                raise ShadingError("mirror reflections need a viewer: add a camera to the scene (or set Kr to 0)")
+            shader = reflect.ReflectingShader(shader, mirrors, viewer, hit_lighting)
+        else:
+            mirrors = None
     stats = BakeStats(resolution=n, mode=mode, triangles=mesh.n_triangles, subpixel_bits=bits, threads=threads)
     t_setup = time.perf_counter()
 
@@ -324,6 +335,9 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
             stats.margin_filled = fill_margin(image, covered, margin, threads=threads,
                                               progress=lambda f: report.check(0.9 + 0.1 * f))
     t_end = time.perf_counter()
+    if mirrors is not None:
+        stats.reflection_rays = mirrors.rays.tolist()
+        mirror_scene.rays = mirrors.rays.copy()
     if stats.overlapping:
         stats.warnings.append(
             f"{stats.overlapping} texels are covered by more than one UV triangle (overlapping UVs); "
@@ -406,7 +420,8 @@ class _BandBaker:
         self.keep = keep
         # Shaded as surface-sample chunks (not straight from the runs): kept
         # ones, or with a material table (the general path of the Shader).
-        self.chunked = keep or shader.table is not None
+        # Reflections too (:class:`reflect.ReflectingShader` shades chunks).
+        self.chunked = keep or shader.table is not None or isinstance(shader, reflect.ReflectingShader)
         self.with_bc = shader.with_bc
         self.vertex_table = surface.vertex_table(world, world.origin) if surface.PHONG in codes else None
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import auto, bake as bake_mod, pipelines, render as render_mod
+from . import auto, bake as bake_mod, pipelines, reflect, render as render_mod
 from .lighting import Material, ShadeOptions, ShadingError, Viewer
 
 AUTO = "AUTO"
@@ -56,6 +56,9 @@ class Job:
     #: hits nothing sees (the World's; black without one).
     reflection_depth: int = 2
     world_color: tuple = (0.0, 0.0, 0.0)
+    #: The texture and vertex colours: a ``reflect.MirrorScene`` (the rest of
+    #: the scene, to trace reflections in), or None: the local model.
+    mirror_scene: object = None
 
     @property
     def general(self) -> bool:
@@ -93,10 +96,32 @@ class JobResult:
     stats: bake_mod.BakeStats | None = None
     baked: bake_mod.BakeResult | None = None
     rendered: render_mod.RenderResult | None = None
+    #: Vertex colours in Auto mode: the method chosen per face ``(f,)`` (0 FLAT, 1 GOURAUD).
+    auto_faces: object = None
 
 
 def shade_corners(mesh, lights, viewer: Viewer | None, job: Job) -> JobResult:
-    """Vertex colours of ``mesh`` (a ``geometry.Mesh``)."""
+    """Vertex colours of ``mesh`` (a ``geometry.Mesh``); with
+    ``job.mirror_scene``, plus the mirror reflections of its corners
+    (``reflect.corner_reflections``; the result is then per corner)."""
+    done = _shade_corners(mesh, lights, viewer, job)
+    if job.mirror_scene is None or job.reflection_depth <= 0:
+        return done
+    if job.mode == "FLAT":
+        flat = np.ones(mesh.n_faces, bool)
+    elif job.mode == AUTO:
+        flat = np.asarray(done.auto_faces) == 0
+    else:
+        flat = np.zeros(mesh.n_faces, bool)
+    extra = reflect.corner_reflections(job.mirror_scene, mesh, flat, job.normals, job.material, lights, viewer,
+                                       job.options, job.materials)
+    if extra is not None:
+        rgb = done.values if done.index is None else np.take(done.values, done.index, axis=0)
+        done.values, done.index = (rgb + extra).astype(np.float32), None
+    return done
+
+
+def _shade_corners(mesh, lights, viewer: Viewer | None, job: Job) -> JobResult:
     if job.general:
         return _corners_materials(mesh, lights, viewer, job)
     material = job.material if job.materials is None else job.materials.uniform
@@ -113,7 +138,9 @@ def shade_corners(mesh, lights, viewer: Viewer | None, job: Job) -> JobResult:
         warnings.append(
             f"Auto: {rep.over_tolerance} faces would need Phong to stay within the tolerance {rep.tolerance:g}, "
             "which vertex colours cannot store: they are Gouraud; use the texture target for Phong there")
-    return JobResult(rgb, None, warnings, auto_dict(rep, "VERTEX_COLORS"))
+    done = JobResult(rgb, None, warnings, auto_dict(rep, "VERTEX_COLORS"))
+    done.auto_faces = choice.face_method
+    return done
 
 
 def _corners_materials(mesh, lights, viewer, job: Job) -> JobResult:
@@ -140,7 +167,9 @@ def _corners_materials(mesh, lights, viewer, job: Job) -> JobResult:
         warnings.append(
             f"Auto: {rep.over_tolerance} faces would need Phong to stay within the tolerance {rep.tolerance:g}, "
             "which vertex colours cannot store: they are Gouraud; use the texture target for Phong there")
-    return JobResult(rgb, None, warnings, auto_dict(rep, "VERTEX_COLORS"))
+    done = JobResult(rgb, None, warnings, auto_dict(rep, "VERTEX_COLORS"))
+    done.auto_faces = choice.face_method
+    return done
 
 
 def bake(mesh, lights, viewer: Viewer | None, job: Job, progress=None, keep: bool = False) -> JobResult:
@@ -158,7 +187,7 @@ def bake(mesh, lights, viewer: Viewer | None, job: Job, progress=None, keep: boo
     baked = bake_mod.bake_texture(mesh, mode, job.material, lights, viewer, normals_method=job.normals,
                                   options=job.options, resolution=job.resolution, margin=job.margin,
                                   progress=progress, face_modes=None if choice is None else choice.face_method,
-                                  keep=keep, materials=job.materials)
+                                  keep=keep, materials=job.materials, mirror_scene=job.mirror_scene)
     stats = baked.stats
     warnings = list(stats.warnings)
     if stats.covered == 0:

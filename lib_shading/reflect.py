@@ -34,12 +34,12 @@ reflected hit is PHONG; and it needs the hit's material per triangle
 from __future__ import annotations
 
 import threading
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from . import bvh as bvh_mod
-from . import surface
+from . import pipelines, surface
 from . import trace
 from .lighting import ShadingError, Viewer
 
@@ -165,6 +165,20 @@ class Mirrors:
             return p, n
         return self._interpolate(chunk.tri, bc, chunk.back)
 
+    def face_frames(self, faces: np.ndarray):
+        """World centres and unit normals ``(k, 3) float64`` of global faces
+        ``faces (k,) int64`` (FLAT's, :func:`pipelines.world_geometry`)."""
+        offsets = np.array([o.face_offset for o in self.geometry.objects] + [self.geometry.n_faces])
+        obj = np.searchsorted(offsets, faces, side="right") - 1
+        P, N = np.zeros((len(faces), 3)), np.zeros((len(faces), 3))
+        for k in np.unique(obj).tolist():
+            sel = np.flatnonzero(obj == k)
+            sob = self.geometry.objects[k]
+            f = faces[sel] - sob.face_offset
+            P[sel] = sob.world.face_centers[f]
+            N[sel] = np.where(sob.world.face_valid[f][:, None], sob.world.face_normals[f], 0.0)
+        return P, N
+
     # ---------------------------------------------------------------- tracing
     def reflect(self, P, N, V, weight, tri, lighting: surface.Lighting, kr_of) -> np.ndarray:
         """``(k, 3) float64``: the reflected light ``Kr0 (L1 + Kr1 (L2 + ...))``
@@ -226,14 +240,23 @@ class Mirrors:
 
 class ReflectingShader:
     """A :class:`surface.Shader` with mirror reflections: :meth:`shade` gives
-    the local colour plus ``Kr`` times the reflected light (module docstring)."""
+    the local colour plus ``Kr`` times the reflected light (module docstring).
 
-    def __init__(self, shader: surface.Shader, mirrors: Mirrors, viewer: Viewer):
+    ``lighting``: the lighting of the reflected hits, whose material table
+    covers every triangle of ``mirrors.geometry`` (default: the shader's
+    own, when its geometry is the mirrors'). A bake's samples refer to the
+    triangles of its one mesh, the first object of the scene geometry
+    (:func:`scene_mirrors`), so their numbers are the same in both."""
+
+    def __init__(self, shader: surface.Shader, mirrors: Mirrors, viewer: Viewer, lighting=None):
         self.shader = shader
         self.mirrors = mirrors
         self.viewer = viewer
-        self.kr = tri_kr(shader.lighting if getattr(shader, "table", None) is None else
-                         replace(shader.lighting, materials=shader.table), mirrors.geometry.n_triangles)
+        if lighting is None:
+            lighting = shader.lighting if getattr(shader, "table", None) is None else \
+                replace(shader.lighting, materials=shader.table)
+        self.hit_lighting = lighting
+        self.kr = tri_kr(lighting, mirrors.geometry.n_triangles)
 
     def __getattr__(self, name):
         return getattr(self.shader, name)
@@ -247,11 +270,19 @@ class ReflectingShader:
         if not len(sel):
             return rgba
         sub = _subset(samples, sel)
-        P, N = self.mirrors.sample_frames(sub)
-        V = self._view(P)
-        lighting = self.shader.lighting if getattr(self.shader, "table", None) is None else \
-            replace(self.shader.lighting, materials=self.shader.table)
-        extra = self.mirrors.reflect(P, N, V, kr[sel], sub.tri, lighting, lambda t: np.take(self.kr, t))
+        kr_of = lambda t: np.take(self.kr, t)                                  # noqa: E731
+        if sub.method == surface.FLAT and sub.bc is None and self.mirrors.camera is None:
+            # A bake's FLAT texels: one mirror ray per face, from its centre
+            # along its normal (as FLAT lights the face), for all its texels.
+            faces, first, inverse = np.unique(np.take(self.mirrors.geometry.tri_face, sub.tri), return_index=True,
+                                              return_inverse=True)
+            P, N = self.mirrors.face_frames(faces)
+            extra = self.mirrors.reflect(P, N, self._view(P), np.take(kr[sel], first), sub.tri[first],
+                                         self.hit_lighting, kr_of)
+            extra = extra[inverse.reshape(-1)]
+        else:
+            P, N = self.mirrors.sample_frames(sub)
+            extra = self.mirrors.reflect(P, N, self._view(P), kr[sel], sub.tri, self.hit_lighting, kr_of)
         rgba[sel, :3] += extra.astype(np.float32)
         return rgba
 
@@ -264,6 +295,113 @@ class ReflectingShader:
         return V / np.maximum(np.linalg.norm(V, axis=1, keepdims=True), 1e-300)
 
 
+@dataclass
+class MirrorScene:
+    """What a bake or vertex-colour shade needs to trace reflections
+    (spec 11): the rest of the scene and how reflections are traced.
+
+    - ``others``: ``geometry.Mesh`` list, every other visible mesh (with its
+      ``matrix_world``), in the order of ``materials``;
+    - ``materials``: a ``materials.MaterialTable`` over the triangles of the
+      shaded mesh, then of ``others`` (None: the job's material everywhere);
+    - ``depth`` (1 .. :data:`MAX_DEPTH`), ``world_color`` ``(3,)``: as the render's.
+
+    After the shade, ``rays`` ``(depth,) int64`` holds the mirror rays per bounce.
+    """
+
+    others: list = field(default_factory=list)
+    materials: object = None
+    depth: int = DEFAULT_DEPTH
+    world_color: tuple = (0.0, 0.0, 0.0)
+    rays: np.ndarray = None
+
+
+def scene_mirrors(scene: MirrorScene, mesh, world, normals: str, lighting: surface.Lighting):
+    """The :class:`Mirrors` of a shade of ``mesh`` (its world geometry
+    ``world``, whose origin the samples are relative to) in ``scene``, and
+    the lighting of the reflected hits ``(Mirrors, surface.Lighting)``. The
+    scene geometry holds ``mesh`` first, then ``scene.others``, each with
+    PHONG corner normals (``normals``); the hits' lighting is ``lighting``
+    with ``scene.materials``."""
+    if world.corner_normals is None or world.face_centers is None:
+        world = pipelines.world_geometry(mesh, normals, need_faces=True)
+    worlds = [world] + [pipelines.world_geometry(m, normals, need_faces=True) for m in scene.others]
+    geometry = surface.SurfaceGeometry.build([mesh] + list(scene.others), normals, world.origin, worlds)
+    mirrors = Mirrors(geometry, SceneCorners(geometry).phong, scene.depth, scene.world_color)
+    hit = lighting if scene.materials is None else replace(lighting, materials=scene.materials)
+    if scene.materials is None and lighting.materials is not None:
+        raise ValueError("a material table over the shaded mesh needs one over the scene (MirrorScene.materials)")
+    return mirrors, hit
+
+
+def corner_reflections(scene: MirrorScene, mesh, face_flat, normals: str, material, lights, viewer, options=None,
+                       materials=None):
+    """``(c, 3) float32``: what mirror reflections add to each corner's
+    colour of the vertex-colour target (``Kr0 (L1 + Kr1 (L2 + ...))``), or
+    None where no face of ``mesh`` reflects.
+
+    ``face_flat`` ``(f,) bool``: the faces shaded FLAT, whose corners all take
+    one mirror ray from the face's centre along its normal; the others'
+    (GOURAUD) corners each take one from the corner, along its normal (a
+    vertex colour is stored per corner and interpolated with it). V is the
+    scene camera's (``viewer``). ``material``, ``lights``, ``options``,
+    ``materials`` (a table over ``mesh``'s triangles): the job's.
+    ``scene.rays`` counts the rays per bounce."""
+    if scene.depth <= 0 or mesh.n_corners == 0:
+        return None
+    world = pipelines.world_geometry(mesh, normals, need_faces=True)
+    lighting = surface.Lighting(material, list(lights), viewer, pipelines._with_origin(options, world.origin),
+                                materials)
+    mirrors, hit = scene_mirrors(scene, mesh, world, normals, lighting)
+    kr = tri_kr(hit, mirrors.geometry.n_triangles)
+    if not kr[:mesh.n_triangles].any():
+        return None
+    if viewer is None:
+        raise ShadingError("mirror reflections need a viewer: add a camera to the scene (or set Kr to 0)")
+    corner_tri = np.zeros(mesh.n_corners, np.int64)
+    corner_tri[mesh.tri_corners.reshape(-1)] = np.repeat(np.arange(mesh.n_triangles), 3)
+    faces = mesh.corner_faces()
+    flat = np.asarray(face_flat, bool)[faces]
+    P = np.where(flat[:, None], world.face_centers[faces], world.positions[mesh.corner_verts])
+    N = np.where(flat[:, None], np.where(world.face_valid[faces][:, None], world.face_normals[faces], 0.0),
+                 np.where(world.corner_valid[:, None], world.corner_normals, 0.0))
+    with np.errstate(invalid="ignore"):
+        good = np.isfinite(P).all(axis=1) & np.isfinite(N).all(axis=1)
+    P, N = np.where(good[:, None], P, 0.0), np.where(good[:, None], N, 0.0)      # N = 0: no mirror ray
+    shader = ReflectingShader(surface.Shader(mirrors.geometry, hit), mirrors, viewer, hit)
+    V = shader._view(P)
+    w = np.take(kr, corner_tri)
+    out = mirrors.reflect(P, N, V, w, corner_tri, hit, lambda t: np.take(kr, t))
+    scene.rays = mirrors.rays.copy()
+    return out.astype(np.float32)
+
+
+class SceneCorners:
+    """PHONG corners ``(n, 3, 6) float64`` (world position minus the
+    geometry's origin, then the normal; :func:`surface.corner_table`) of any
+    global triangles of a :class:`surface.SurfaceGeometry`."""
+
+    def __init__(self, geometry: surface.SurfaceGeometry):
+        self.geometry = geometry
+        self.offsets = np.array([o.tri_offset for o in geometry.objects] + [geometry.n_triangles])
+        self._tables = {}
+        self._lock = threading.Lock()
+
+    def phong(self, src: np.ndarray) -> np.ndarray:
+        out = np.zeros((len(src), 3, 6))
+        obj = np.searchsorted(self.offsets, src, side="right") - 1
+        origin = self.geometry.origin
+        for k in np.unique(obj).tolist():
+            sel = np.flatnonzero(obj == k)
+            sob = self.geometry.objects[k]
+            with self._lock:
+                if k not in self._tables:
+                    self._tables[k] = surface.vertex_table(sob.world, origin)
+            out[sel] = surface.corner_table(sob.mesh, surface.PHONG, sob.world, origin, src[sel] - sob.tri_offset,
+                                            self._tables[k])
+        return out
+
+
 def _subset(samples: surface.SurfaceSamples, sel: np.ndarray) -> surface.SurfaceSamples:
     def take(a):
         return None if a is None else (a[sel] if a.ndim == 1 else a[:, sel])
@@ -271,4 +409,5 @@ def _subset(samples: surface.SurfaceSamples, sel: np.ndarray) -> surface.Surface
                                   take(samples.position), take(samples.normal), take(samples.bc))
 
 
-__all__ = ["DEFAULT_DEPTH", "MAX_DEPTH", "Mirrors", "ReflectingShader", "check_depth", "tri_kr"]
+__all__ = ["DEFAULT_DEPTH", "MAX_DEPTH", "MirrorScene", "Mirrors", "ReflectingShader", "SceneCorners", "check_depth",
+           "corner_reflections", "scene_mirrors", "tri_kr"]

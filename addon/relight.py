@@ -56,7 +56,7 @@ import bpy
 from ..lib_shading import pipelines
 from ..lib_shading import relight as lib_relight
 from ..lib_shading.shadows import Shadows
-from . import blender_io, materials, shade
+from . import blender_io, materials, mirrors, shade
 from .image_store import show_in_image_editor, store_image
 from .render import _cull, camera_from_scene, visible_meshes
 
@@ -184,10 +184,8 @@ def rebuild_key(context, obj, params) -> tuple:
     # Reflections: a kept render holds its mirror rays' tree only if some
     # material reflected when it was made, for its depth and World colour.
     from .render import world_color
-    from .mirrors import _mirrored
-
     mirrored = params.reflection_depth > 0 and any(
-        _mirrored(o, params) for o in visible_meshes(context.scene, context.view_layer))
+        mirrors._mirrored(o, params) for o in visible_meshes(context.scene, context.view_layer))
     settings += (params.supersample, params.interpolation, params.visibility, params.image_name, mirrored,
                  params.reflection_depth if mirrored else 0, world_color(context.scene) if mirrored else None,
                  tuple(objects))                                   # the objects last (_material_table reads them)
@@ -199,8 +197,10 @@ def live_shade(context, obj, params):
     holds, else a rebuild (kept in turn when the target and mode allow).
     Returns ``(ShadeResult, "relight" | "rebuild" | "full")`` ("full": a
     shade that cannot be kept, as Auto's)."""
-    if not relightable(params) or (params.target == "VERTEX_COLORS" and materials.object_uses_materials(obj)):
-        # (Vertex colours with materials of their own: a full shade; their kept points are one material's.)
+    if not relightable(params) or (params.target == "VERTEX_COLORS" and materials.object_uses_materials(obj)) \
+            or (params.target != "RENDER" and mirrors.reflects(obj, params)):
+        # (Vertex colours with materials of their own: a full shade; their kept points are one material's.
+        # A texture or vertex colours with reflections: a full shade; their relight has no mirror rays.)
         free()
         return shade.shade_object(context, obj, params), "full"
     shade.check_can_shade(obj, context.scene, params)

@@ -64,8 +64,8 @@ class Material:
     specular_color: tuple = (1.0, 1.0, 1.0)
     ambient_color: tuple = (1.0, 1.0, 1.0)
     specular_model: str = "PHONG"
-    #: Mirror reflectance (spec 11), in [0, 1]: stored and validated; no
-    #: effect until reflections are traced.
+    #: Mirror reflectance (spec 11), in [0, 1]: the local model ignores it;
+    #: :mod:`lib_shading.reflect` adds Kr times the reflected light.
     kr: float = 0.0
 
     def validate(self) -> "Material":

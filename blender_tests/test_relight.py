@@ -351,3 +351,20 @@ def test_vertex_colours_on_a_companion_object_relight(scene, mods):
     scene.shading_lab.live_update = False
     assert bpy.ops.shading_lab.shade() == {"FINISHED"}
     assert_same(relit, read_attribute(bpy.data.objects["ShadingLab Sphere"].data))
+
+
+@pytest.mark.parametrize("target, mode", [("TEXTURE", "PHONG"), ("VERTEX_COLORS", "GOURAUD")])
+def test_reflections_in_a_texture_or_vertex_colours_shade_in_full(scene, mods, target, mode):
+    """A relight has no mirror rays: with Kr > 0 a live update of the
+    texture or vertex colours is a full shade (and equals one from scratch);
+    back at Kr = 0 it is kept and relit again."""
+    set_target(scene, target, mode)
+    assert live_shade(scene, mods) == "rebuild"
+    scene.shading_lab.kr = 0.5
+    assert live_shade(scene, mods) == "full"
+    assert scene.shading_lab.last_rays.startswith("Mirror rays") or "mirror rays" in scene.shading_lab.last_rays
+    assert_same(result(target), from_scratch(scene, mods, target))
+    scene.shading_lab.kr = 0.0
+    assert live_shade(scene, mods) == "rebuild"
+    scene.shading_lab.kd = 0.25
+    assert live_shade(scene, mods) == "relight"

@@ -29,6 +29,14 @@ behind the shading normal) there is no reflection.
 A reflected view has no corners of its own to interpolate, so every
 reflected hit is PHONG; and it needs the hit's material per triangle
 (:func:`tri_kr`). :class:`Mirrors` counts the rays per bounce.
+
+The texture and vertex colours reflect too (V the scene camera's, spec 11),
+in the scene geometry of :func:`scene_mirrors`: the shaded mesh first (so
+its triangle numbers are the bake's), then every other visible mesh. A
+texture's PHONG and GOURAUD texels reflect as a render's samples do; its
+FLAT texels take one ray per face, from the face's centre along the face's
+normal (:meth:`Mirrors.face_frames`). Vertex colours take one ray per
+corner (:func:`corner_reflections`).
 """
 
 from __future__ import annotations
@@ -271,9 +279,10 @@ class ReflectingShader:
             return rgba
         sub = _subset(samples, sel)
         kr_of = lambda t: np.take(self.kr, t)                                  # noqa: E731
-        if sub.method == surface.FLAT and sub.bc is None and self.mirrors.camera is None:
-            # A bake's FLAT texels: one mirror ray per face, from its centre
-            # along its normal (as FLAT lights the face), for all its texels.
+        if sub.method == surface.FLAT and self.mirrors.camera is None:
+            # A bake's FLAT texels (no render camera): one mirror ray per face,
+            # from its centre along its normal (as FLAT lights the face), for
+            # all its texels.
             faces, first, inverse = np.unique(np.take(self.mirrors.geometry.tri_face, sub.tri), return_index=True,
                                               return_inverse=True)
             P, N = self.mirrors.face_frames(faces)

@@ -138,7 +138,8 @@ def shade_steps(context, obj, params: ShadeParams, progress=None):
         if own:
             job.materials = materials.read_table([(obj, me_eval, mesh)], job.material, result.warnings)
         if mirrored:
-            job.mirror_scene = mirrors.mirror_scene(context, depsgraph, obj, me_eval, mesh, params, job, result.warnings)
+            job.mirror_scene = mirrors.mirror_scene(context, depsgraph, obj, me_eval, mesh, params, job,
+                                                    result.warnings)
         t1 = time.perf_counter()
         done = jobs.shade_corners(mesh, lights, viewer, job)
         result.rays = mirrors.rays_of(shadows, job)

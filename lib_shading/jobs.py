@@ -131,6 +131,12 @@ def _shade_corners(mesh, lights, viewer: Viewer | None, job: Job) -> JobResult:
         return JobResult(rgb, index)
     rgb, choice = auto.shade_auto_corners(mesh, material, lights, viewer, job.tolerance, job.normals,
                                           job.options)
+    return _auto_corners_result(rgb, choice)
+
+
+def _auto_corners_result(rgb, choice) -> JobResult:
+    """Auto's vertex colours ``rgb (C, 3) float32`` as a JobResult: its
+    report, and a warning for the faces that would need Phong."""
     rep = choice.report
     rep.texels = {}
     warnings = []
@@ -160,16 +166,7 @@ def _corners_materials(mesh, lights, viewer, job: Job) -> JobResult:
                                                 job.options)
     use_flat = np.take(np.asarray(choice.face_method) == 0, mesh.corner_faces())
     rgb = np.where(use_flat[:, None], flat, gouraud)
-    rep = choice.report
-    rep.texels = {}
-    warnings = []
-    if rep.over_tolerance:
-        warnings.append(
-            f"Auto: {rep.over_tolerance} faces would need Phong to stay within the tolerance {rep.tolerance:g}, "
-            "which vertex colours cannot store: they are Gouraud; use the texture target for Phong there")
-    done = JobResult(rgb, None, warnings, auto_dict(rep, "VERTEX_COLORS"))
-    done.auto_faces = choice.face_method
-    return done
+    return _auto_corners_result(rgb, choice)
 
 
 def bake(mesh, lights, viewer: Viewer | None, job: Job, progress=None, keep: bool = False) -> JobResult:

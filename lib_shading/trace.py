@@ -10,8 +10,12 @@ Two queries over many rays at once:
 
 A ray is ``o + t d`` with ``o (n, 3)`` and ``d (n, 3)`` in world space
 (``d`` need not be unit length: a shadow ray to a point light uses
-``d = light - o`` and ``t_max = 1``). Rays are taken in blocks of
-``BLOCK_RAYS``; each ray of a block has its own stack (a row of an ``(n,
+``d = light - o`` and ``t_max = 1``). Rays are grouped by the signs of their
+direction's components and the axis of its largest one (so a block's slab
+test knows each axis's near plane, and its triangle test one shear
+permutation), in Morton order of their origins within a group (neighbouring
+rays visit the same nodes: the gathers hit the cache), and taken in blocks of
+at most ``BLOCK_RAYS``; each ray of a block has its own stack (a row of an ``(n,
 depth) int32`` array) and every step pops one entry of each active ray:
 an internal node tests its two children's boxes (slab test, with pbrt's
 conservative ``1 + 2 gamma(3)`` widening) and pushes those hit; a leaf tests
@@ -42,7 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bvh import BVH
+from .bvh import BVH, morton_codes
 
 #: Rays traversed together (one stack row each); bounds memory to about
 #: ``BLOCK_RAYS * (4 * depth + 100)`` bytes per thread.
@@ -178,9 +182,15 @@ def _triangle_test(bvh: BVH, R, ray: np.ndarray, tri: np.ndarray, t_max: np.ndar
 
 
 def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceStats):
-    """Trace one block of rays of one permutation class (see :func:`_ray_class`)."""
+    """Trace one block of rays of one class ``8 perm + signs`` (``perm`` from
+    :func:`_ray_class`; ``signs``: bit 2, 1, 0 set where the x, y, z
+    component's sign bit is set)."""
     n = o.shape[0]
-    kx, ky, kz = _perm(cls)
+    kx, ky, kz = _perm(cls // 8)
+    # The near plane of each slab: lo (row 0-2 of a child's box) for a
+    # positive component, hi (row 3-5) for a negative one.
+    nx, ny, nz = 3 * ((cls >> 2) & 1), 1 + 3 * ((cls >> 1) & 1), 2 + 3 * (cls & 1)
+    fx, fy, fz = 3 - nx, 5 - ny, 7 - nz
     oT = np.ascontiguousarray(o.T)
     dT = np.ascontiguousarray(d.T)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -224,22 +234,38 @@ def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceSta
             ix, iy, iz = Ix[a], Iy[a], Iz[a]
             tm = tmax[a]
             hits, nears = [], []
+            k = a.size
+            near = np.empty(k, np.float32)
+            far = np.empty(k, np.float32)
+            tmp = np.empty(k, np.float32)
             for c in (0, 6):
-                lx = (cb[c][node] - ox) * ix
-                hx = (cb[c + 3][node] - ox) * ix
-                ly = (cb[c + 1][node] - oy) * iy
-                hy = (cb[c + 4][node] - oy) * iy
-                lz = (cb[c + 2][node] - oz) * iz
-                hz = (cb[c + 5][node] - oz) * iz
-                # A ray parallel to a slab with its origin on the slab's plane
-                # gives 0 * inf = NaN: np.minimum/maximum keep the NaN within
-                # the axis, np.fmax/fmin then ignore it (that axis does not
-                # constrain: the box counts as hit, conservatively).
-                near = np.fmax(np.fmax(np.minimum(lx, hx), np.minimum(ly, hy)), np.fmax(np.minimum(lz, hz), zero))
-                far = np.fmin(np.fmin(np.maximum(lx, hx), np.maximum(ly, hy)),
-                              np.fmin(np.maximum(lz, hz), tm)) * _WIDEN
+                # The block's rays share their direction's signs: the near
+                # plane of each axis is fixed (no min/max per slab).
+                # A ray parallel to a slab with its origin on the slab's
+                # plane gives 0 * inf = NaN, which np.fmax/fmin ignore (that
+                # plane does not constrain: conservative).
+                np.subtract(cb[c + nx][node], ox, out=near)
+                np.multiply(near, ix, out=near)
+                np.subtract(cb[c + ny][node], oy, out=tmp)
+                np.multiply(tmp, iy, out=tmp)
+                np.fmax(near, tmp, out=near)
+                np.subtract(cb[c + nz][node], oz, out=tmp)
+                np.multiply(tmp, iz, out=tmp)
+                np.fmax(near, tmp, out=near)
+                np.fmax(near, zero, out=near)
+                np.subtract(cb[c + fx][node], ox, out=far)
+                np.multiply(far, ix, out=far)
+                np.subtract(cb[c + fy][node], oy, out=tmp)
+                np.multiply(tmp, iy, out=tmp)
+                np.fmin(far, tmp, out=far)
+                np.subtract(cb[c + fz][node], oz, out=tmp)
+                np.multiply(tmp, iz, out=tmp)
+                np.fmin(far, tmp, out=far)
+                np.fmin(far, tm, out=far)
+                np.multiply(far, _WIDEN, out=far)
                 hits.append(near <= far)
                 nears.append(near)
+                near = np.empty(k, np.float32) if c == 0 and closest else near
             hitL, hitR = hits
             k0, k1 = kid0[node], kid1[node]
             if closest:
@@ -303,13 +329,23 @@ def _run(bvh, o, d, t_max, closest, threads, stats):
     t_max = np.broadcast_to(np.asarray(t_max, dtype=np.float32), (n,)).copy()
     st = stats if stats is not None else TraceStats()
     c0 = time.perf_counter()
-    # Rays of one permutation class together, so the shear's components are
-    # fixed per block; then blocks of at most BLOCK_RAYS.
-    cls = _ray_class(d)
-    order = np.argsort(cls, kind="stable")
-    counts = np.bincount(cls, minlength=6)
+    # Rays of one class (shear permutation and direction signs) together,
+    # so a block's shear components and slab planes are fixed; then blocks
+    # of at most BLOCK_RAYS.
+    sb = np.signbit(d)
+    cls = (_ray_class(d).astype(np.int64) * 8 + 4 * sb[:, 0] + 2 * sb[:, 1] + sb[:, 2])
+    # Within a class, rays in Morton order of their origins: neighbouring
+    # rays visit the same nodes, so the gathers of a step hit the cache.
+    if n > 1:
+        lo = np.array([o[:, i].min() for i in range(3)])
+        hi = np.array([o[:, i].max() for i in range(3)])
+        code = morton_codes(o, lo, hi) >> np.uint64(6)
+        order = np.argsort(code | (cls.astype(np.uint64) << np.uint64(57)))
+    else:
+        order = np.zeros(n, dtype=np.int64)
+    counts = np.bincount(cls, minlength=48)
     blocks, at = [], 0
-    for c in range(6):
+    for c in range(48):
         for i in range(at, at + int(counts[c]), BLOCK_RAYS):
             blocks.append((c, i, min(at + int(counts[c]), i + BLOCK_RAYS)))
         at += int(counts[c])

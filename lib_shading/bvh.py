@@ -39,9 +39,13 @@ references, ``t`` triangles):
   ``leaf_start[k]:leaf_start[k + 1]`` (leaves tile the reference order).
 - ``ref_tri``     ``(r,) int32``    the triangle of each reference.
 
-Bytes per triangle: ``36 + (4 r + 56 m + 4 l) / t``; about 70 with
-``LEAF_SIZE = 4`` and few split references (``nbytes`` gives the figure of a
-built tree). Node 0 is the root. ``depth`` bounds a traversal stack.
+The queries read the tree's 4-wide form (:func:`_collapse4`, derived from
+the binary one when the :class:`BVH` is made: a wide node's four slots are
+its binary node's grandchildren; half the levels, so half the traversal
+steps): ``wide_boxes (24, w) float32``, ``wide_children (4, w) int32``,
+``wide_depth`` its levels. Bytes per triangle a query reads (``nbytes``):
+about 62 with ``LEAF_SIZE = 4`` and few split references. Node 0 is the
+root. ``depth`` is the binary tree's levels.
 """
 
 from __future__ import annotations
@@ -90,6 +94,7 @@ class BVH:
         self.tri_soa = np.ascontiguousarray(self.tri.reshape(-1, 9).T)
         self.child_boxes_soa = np.ascontiguousarray(self.child_boxes.T)
         self.children_soa = np.ascontiguousarray(self.children.T)
+        self.wide_boxes, self.wide_children, self.wide_depth = _collapse4(self.child_boxes, self.children)
 
     @property
     def n_triangles(self) -> int:
@@ -98,11 +103,57 @@ class BVH:
     @property
     def nbytes(self) -> int:
         """Bytes of the arrays a query reads."""
-        return int(sum(a.nbytes for a in (self.tri_soa, self.child_boxes_soa, self.children_soa,
+        return int(sum(a.nbytes for a in (self.tri_soa, self.wide_boxes, self.wide_children,
                                           self.leaf_start, self.ref_tri)))
 
     def bytes_per_triangle(self) -> float:
         return self.nbytes / max(1, self.n_triangles)
+
+
+def _collapse4(child_boxes: np.ndarray, children: np.ndarray):
+    """The 4-wide tree of a binary one: ``(boxes (24, w) float32, kids (4, w)
+    int32, depth)``.
+
+    Wide node ``i`` stands for a binary node; its four slots are its
+    children's children where a child is internal, the child itself where
+    it is a leaf (and then an empty slot: box ``+inf..-inf``, never hit).
+    Row ``6 j + a`` of ``boxes`` is slot ``j``'s low (``a < 3``) or high
+    (``a >= 3``) bound on axis ``a % 3``; a kid ``c >= 0`` is wide node
+    ``c``, ``c < 0`` leaf ``~c``. ``depth`` is the wide tree's number of
+    levels.
+    """
+    m = children.shape[0]
+    empty = np.r_[[np.inf] * 3, [-np.inf] * 3].astype(np.float32)
+    slot_box = np.empty((m, 4, 6), dtype=np.float32)
+    slot_kid = np.empty((m, 4), dtype=np.int64)
+    for c in range(2):
+        k = children[:, c].astype(np.int64)
+        inner = k >= 0
+        kk = np.where(inner, k, 0)
+        for g in range(2):
+            j = 2 * c + g
+            gb = child_boxes[kk, 6 * g:6 * g + 6]
+            own = child_boxes[:, 6 * c:6 * c + 6]
+            slot_box[:, j] = np.where(inner[:, None], gb, own if g == 0 else empty)
+            slot_kid[:, j] = np.where(inner, children[kk, g], k if g == 0 else -1)
+    # The binary nodes that are wide nodes: the root, then the internal
+    # kids of wide nodes, level by level.
+    wide_of = np.full(m, -1, dtype=np.int64)
+    level = np.array([0], dtype=np.int64)
+    order, depth = [], 0
+    n_wide = 0
+    while level.size:
+        depth += 1
+        wide_of[level] = n_wide + np.arange(level.size)
+        n_wide += level.size
+        order.append(level)
+        kids = slot_kid[level].ravel()
+        level = kids[kids >= 0]
+    order = np.concatenate(order)
+    kid = slot_kid[order]
+    kid = np.where(kid >= 0, wide_of[np.maximum(kid, 0)], kid)
+    boxes = np.ascontiguousarray(slot_box[order].reshape(-1, 24).T)
+    return boxes, np.ascontiguousarray(kid.T.astype(np.int32)), depth
 
 
 def _part1by2(v: np.ndarray) -> np.ndarray:

@@ -17,9 +17,10 @@ permutation), in Morton order of their origins within a group (neighbouring
 rays visit the same nodes: the gathers hit the cache), and taken in blocks of
 at most ``BLOCK_RAYS``; each ray of a block has its own stack (a row of an ``(n,
 depth) int32`` array) and every step pops one entry of each active ray:
-an internal node tests its two children's boxes (slab test, with pbrt's
-conservative ``1 + 2 gamma(3)`` widening) and pushes those hit; a leaf tests
-its triangles. A ray leaves the block's active set when its stack is empty
+an internal node of the BVH's 4-wide form tests its four slots' boxes (slab
+test, with pbrt's conservative ``1 + 2 gamma(3)`` widening) and pushes
+those hit (for :func:`intersect`, nearest last, so it is popped first); a
+leaf tests its triangles. A ray leaves the block's active set when its stack is empty
 or, for :func:`intersect_p`, at its first hit. Nothing loops over rays in
 Python: a step is a few dozen NumPy calls over the active rays.
 
@@ -202,7 +203,8 @@ def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceSta
     Ox, Oy, Oz = oT
     Ix, Iy, Iz = inv
     tmax = t_max.copy()
-    D = bvh.depth + 3
+    # A pop pushes at most four: three more entries per level of the tree.
+    D = 3 * bvh.wide_depth + 2
     # The stacks, level-major: entry s of ray i is stack[s * n + i].
     stack = np.empty(n * D, dtype=np.int32)
     stack[:n] = 0
@@ -214,8 +216,8 @@ def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceSta
     active = np.arange(n, dtype=np.int32)
     if bvh.ref_tri.size == 0:
         active = active[:0]
-    cb = bvh.child_boxes_soa
-    kid0, kid1 = bvh.children_soa
+    cb = bvh.wide_boxes
+    kids = bvh.wide_children
     zero = np.float32(0)
     t_nodes = t_tris = 0.0
     while active.size:
@@ -229,7 +231,7 @@ def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceSta
         if a.size:
             node = e[inner]
             stats.node_visits += a.size
-            stats.box_tests += 2 * a.size
+            stats.box_tests += 4 * a.size
             ox, oy, oz = Ox[a], Oy[a], Oz[a]
             ix, iy, iz = Ix[a], Iy[a], Iz[a]
             tm = tmax[a]
@@ -238,7 +240,7 @@ def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceSta
             near = np.empty(k, np.float32)
             far = np.empty(k, np.float32)
             tmp = np.empty(k, np.float32)
-            for c in (0, 6):
+            for c in (0, 6, 12, 18):
                 # The block's rays share their direction's signs: the near
                 # plane of each axis is fixed (no min/max per slab).
                 # A ray parallel to a slab with its origin on the slab's
@@ -265,24 +267,31 @@ def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceSta
                 np.multiply(far, _WIDEN, out=far)
                 hits.append(near <= far)
                 nears.append(near)
-                near = np.empty(k, np.float32) if c == 0 and closest else near
-            hitL, hitR = hits
-            k0, k1 = kid0[node], kid1[node]
+                if closest:
+                    near = np.empty(k, np.float32)
+            kid = [kids[j][node] for j in range(4)]
             if closest:
-                # Push the far child first so the near one is popped next.
-                rfirst = nears[1] > nears[0]
-                first = np.where(rfirst, k1, k0)
-                second = np.where(rfirst, k0, k1)
-                h1 = np.where(rfirst, hitR, hitL)
-            else:
-                first, second, h1 = k0, k1, hitL
+                # Push the farthest first, so the nearest is popped next: a
+                # sorting network of compare-exchanges, descending near (a
+                # missed slot counts as infinitely far: it goes first and is
+                # overwritten).
+                inf = np.float32(np.inf)
+                key = [np.where(h, x, inf) for h, x in zip(hits, nears)]
+                for p, q in ((0, 1), (2, 3), (0, 2), (1, 3), (1, 2)):
+                    sw = key[p] < key[q]
+                    key[p], key[q] = np.where(sw, key[q], key[p]), np.where(sw, key[p], key[q])
+                    kid[p], kid[q] = np.where(sw, kid[q], kid[p]), np.where(sw, kid[p], kid[q])
+                    hits[p], hits[q] = hits[p] ^ (sw & (hits[p] ^ hits[q])), hits[q] ^ (sw & (hits[p] ^ hits[q]))
+            # Each slot is written at the top, which moves up only if the
+            # slot was hit: a missed slot is overwritten or left above it.
             top = sp[a]
-            stack[top * n + a] = first
-            # A missed "first" is overwritten by "second"; an entry above
-            # the new top is ignored.
-            top = top + h1
-            stack[top * n + a] = second
-            sp[a] = top + (hitL & hitR | ~h1 & (hitL | hitR))
+            base = top * n + a
+            for j in range(4):
+                stack[base] = kid[j]
+                if j < 3:
+                    base += hits[j] * n
+                top += hits[j]
+            sp[a] = top
         c1 = time.perf_counter()
         if a.size < active.size:
             leafm = ~inner

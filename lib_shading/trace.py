@@ -121,6 +121,12 @@ class TraceStats:
             setattr(self, k, getattr(self, k) + getattr(other, k))
 
 
+def _take(a: np.ndarray, i: np.ndarray) -> np.ndarray:
+    """``a[i]`` for indices known to be in range (``np.take`` in clip mode
+    skips the bounds errors: several times faster than fancy indexing)."""
+    return np.take(a, i, mode="clip")
+
+
 def _ray_class(d: np.ndarray) -> np.ndarray:
     """The axis permutation class ``(n,) int8`` of each direction: ``2 kz +
     swap`` with ``kz`` the axis of the largest component and ``swap`` its
@@ -150,13 +156,13 @@ def _triangle_test(bvh: BVH, R, ray: np.ndarray, tri: np.ndarray, t_max: np.ndar
     """
     kx, ky, kz = R["perm"]
     T = bvh.tri_soa
-    ox, oy, oz = R["o"][0][ray], R["o"][1][ray], R["o"][2][ray]
-    sx, sy, sz = R["sx"][ray], R["sy"][ray], R["sz"][ray]
+    ox, oy, oz = _take(R["o"][0], ray), _take(R["o"][1], ray), _take(R["o"][2], ray)
+    sx, sy, sz = _take(R["sx"], ray), _take(R["sy"], ray), _take(R["sz"], ray)
     X, Y, Z = [], [], []
     for j in range(3):
-        pz = T[3 * j + kz][tri] - oz
-        X.append((T[3 * j + kx][tri] - ox) - sx * pz)
-        Y.append((T[3 * j + ky][tri] - oy) - sy * pz)
+        pz = _take(T[3 * j + kz], tri) - oz
+        X.append((_take(T[3 * j + kx], tri) - ox) - sx * pz)
+        Y.append((_take(T[3 * j + ky], tri) - oy) - sy * pz)
         Z.append(sz * pz)
     U = X[2] * Y[1] - Y[2] * X[1]
     V = X[0] * Y[2] - Y[0] * X[2]
@@ -223,18 +229,18 @@ def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceSta
     while active.size:
         stats.steps += 1
         c0 = time.perf_counter()
-        s = sp[active] - 1
+        s = _take(sp, active) - 1
         sp[active] = s
-        e = stack[s * n + active]
+        e = _take(stack, s * n + active)
         inner = e >= 0
-        a = active[inner]
+        a = np.compress(inner, active)
         if a.size:
-            node = e[inner]
+            node = np.compress(inner, e)
             stats.node_visits += a.size
             stats.box_tests += 4 * a.size
-            ox, oy, oz = Ox[a], Oy[a], Oz[a]
-            ix, iy, iz = Ix[a], Iy[a], Iz[a]
-            tm = tmax[a]
+            ox, oy, oz = _take(Ox, a), _take(Oy, a), _take(Oz, a)
+            ix, iy, iz = _take(Ix, a), _take(Iy, a), _take(Iz, a)
+            tm = _take(tmax, a)
             hits, nears = [], []
             k = a.size
             near = np.empty(k, np.float32)
@@ -246,21 +252,21 @@ def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceSta
                 # A ray parallel to a slab with its origin on the slab's
                 # plane gives 0 * inf = NaN, which np.fmax/fmin ignore (that
                 # plane does not constrain: conservative).
-                np.subtract(cb[c + nx][node], ox, out=near)
+                np.subtract(_take(cb[c + nx], node), ox, out=near)
                 np.multiply(near, ix, out=near)
-                np.subtract(cb[c + ny][node], oy, out=tmp)
+                np.subtract(_take(cb[c + ny], node), oy, out=tmp)
                 np.multiply(tmp, iy, out=tmp)
                 np.fmax(near, tmp, out=near)
-                np.subtract(cb[c + nz][node], oz, out=tmp)
+                np.subtract(_take(cb[c + nz], node), oz, out=tmp)
                 np.multiply(tmp, iz, out=tmp)
                 np.fmax(near, tmp, out=near)
                 np.fmax(near, zero, out=near)
-                np.subtract(cb[c + fx][node], ox, out=far)
+                np.subtract(_take(cb[c + fx], node), ox, out=far)
                 np.multiply(far, ix, out=far)
-                np.subtract(cb[c + fy][node], oy, out=tmp)
+                np.subtract(_take(cb[c + fy], node), oy, out=tmp)
                 np.multiply(tmp, iy, out=tmp)
                 np.fmin(far, tmp, out=far)
-                np.subtract(cb[c + fz][node], oz, out=tmp)
+                np.subtract(_take(cb[c + fz], node), oz, out=tmp)
                 np.multiply(tmp, iz, out=tmp)
                 np.fmin(far, tmp, out=far)
                 np.fmin(far, tm, out=far)
@@ -269,7 +275,7 @@ def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceSta
                 nears.append(near)
                 if closest:
                     near = np.empty(k, np.float32)
-            kid = [kids[j][node] for j in range(4)]
+            kid = [_take(kids[j], node) for j in range(4)]
             if closest:
                 # Push the farthest first, so the nearest is popped next: a
                 # sorting network of compare-exchanges, descending near (a
@@ -284,7 +290,7 @@ def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceSta
                     hits[p], hits[q] = hits[p] ^ (sw & (hits[p] ^ hits[q])), hits[q] ^ (sw & (hits[p] ^ hits[q]))
             # Each slot is written at the top, which moves up only if the
             # slot was hit: a missed slot is overwritten or left above it.
-            top = sp[a]
+            top = _take(sp, a)
             base = top * n + a
             for j in range(4):
                 stack[base] = kid[j]
@@ -295,17 +301,17 @@ def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceSta
         c1 = time.perf_counter()
         if a.size < active.size:
             leafm = ~inner
-            la = active[leafm]
-            leaf = ~e[leafm]
-            start = bvh.leaf_start[leaf]
-            cnt = bvh.leaf_start[leaf + 1] - start
+            la = np.compress(leafm, active)
+            leaf = ~np.compress(leafm, e)
+            start = _take(bvh.leaf_start, leaf)
+            cnt = _take(bvh.leaf_start, leaf + 1) - start
             ray = np.repeat(la, cnt)
             ref = np.arange(ray.size, dtype=np.int32) + np.repeat(start - (np.cumsum(cnt) - cnt).astype(np.int32), cnt)
-            tri = bvh.ref_tri[ref]
+            tri = _take(bvh.ref_tri, ref)
             stats.tri_tests += ray.size
-            hit, Tn, det, Vv, W = _triangle_test(bvh, R, ray, tri, tmax[ray])
+            hit, Tn, det, Vv, W = _triangle_test(bvh, R, ray, tri, _take(tmax, ray))
             if hit.any():
-                hr = ray[hit]
+                hr = np.compress(hit, ray)
                 if not closest:
                     occluded[hr] = True
                     sp[hr] = 0
@@ -321,7 +327,7 @@ def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceSta
         c2 = time.perf_counter()
         t_nodes += c1 - c0
         t_tris += c2 - c1
-        active = active[sp[active] > 0]
+        active = np.compress(_take(sp, active) > 0, active)
     stats.time_nodes += t_nodes
     stats.time_triangles += t_tris
     stats.rays += n

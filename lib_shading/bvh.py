@@ -58,7 +58,7 @@ import numpy as np
 LEAF_SIZE = 4
 
 #: Candidate cuts per node: the node's range is split into this many pieces.
-SAH_CUTS = 12
+SAH_CUTS = 32
 
 #: A node of more references than this is cut by the SAH over SAH_CUTS
 #: pieces of its range; a smaller one over LEAF_SIZE + 1 pieces.

@@ -7,7 +7,7 @@ by the engine's rule) to the light. Prints, in one run:
 - the BVH build: seconds, seconds per million triangles, bytes per triangle,
   depth and references (split large triangles), also on a million triangles;
 - shadow rays per second through ``trace.intersect_p`` (1 and 2 threads), and
-  where the time goes (inner nodes, triangle tests; node visits and triangle
+  eye rays (closest hit) through ``trace.intersect``; where the time goes (inner nodes, triangle tests; node visits and triangle
   tests per ray);
 - the same rays through Blender's ``mathutils.bvhtree`` in a Python loop,
   trimesh's NumPy intersector (few rays: it is slow) and Embree through the
@@ -248,6 +248,18 @@ def main(argv=None) -> int:
               f"per ray {st.node_visits / st.rays:.1f} node visits, {st.tri_tests / st.rays:.1f} triangle tests; "
               f"nodes {st.time_nodes / per:.2f} s, triangles {st.time_triangles / per:.2f} s "
               f"(thread-seconds per run)")
+    # Eye rays (closest hit, trace.intersect): from a camera point to random
+    # triangle centres of the scene, no distance limit.
+    cam = (np.array([0.0, -6.0, 2.0]) - b.origin).astype(np.float32)
+    k = rng.integers(0, len(tri), args.rays)
+    eo = np.broadcast_to(cam, (args.rays, 3)).copy()
+    ed = ((tri[k].mean(axis=1) - b.origin) - cam).astype(np.float32)
+    eye = {}
+    for threads in (1, 2):
+        t, hits = best(lambda: trace.intersect(b, eo, ed, threads=threads), args.repeat)
+        eye[threads] = t
+        print(f"ours, eye rays (closest hit), {threads} thread(s): {args.rays / t / 1e6:.3f} M rays/s ({t:.2f} s), "
+              f"hit {hits.hit.mean():.3f}")
     # On a machine shared with other work two threads can be slower than one:
     # the figure is the faster of the two, and both are printed.
     best_threads = 1 if res[1][0] <= res[2][0] else 2
@@ -308,6 +320,30 @@ def main(argv=None) -> int:
         print(f"Embree (embreex, one call): {em_rate / 1e6:.3f} M rays/s; agrees on {np.mean(em_occ == occ) * 100:.3f} %")
     except ImportError as e:
         missing.append(f"embreex ({e.name})")
+    # What a gather and an element-wise call cost per element, here and now
+    # (64k rays gathering from a node array of the tree's size).
+    gi = rng.integers(0, b.wide_boxes.shape[1], 1 << 16)
+    gsrc = b.wide_boxes[0]
+    ga = rng.random(1 << 16).astype(np.float32)
+    gout = np.empty_like(ga)
+    t_take, _ = best(lambda: [np.take(gsrc, gi, mode="clip") for _ in range(50)], 3)
+    t_sub, _ = best(lambda: [np.subtract(ga, gout, out=gout) for _ in range(50)], 3)
+    ns_take, ns_sub = t_take / 50 / gi.size * 1e9, t_sub / 50 / gi.size * 1e9
+    print(f"NumPy per element: gather {ns_take:.2f} ns, subtract {ns_sub:.2f} ns")
+    # How much of a second core this process gets now: np.sort releases the
+    # GIL, so two threads sorting take as long as one on two free cores.
+    from concurrent.futures import ThreadPoolExecutor
+
+    srt = rng.random(1 << 20)
+
+    def sorts(k):
+        with ThreadPoolExecutor(k) as ex:
+            list(ex.map(lambda _: [np.sort(srt) for _ in range(4)], range(k)))
+
+    t_s1, _ = best(lambda: sorts(1), 2)
+    t_s2, _ = best(lambda: sorts(2), 2)
+    cores = 2 * t_s1 / t_s2
+    print(f"two threads of GIL-free np.sort: {cores:.2f}x one thread's throughput")
     load1 = os.getloadavg()
     print(f"load average before {load0[0]:.2f}, after {load1[0]:.2f}")
     if missing:
@@ -326,10 +362,17 @@ def main(argv=None) -> int:
         f"| Ours, 2 threads | {args.rays / res[2][0] / 1e6:.3f} M | {ours / (args.rays / res[2][0]):.2f} |",
         f"| `mathutils.bvhtree` in a Python loop | {mu_rate / 1e6:.3f} M | {ours / mu_rate:.2f} |",
     ]
+    eye_lines = [
+        "",
+        f"Eye rays (closest hit, `trace.intersect`), {args.rays} rays from a camera point to random triangle "
+        f"centres: {args.rays / eye[1] / 1e6:.3f} M rays/s on 1 thread, {args.rays / eye[2] / 1e6:.3f} M rays/s "
+        "on 2 threads.",
+    ]
     if tm_rate:
         lines.append(f"| trimesh `RayMeshIntersector` (NumPy, 200 rays) | {tm_rate:.0f} | {ours / tm_rate:.0f} |")
     if em_rate:
         lines.append(f"| Embree (`embreex`, one call) | {em_rate / 1e6:.3f} M | {ours / em_rate:.3f} |")
+    lines += eye_lines
     lines += [
         "",
         f"Agreement with `mathutils.bvhtree` on {m} rays: {agree * 100:.3f} %.",
@@ -342,16 +385,20 @@ def main(argv=None) -> int:
         "",
         f"Where the time goes (1 thread, per run): inner nodes {st1.time_nodes / args.repeat:.2f} s, "
         f"triangle tests {st1.time_triangles / args.repeat:.2f} s; per ray {st1.node_visits / st1.rays:.1f} node visits "
-        f"(two child boxes each) and {st1.tri_tests / st1.rays:.1f} triangle tests; "
+        f"(of the 4-wide tree: four child boxes each) and {st1.tri_tests / st1.rays:.1f} triangle tests; "
         f"{(st1.time_nodes / st1.node_visits) * 1e9:.0f} ns per node visit and "
         f"{(st1.time_triangles / st1.tri_tests) * 1e9:.0f} ns per triangle test, in NumPy calls over the active rays.",
         "",
         f"Goal: at least 1 M shadow rays/s on 2 cores. Measured {ours / 1e6:.3f} M/s ({best_threads} thread(s) "
         f"faster in this run): not met. A ray costs {st1.time_nodes / st1.rays * 1e6:.1f} us in inner nodes and "
         f"{st1.time_triangles / st1.rays * 1e6:.1f} us in triangle tests on one thread; every node visit is some "
-        "twenty gathers and element-wise NumPy calls over the active rays (a few ns per element each), so "
-        "NumPy's per-element cost, not the tree, bounds the rate. "
-        f"Two threads ran at {res[1][0] / res[2][0]:.2f}x one thread's rate with the load average above.",
+        f"forty gathers (measured here: {ns_take:.2f} ns per element through `np.take`) and eighty element-wise "
+        f"NumPy calls ({ns_sub:.2f} ns per element) over the active rays, plus a fixed cost per traversal step "
+        f"({st1.steps / args.repeat:.0f} steps per run), so NumPy's gathers, not the arithmetic or the tree, "
+        "bound the rate. "
+        f"Two threads ran at {res[1][0] / res[2][0]:.2f}x one thread's rate with the load average above; in the "
+        f"same run two threads of `np.sort` (which releases the GIL) gave {cores:.2f}x one thread's throughput, "
+        "so that is how much of the second core the machine left this process.",
     ]
     if missing:
         lines += ["", "Not installed in this run: " + ", ".join(missing) + "."]

@@ -325,9 +325,9 @@ def main(argv=None) -> int:
     gi = rng.integers(0, b.wide_boxes.shape[1], 1 << 16)
     gsrc = b.wide_boxes[0]
     ga = rng.random(1 << 16).astype(np.float32)
-    gout = np.empty_like(ga)
+    gout = ga.copy()
     t_take, _ = best(lambda: [np.take(gsrc, gi, mode="clip") for _ in range(50)], 3)
-    t_sub, _ = best(lambda: [np.subtract(ga, gout, out=gout) for _ in range(50)], 3)
+    t_sub, _ = best(lambda: [np.subtract(ga, ga, out=gout) for _ in range(50)], 3)
     ns_take, ns_sub = t_take / 50 / gi.size * 1e9, t_sub / 50 / gi.size * 1e9
     print(f"NumPy per element: gather {ns_take:.2f} ns, subtract {ns_sub:.2f} ns")
     # How much of a second core this process gets now: np.sort releases the

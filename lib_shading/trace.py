@@ -50,7 +50,7 @@ import numpy as np
 from .bvh import BVH, morton_codes
 
 #: Rays traversed together (one stack row each); bounds memory to about
-#: ``BLOCK_RAYS * (4 * depth + 100)`` bytes per thread.
+#: ``BLOCK_RAYS * (12 * wide_depth + 100)`` bytes per thread.
 BLOCK_RAYS = 1 << 16
 
 #: Wächter and Binder's constants (Ray Tracing Gems, ch. 6): ``ORIGIN`` is the

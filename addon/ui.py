@@ -173,7 +173,8 @@ class SHADINGLAB_PT_coefficients(_SidebarPanel, bpy.types.Panel):
 
         mirror = layout.column()
         mirror.prop(settings, "kr")
-        mirror.prop(settings, "reflection_depth")          # also for materials with a Kr of their own
+        # "Reflection Depth" is cut at the sidebar's default width; the tooltip keeps the full name.
+        mirror.prop(settings, "reflection_depth", text="Mirror Depth")   # also for materials with a Kr of their own
 
         col = layout.column()
         col.prop(settings, "base_color")

@@ -49,7 +49,7 @@ def _faces(me, n_f: int, n_c: int):
 
 
 def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangles: bool = True,
-                      lazy_faces: bool = False) -> Mesh:
+                      lazy_faces: bool = False, read_uv: bool = True) -> Mesh:
     """Read a ``bpy.types.Mesh`` (already evaluated) into a :class:`Mesh`.
 
     Positions stay in object space; ``matrix_world (4, 4) float64`` goes with
@@ -58,7 +58,10 @@ def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangl
     The triangulation (``loop_triangles``) is read only if ``need_triangles``.
     With ``lazy_faces`` the faces (``polygons.loop_start``, about 15 ms per
     500k faces) are read on first use only: ``me`` must then stay valid
-    while the :class:`Mesh` is used (see :class:`EvaluatedMesh`).
+    while the :class:`Mesh` is used (see :class:`EvaluatedMesh`). Without
+    ``read_uv`` (and ``need_uv``) the UV map is not read (``Mesh.uv`` is
+    None): a render that does not choose by Auto needs none, and on a dense
+    mesh it is the largest per-corner array (``(c, 2) float64``).
     """
     n_v, n_c, n_f = len(me.vertices), len(me.loops), len(me.polygons)
     positions = _attribute(me, "position", n_v, 3, np.float32, "vector")
@@ -89,7 +92,7 @@ def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangl
     else:
         corner_normals = _get(me.corner_normals, "vector", n_c, 3, np.float32)
     uv = None
-    layer = active_render_uv(me)
+    layer = active_render_uv(me) if (read_uv or need_uv) else None
     if layer is not None:
         uv = _get(layer.uv, "vector", n_c, 2, np.float32)
     elif need_uv:
@@ -123,8 +126,8 @@ class EvaluatedMesh:
     first use, which must come before the exit (after it they raise).
     """
 
-    def __init__(self, obj, depsgraph, need_uv=False, need_triangles=True, lazy_faces=False):
-        self.obj, self.depsgraph = obj, depsgraph
+    def __init__(self, obj, depsgraph, need_uv=False, need_triangles=True, lazy_faces=False, read_uv=True):
+        self.obj, self.depsgraph, self.read_uv = obj, depsgraph, read_uv
         self.need_uv, self.need_triangles, self.lazy_faces = need_uv, need_triangles, lazy_faces
         self.mesh = None
 
@@ -135,7 +138,7 @@ class EvaluatedMesh:
         self.me_eval = self.obj_eval.to_mesh() if self.temporary else data
         try:
             self.mesh = mesh_from_blender(self.me_eval, self.obj_eval.matrix_world, self.need_uv,
-                                          self.need_triangles, self.lazy_faces)
+                                          self.need_triangles, self.lazy_faces, self.read_uv)
         except BaseException:
             self.__exit__()
             raise

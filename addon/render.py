@@ -84,12 +84,13 @@ def _cull(obj) -> bool:
     return bool(mat is not None and getattr(mat, "use_backface_culling", False))
 
 
-def read_scene_objects(objs, depsgraph, reader=None) -> list:
+def read_scene_objects(objs, depsgraph, reader=None, read_uv=True) -> list:
     """The evaluated meshes of ``objs`` as ``lib_shading.render.SceneObject``
-    (in order), each added to ``reader`` (a ``materials.TableReader``) if given."""
+    (in order), each added to ``reader`` (a ``materials.TableReader``) if given;
+    without ``read_uv`` their UV maps are not read (``Mesh.uv`` None)."""
     scene_objects = []
     for o in objs:
-        with blender_io.EvaluatedMesh(o, depsgraph) as (mesh, me):
+        with blender_io.EvaluatedMesh(o, depsgraph, read_uv=read_uv) as (mesh, me):
             scene_objects.append(render_mod.SceneObject(mesh, o.name, _cull(o)))
             if reader is not None:
                 reader.add(o, me, mesh)
@@ -122,7 +123,8 @@ def render_arrays_steps(context, params, progress=None):
     table_warnings = []
     reader = materials.TableReader(job.material, table_warnings) \
         if any(materials.object_uses_materials(o) for o in objs) else None
-    scene_objects = read_scene_objects(objs, depsgraph, reader)
+    # Only Auto's choice looks at the UV map (its texture-detail measure).
+    scene_objects = read_scene_objects(objs, depsgraph, reader, read_uv=params.mode == "AUTO")
     if reader is not None:
         job.materials = reader.table()
     job.world_color = world_color(scene)

@@ -360,9 +360,13 @@ def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float) -> bo
     a = tv.reshape(-1)
     b = tv[:, [1, 2, 0]].reshape(-1)
     forward = a < b
-    key = np.where(forward, a * n + b, b * n + a)          # the undirected edge
+    key = np.minimum(a, b)                                 # the undirected edge: min * n + max, in place
+    key *= n
+    key += np.maximum(a, b)
+    del b
     order = np.argsort(key, kind="stable")
     k = key[order]
+    del key
     if len(k) % 2:
         return False
     first, second = order[0::2], order[1::2]
@@ -372,18 +376,27 @@ def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float) -> bo
         return False                                       # two triangles traverse it the same way
     label = _components(first // 3, second // 3, t)
     p = np.asarray(positions, dtype=np.float64)
-    corners = np.ascontiguousarray(tv.T)                                          # (3, t)
+    cols = [np.ascontiguousarray(p[:, c]) for c in range(3)]
     with np.errstate(invalid="ignore", over="ignore"):
-        x, y, z = ([np.take(np.ascontiguousarray(p[:, c]), corners[v]) for v in range(3)] for c in range(3))
-        for q in (x, y, z):                                                       # about the centre
-            centre = 0.5 * (min(v.min() for v in q) + max(v.max() for v in q))
-            for v in q:
-                v -= centre
+        # About the centre of the corners' box (min and max: exact in any order).
+        centre = [0.0, 0.0, 0.0]
+        for c in range(3):
+            lo, hi = np.inf, -np.inf
+            for a in range(0, t, SCREEN_CHUNK):
+                q = np.take(cols[c], tv[a:a + SCREEN_CHUNK])
+                lo, hi = min(lo, q.min()), max(hi, q.max())
+            centre[c] = 0.5 * (lo + hi)
         # 6 x the signed volume: sum over triangles of (z0 + z1 + z2) times
-        # twice the signed area of the projection on the xy plane.
-        term = (x[1] - x[0]) * (y[2] - y[0])
-        term -= (x[2] - x[0]) * (y[1] - y[0])
-        term *= z[0] + z[1] + z[2]
+        # twice the signed area of the projection on the xy plane; the
+        # terms in chunks (each is of its own triangle).
+        term = np.empty(t)
+        for a in range(0, t, SCREEN_CHUNK):
+            corners = np.ascontiguousarray(tv[a:a + SCREEN_CHUNK].T)                # (3, chunk)
+            x, y, z = ([np.take(cols[c], corners[v]) - centre[c] for v in range(3)] for c in range(3))
+            part = (x[1] - x[0]) * (y[2] - y[0])
+            part -= (x[2] - x[0]) * (y[1] - y[0])
+            part *= z[0] + z[1] + z[2]
+            term[a:a + SCREEN_CHUNK] = part
         if not np.all(np.isfinite(term)):
             return False
         roots = np.flatnonzero(label == np.arange(t))
@@ -436,12 +449,16 @@ def hidden_back_faces(tv, positions, handed, inside_v, back, drawn, proj_v, came
     reach = 2.0 * (1.0 + 2.0 * GUARD_BAND) * max(Ws, Hs)
     bits = subpixel_bits(np.array([[[-reach, -reach], [reach, -reach], [-reach, reach]]]), Ws, Hs)
     d = 2.0 ** -(bits + 1)
-    xy = np.take(proj_v[:, :2], tv, axis=0) * s                             # (t, 3, 2) as drawn
-    e1 = xy[:, 1] - xy[:, 0]
-    e2 = xy[:, 2] - xy[:, 0]
-    area2 = (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) * handed            # > 0 for the front winding
-    slack = 2.0 * np.sqrt(2.0) * d * (np.hypot(e1[:, 0], e1[:, 1]) + np.hypot(e2[:, 0], e2[:, 1])) + 8.0 * d * d
-    candidate = back & drawn & (area2 < -2.0 * slack)
+    candidate = np.zeros(t, bool)
+    for a in range(0, t, SCREEN_CHUNK):
+        b = min(t, a + SCREEN_CHUNK)
+        xy = np.take(proj_v[:, :2], tv[a:b], axis=0) * s                    # (chunk, 3, 2) as drawn
+        e1 = xy[:, 1] - xy[:, 0]
+        e2 = xy[:, 2] - xy[:, 0]
+        area2 = (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) * handed        # > 0 for the front winding
+        slack = 2.0 * np.sqrt(2.0) * d * (np.hypot(e1[:, 0], e1[:, 1]) + np.hypot(e2[:, 0], e2[:, 1])) \
+            + 8.0 * d * d
+        candidate[a:b] = back[a:b] & drawn[a:b] & (area2 < -2.0 * slack)
     other = np.zeros(len(inside_v), bool)
     other[tv[~candidate]] = True                             # vertices of a triangle that is not a candidate
     return candidate & ~np.take(other, tv).any(axis=1)
@@ -490,6 +507,43 @@ class _Drawn:
 CULL_UNSEEN = True
 
 
+#: Triangles per chunk of the whole-mesh passes (facing, the far plane, the
+#: hidden back faces' area test): their float64 temporaries are of one
+#: chunk, never of the whole mesh. Every value is per triangle, so the
+#: result does not depend on it.
+SCREEN_CHUNK = 1 << 18
+
+
+def _facing_and_kept(cam_v: np.ndarray, tv: np.ndarray, camera: Camera, handed: float):
+    """``(back (t,) bool, keep (t,) bool)`` of the triangles ``tv (t, 3)``
+    (vertex indices into ``cam_v (v, 3) float64``, camera space): back-facing
+    (the geometric normal, times ``handed``, away from the viewer), and
+    finite and not wholly beyond the far plane. In chunks of
+    :data:`SCREEN_CHUNK` triangles."""
+    t = len(tv)
+    back = np.empty(t, bool)
+    keep = np.empty(t, bool)
+    for a in range(0, t, SCREEN_CHUNK):
+        b = min(t, a + SCREEN_CHUNK)
+        cam = [np.take(cam_v[:, c], tv[a:b]) for c in range(3)]            # X, Y, Z: (chunk, 3) each
+        with np.errstate(invalid="ignore", over="ignore"):
+            finite = np.isfinite(cam[0]).all(axis=1) & np.isfinite(cam[1]).all(axis=1) \
+                & np.isfinite(cam[2]).all(axis=1)
+            e1 = [c[:, 1] - c[:, 0] for c in cam]
+            e2 = [c[:, 2] - c[:, 0] for c in cam]
+            # The geometric normal's component toward the viewer (camera space).
+            gz = e1[0] * e2[1] - e1[1] * e2[0]
+            if camera.orthographic:
+                facing = gz * handed
+            else:
+                gx = e1[1] * e2[2] - e1[2] * e2[1]
+                gy = e1[2] * e2[0] - e1[0] * e2[2]
+                facing = -(gx * cam[0][:, 0] + gy * cam[1][:, 0] + gz * cam[2][:, 0]) * handed
+            back[a:b] = facing < 0
+            keep[a:b] = finite & ~np.all(-cam[2] > camera.clip_end, axis=1)   # not wholly beyond the far plane
+    return back, keep
+
+
 def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera, s: int) -> _Drawn:
     """Cull, clip and project every object's triangles. Vertices are carried
     to camera space and projected once each; only the triangles with a
@@ -509,25 +563,8 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
             inside_v = np.all(_frame_distances(cam_v, camera, s) >= 0, axis=1)
             proj_v = camera.project_camera(cam_v)                         # (v, 3) x, y, depth
         tv = mesh.corner_verts[mesh.tri_corners]                          # (t, 3)
-        cam = [np.take(cam_v[:, c], tv) for c in range(3)]                 # X, Y, Z: (t, 3) each
         handed = mesh.handedness
-        with np.errstate(invalid="ignore", over="ignore"):
-            finite = np.isfinite(cam[0]).all(axis=1) & np.isfinite(cam[1]).all(axis=1) \
-                & np.isfinite(cam[2]).all(axis=1)
-            e1 = [c[:, 1] - c[:, 0] for c in cam]
-            e2 = [c[:, 2] - c[:, 0] for c in cam]
-            # The geometric normal's component toward the viewer (camera space).
-            gz = e1[0] * e2[1] - e1[1] * e2[0]
-            if camera.orthographic:
-                facing = gz * handed
-            else:
-                gx = e1[1] * e2[2] - e1[2] * e2[1]
-                gy = e1[2] * e2[0] - e1[0] * e2[2]
-                facing = -(gx * cam[0][:, 0] + gy * cam[1][:, 0] + gz * cam[2][:, 0]) * handed
-                del gx, gy
-            back = facing < 0
-            keep = finite & ~np.all(-cam[2] > camera.clip_end, axis=1)     # not wholly beyond the far plane
-        del cam, e1, e2, gz, facing, finite                                # whole-mesh arrays: gone before the next
+        back, keep = _facing_and_kept(cam_v, tv, camera, handed)         # (t,) bool each, in chunks
         if obj.cull_backfaces:
             keep &= ~back
         elif HIDE_BACK_FACES:

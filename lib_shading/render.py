@@ -374,7 +374,9 @@ def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float) -> bo
         return False                                       # an edge of one triangle, or of three or more
     if np.any(forward[first] == forward[second]):
         return False                                       # two triangles traverse it the same way
+    del k, forward
     label = _components(first // 3, second // 3, t)
+    del order, first, second
     p = np.asarray(positions, dtype=np.float64)
     cols = [np.ascontiguousarray(p[:, c]) for c in range(3)]
     with np.errstate(invalid="ignore", over="ignore"):
@@ -590,8 +592,8 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
             z.append(proj[:, :, 2])
             src.append(hard[sub])
             w.append(wh)
-        src = np.concatenate(src)
-        xy = np.concatenate(xy)
+        src = np.concatenate(src) if len(src) > 1 else src[0]
+        xy = np.concatenate(xy) if len(xy) > 1 else xy[0]
         n_drawn += len(src)
         if CULL_UNSEEN:
             seen, b = cull(xy, Ws, Hs)                     # those that can cover a sample, and the snap of all

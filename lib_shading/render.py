@@ -58,8 +58,11 @@ Conventions
 Memory is bounded: the triangles that cover no sample (a dense mesh: most
 of them) are dropped right after projection, by the bake's cull
 (:func:`raster.cull`, :data:`CULL_UNSEEN`), so what is held per triangle
-from then on grows with the triangles seen; the projection itself still
-runs over the whole mesh. The image is processed in bands of
+from then on grows with the triangles seen. The projection itself runs
+over the whole mesh, per vertex; its per-triangle passes (facing, the far
+plane, the hidden back faces' area and volume terms) run in chunks of
+:data:`SCREEN_CHUNK` triangles, so they hold boolean masks of the whole
+mesh but float64 temporaries of one chunk only. The image is processed in bands of
 :data:`BAND_SAMPLES` samples; the rasterizer's and the interpolation's
 per-triangle set-up is made per band, for the triangles that reach the
 band; the band's samples go through in chunks of :data:`CHUNK_SAMPLES`

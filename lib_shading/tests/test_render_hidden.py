@@ -263,3 +263,22 @@ def test_encloses_outward_against_hand_made_cases():
     other = np.array([0, 4, 5, 6])[closed]
     assert not encloses_outward(np.concatenate([closed, other]), pos, 1.0)
     assert encloses_outward(np.concatenate([closed, other[:, ::-1]]), pos, 1.0)
+
+
+@pytest.mark.parametrize("chunk", [7, 1000])
+def test_chunked_passes_skip_and_render_as_without_the_skip(monkeypatch, chunk):
+    # The facing, far-plane and hidden-back-face passes run in chunks of
+    # SCREEN_CHUNK triangles: with chunks that split the mesh (7: not a divisor
+    # of its count; 1000: a few) the skip still leaves the image of the render
+    # that rasterizes every triangle, and every chunk finds its hidden faces.
+    sphere = make_uv_sphere(64, 32)
+    whole = render([SceneObject(sphere)], camera(), MATERIAL, LIGHTS, threads=1,
+                   settings=RenderSettings("PHONG", normals="ANGLE"))
+    monkeypatch.setattr(render_mod, "SCREEN_CHUNK", chunk)
+    assert sphere.n_triangles % chunk and sphere.n_triangles > 3 * chunk
+    two = [SceneObject(sphere), SceneObject(moved(sphere, (1.6, 1.0, 0.3), (0.7, 0.7, 0.7)))]
+    on, off = both(monkeypatch, two, camera())
+    on1, _ = both(monkeypatch, [SceneObject(sphere)], camera())
+    assert on1.hidden == whole.hidden > 0.4 * sphere.n_triangles
+    assert np.array_equal(on1.rgba, whole.rgba)
+    assert on.hidden > 0.8 * sphere.n_triangles

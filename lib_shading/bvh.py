@@ -92,8 +92,6 @@ class BVH:
         # Structure-of-arrays copies the traversal reads (one contiguous row
         # per component: NumPy gathers those fastest).
         self.tri_soa = np.ascontiguousarray(self.tri.reshape(-1, 9).T)
-        self.child_boxes_soa = np.ascontiguousarray(self.child_boxes.T)
-        self.children_soa = np.ascontiguousarray(self.children.T)
         self.wide_boxes, self.wide_children, self.wide_depth = _collapse4(self.child_boxes, self.children)
 
     @property

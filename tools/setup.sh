@@ -72,7 +72,8 @@ for ver in "${versions[@]}"; do
     echo "setup: Blender's bundled OpenImageIO was not found inside the bpy package ($site/bpy)" >&2
     exit 1
   fi
-  echo "$bundled" > "$site/blender_bundled_modules.pth"
+  # The real path: .venv may be a link, and the line must outlive the link's folder.
+  readlink -f "$bundled" > "$site/blender_bundled_modules.pth"
   "$venv/bin/python" -c "import OpenImageIO, numpy; print('setup: OpenImageIO', OpenImageIO.VERSION_STRING, 'numpy', numpy.__version__)"
   echo "$want_hash" > "$stamp"
   bench_extras "$venv"

@@ -15,6 +15,7 @@ import bpy
 
 from ..lib_shading import auto
 from ..lib_shading.lighting import ShadingError
+from . import availability as av
 from . import blender_io
 
 
@@ -89,15 +90,8 @@ def draw_report(layout, report: dict) -> None:
 
 
 def _wrapped(layout, text: str, width: int = 44) -> None:
-    line = ""
     col = layout.column(align=True)
-    for word in text.split():
-        if len(line) + len(word) + 1 > width and line:
-            col.label(text=line)
-            line = word
-        else:
-            line = f"{line} {word}".strip()
-    if line:
+    for line in av.wrap_words(text, lambda trial: len(trial) > width):
         col.label(text=line)
 
 

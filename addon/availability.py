@@ -89,3 +89,20 @@ class NeedsSceneCamera:
             cls.poll_message_set(SCENE_NO_CAMERA)
             return False
         return True
+
+
+def wrap_words(text: str, too_long) -> list:
+    """``text`` split greedily at spaces into lines, each as long as
+    ``too_long(line)`` allows (a single word longer than that stands alone
+    on its line). An empty text gives no line."""
+    lines, line = [], ""
+    for word in text.split():
+        trial = f"{line} {word}".strip()
+        if line and too_long(trial):
+            lines.append(line)
+            line = word
+        else:
+            line = trial
+    if line:
+        lines.append(line)
+    return lines

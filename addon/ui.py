@@ -66,17 +66,7 @@ def fit_lines(text, context=None, chars=None):
 
         def too_long(trial):
             return blf.dimensions(0, trial)[0] > room
-    lines, line = [], ""
-    for word in text.split():
-        trial = f"{line} {word}".strip()
-        if line and too_long(trial):
-            lines.append(line)
-            line = word
-        else:
-            line = trial
-    if line:
-        lines.append(line)
-    return lines or [""]
+    return av.wrap_words(text, too_long) or [""]
 
 
 def scene_lights(scene):

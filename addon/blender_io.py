@@ -22,10 +22,31 @@ OWNED_KEY = "shading_lab_owned"
 # --------------------------------------------------------------------------- reading
 
 def _get(collection, attr: str, count: int, width: int, dtype) -> np.ndarray:
+    """``foreach_get`` of ``attr`` into a new ``(count, width)`` (or, for
+    ``width`` 1, ``(count,)``) array of ``dtype``."""
     buf = np.empty(count * width, dtype=dtype)
     if count:
         collection.foreach_get(attr, buf)
     return buf.reshape(count, width) if width > 1 else buf
+
+
+def _get_index(collection, item_type, attr: str, count: int, width: int = 1) -> np.ndarray:
+    """``foreach_get`` of the integer property ``attr`` of ``item_type`` (a
+    ``bpy.types`` struct, e.g. ``MeshLoopTriangle``): ``(count, width)`` (or
+    ``(count,)``) ``int32``.
+
+    ``foreach_get`` copies a stored array in one pass only when the buffer's
+    item type is the property's own, signedness included; else it reads item
+    by item. Blender declares index properties such as
+    ``MeshLoopTriangle.loops`` and ``MeshPolygon.loop_start`` unsigned, so
+    they are read into ``uint32`` and viewed as ``int32`` (Blender's indices
+    are C ints: the values are unchanged). On 7,991,928 triangles (Blender
+    5.3) ``loops`` takes 0.016 s against 0.89 s into ``int32``; on
+    3,998,792 faces ``loop_start`` 0.002 s against 0.16 s.
+    """
+    unsigned = item_type.bl_rna.properties[attr].subtype == "UNSIGNED"
+    buf = _get(collection, attr, count, width, np.uint32 if unsigned else np.int32)
+    return buf.view(np.int32)
 
 
 def matrix_to_numpy(matrix) -> np.ndarray:
@@ -41,10 +62,29 @@ def _attribute(me, name, domain_len, width, dtype, prop):
     return _get(attr.data, prop, domain_len, width, dtype)
 
 
+def _positions(me, n_v: int) -> np.ndarray:
+    """``(v, 3) float32`` vertex positions: the ``position`` attribute (one
+    copy), else ``vertices.co`` (read vertex by vertex)."""
+    positions = _attribute(me, "position", n_v, 3, np.float32, "vector")
+    return positions if positions is not None else _get(me.vertices, "co", n_v, 3, np.float32)
+
+
+def _corner_verts(me, n_c: int) -> np.ndarray:
+    """``(c,) int32`` vertex of each corner: the ``.corner_vert`` attribute
+    (one copy), else ``loops.vertex_index``."""
+    corner_verts = _attribute(me, ".corner_vert", n_c, 1, np.int32, "value")
+    return corner_verts if corner_verts is not None else _get(me.loops, "vertex_index", n_c, 1, np.int32)
+
+
 def _faces(me, n_f: int, n_c: int):
-    """``(face_starts (f,) int32, face_sizes (f,) int32)`` of ``me``."""
-    face_starts = _get(me.polygons, "loop_start", n_f, 1, np.int32)
-    face_sizes = np.diff(np.append(face_starts, n_c)) if n_f else np.zeros(0, np.int32)
+    """``(face_starts (f,) int32, face_sizes (f,) int32)`` of ``me``: the
+    sizes are the differences of the starts (the last face ends at corner
+    ``n_c``), which costs less than reading ``loop_total``."""
+    face_starts = _get_index(me.polygons, bpy.types.MeshPolygon, "loop_start", n_f)
+    face_sizes = np.empty(n_f, np.int32)
+    if n_f:
+        np.subtract(face_starts[1:], face_starts[:-1], out=face_sizes[:-1])
+        face_sizes[-1] = n_c - face_starts[-1]
     return face_starts, face_sizes
 
 
@@ -55,21 +95,21 @@ def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangl
     Positions stay in object space; ``matrix_world (4, 4) float64`` goes with
     them. Blender's own normals are read in the domain Blender keeps them
     (``Mesh.normals_domain``): per vertex for smooth meshes, else per corner.
-    The triangulation (``loop_triangles``) is read only if ``need_triangles``.
-    With ``lazy_faces`` the faces (``polygons.loop_start``, about 15 ms per
-    500k faces) are read on first use only: ``me`` must then stay valid
+    Blender computes them on first use, inside that read: on 3,995,966
+    vertices (Blender 5.3) the first read of ``vertex_normals`` takes 0.36 s,
+    a second 0.01 s (``vertices.normal``, the same values, 0.2 s: item by
+    item). The triangulation (``loop_triangles``) is read only if
+    ``need_triangles``. With ``lazy_faces`` the faces (``polygons.loop_start``
+    and the sizes from it, about 20 ms per 4M faces) are read on first use
+    only: ``me`` must then stay valid
     while the :class:`Mesh` is used (see :class:`EvaluatedMesh`). Without
     ``read_uv`` (and ``need_uv``) the UV map is not read (``Mesh.uv`` is
     None): a render that does not choose by Auto needs none, and on a dense
     mesh it is the largest per-corner array (``(c, 2) float64``).
     """
     n_v, n_c, n_f = len(me.vertices), len(me.loops), len(me.polygons)
-    positions = _attribute(me, "position", n_v, 3, np.float32, "vector")
-    if positions is None:
-        positions = _get(me.vertices, "co", n_v, 3, np.float32)
-    corner_verts = _attribute(me, ".corner_vert", n_c, 1, np.int32, "value")
-    if corner_verts is None:
-        corner_verts = _get(me.loops, "vertex_index", n_c, 1, np.int32)
+    positions = _positions(me, n_v)
+    corner_verts = _corner_verts(me, n_c)
     if lazy_faces:
         face_starts = face_sizes = None
     else:
@@ -78,7 +118,7 @@ def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangl
     if need_triangles:
         me.calc_loop_triangles()
         n_t = len(me.loop_triangles)
-        tri_corners = _get(me.loop_triangles, "loops", n_t, 3, np.int32)
+        tri_corners = _get_index(me.loop_triangles, bpy.types.MeshLoopTriangle, "loops", n_t, 3)
         # The face of each triangle: Blender's own array (``loop_triangle_polygons``,
         # a plain copy) is ~80x faster to read than ``loop_triangles.polygon_index``.
         tri_polys = getattr(me, "loop_triangle_polygons", None)
@@ -133,9 +173,7 @@ class EvaluatedMesh:
 
     def __enter__(self):
         self.obj_eval = self.obj.evaluated_get(self.depsgraph)
-        data = self.obj_eval.data
-        self.temporary = not (self.obj.type == "MESH" and self.obj.mode != "EDIT" and isinstance(data, bpy.types.Mesh))
-        self.me_eval = self.obj_eval.to_mesh() if self.temporary else data
+        self.me_eval, self.temporary = _evaluated_data(self.obj, self.obj_eval)
         try:
             self.mesh = mesh_from_blender(self.me_eval, self.obj_eval.matrix_world, self.need_uv,
                                           self.need_triangles, self.lazy_faces, self.read_uv)
@@ -150,6 +188,18 @@ class EvaluatedMesh:
         if self.temporary:
             self.obj_eval.to_mesh_clear()
         return False
+
+
+def _evaluated_data(obj, obj_eval):
+    """``(me, temporary)``: the evaluated ``bpy.types.Mesh`` of ``obj``
+    (``obj_eval`` its evaluated object). A mesh object outside Edit Mode
+    gives the depsgraph's own mesh, with its caches (normals, triangulation);
+    any other object a ``to_mesh`` copy (``temporary`` True), which the
+    caller frees with ``obj_eval.to_mesh_clear()``."""
+    data = obj_eval.data
+    if obj.type == "MESH" and obj.mode != "EDIT" and isinstance(data, bpy.types.Mesh):
+        return data, False
+    return obj_eval.to_mesh(), True
 
 
 def _faces_after_exit():
@@ -199,7 +249,9 @@ def scene_occluders(scene, depsgraph) -> np.ndarray:
     """World triangles ``(t, 3, 3) float64`` of every mesh that casts
     shadows: visible in the view layer, render-visible, its Shadow ray
     visibility on (``visible_shadow``); whatever is being shaded. Read in
-    bulk (``foreach_get``) from the evaluated meshes (modifiers applied)."""
+    bulk (``foreach_get``) from the evaluated meshes (modifiers applied):
+    a mesh object's own evaluated mesh, whose triangulation the shade has
+    already made, else a temporary ``to_mesh`` copy."""
     view_layer = depsgraph.view_layer
     parts = []
     for obj in scene.objects:
@@ -207,19 +259,23 @@ def scene_occluders(scene, depsgraph) -> np.ndarray:
                 or not getattr(obj, "visible_shadow", True):
             continue
         ob_eval = obj.evaluated_get(depsgraph)
-        me = ob_eval.to_mesh()
+        me, temporary = _evaluated_data(obj, ob_eval)
         try:
             me.calc_loop_triangles()
-            n_v, n_t = len(me.vertices), len(me.loop_triangles)
+            n_v, n_c, n_t = len(me.vertices), len(me.loops), len(me.loop_triangles)
             if n_t == 0:
                 continue
-            co = _get(me.vertices, "co", n_v, 3, np.float32).astype(np.float64)
-            tv = _get(me.loop_triangles, "vertices", n_t, 3, np.int32)
+            co = _positions(me, n_v).astype(np.float64)
+            # The triangles' vertices as the corners' vertices (what
+            # ``loop_triangles.vertices`` gives, read item by item: 1.2 s on
+            # 8M triangles, against 0.07 s for the two bulk reads and the gather).
+            tv = _corner_verts(me, n_c)[_get_index(me.loop_triangles, bpy.types.MeshLoopTriangle, "loops", n_t, 3)]
             m = matrix_to_numpy(ob_eval.matrix_world)
             world = co @ m[:3, :3].T + m[:3, 3]
             parts.append(world[tv])
         finally:
-            ob_eval.to_mesh_clear()
+            if temporary:
+                ob_eval.to_mesh_clear()
     return np.concatenate(parts) if parts else np.zeros((0, 3, 3))
 
 
@@ -282,10 +338,7 @@ def same_topology(me_orig, mesh: Mesh) -> bool:
     n_c = len(me_orig.loops)
     if n_c != mesh.n_corners or len(me_orig.polygons) != mesh.n_faces:
         return False
-    cv = _attribute(me_orig, ".corner_vert", n_c, 1, np.int32, "value")
-    if cv is None:
-        cv = _get(me_orig.loops, "vertex_index", n_c, 1, np.int32)
-    return bool(np.array_equal(cv, mesh.corner_verts))
+    return bool(np.array_equal(_corner_verts(me_orig, n_c), mesh.corner_verts))
 
 
 def check_attribute_writable(me, name: str, overwrite: bool) -> None:

@@ -47,13 +47,15 @@ def _io(extension):
 
 def _object(name, faces, shade="SMOOTH", modifiers=(), location=(0, 0, 0), scale=(1, 1, 1)):
     """A mesh object of the given faces (each a list of points), each face
-    shifted so that none overlaps another."""
+    shifted so that none overlaps another. The vertices are numbered
+    backwards, so that no corner has its vertex's index."""
     verts, polys = [], []
     for i, face in enumerate(faces):
         polys.append(list(range(len(verts), len(verts) + len(face))))
         verts.extend((x + 3.0 * i, y, z) for x, y, z in face)
+    n = len(verts)
     me = bpy.data.meshes.new(name)
-    me.from_pydata(verts, [], polys)
+    me.from_pydata(verts[::-1], [], [[n - 1 - v for v in poly] for poly in polys])
     me.update()
     if shade == "SMOOTH":
         me.shade_smooth()

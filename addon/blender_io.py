@@ -268,7 +268,7 @@ def scene_occluders(scene, depsgraph) -> np.ndarray:
             co = _positions(me, n_v).astype(np.float64)
             # The triangles' vertices as the corners' vertices (what
             # ``loop_triangles.vertices`` gives, read item by item: 1.2 s on
-            # 8M triangles, against 0.07 s for the two bulk reads and the gather).
+            # 8M triangles, against 0.1 s for the two bulk reads and the gather).
             tv = _corner_verts(me, n_c)[_get_index(me.loop_triangles, bpy.types.MeshLoopTriangle, "loops", n_t, 3)]
             m = matrix_to_numpy(ob_eval.matrix_world)
             world = co @ m[:3, :3].T + m[:3, 3]

@@ -7,7 +7,7 @@ import time
 
 import bpy
 
-from ..lib_shading import bake, jobs
+from ..lib_shading import bake, jobs, memory
 from ..lib_shading.lighting import ShadingError
 from . import blender_io, materials, mirrors
 from .image_store import check_image_writable, show_in_image_editor, store_image
@@ -24,6 +24,16 @@ def bake_texture_steps(context, obj, params, result, progress=None):
     yields the bake (``lib_shading.jobs.bake``), which touches no Blender
     data, as one :class:`steps.Heavy` step."""
     t0 = time.perf_counter()
+    # The process's resident memory after each step (Linux), for the report:
+    # where the memory goes, measured, next to the estimate made before.
+    measured = {}
+
+    def measure(step):
+        now = memory.resident()
+        if now is not None:
+            measured[step] = now
+
+    measure("start")
     scene = context.scene
     name = image_name(obj, params)
     check_image_writable(name, params.overwrite)
@@ -38,6 +48,7 @@ def bake_texture_steps(context, obj, params, result, progress=None):
             job.mirror_scene = mirrors.mirror_scene(context, depsgraph, obj, me_eval, mesh, params, job,
                                                     result.warnings)
     t1 = time.perf_counter()
+    measure("mesh read")
     # Live relighting (addon.relight) asks for the bake's surface samples: it gets the BakeResult.
     keep = params.extra.get("keep")
     try:
@@ -51,10 +62,17 @@ def bake_texture_steps(context, obj, params, result, progress=None):
                                "or UV > Smart UV Project)") from exc
         raise
     t2 = time.perf_counter()
+    measure("baked")
     result.auto = done.auto
     result.rays = mirrors.rays_of(shadows, job)
     result.warnings.extend(done.warnings)
+    # The mesh read, and what the job holds of the scene, go before Blender
+    # makes its copy of the image (as large as ours): on a dense mesh the
+    # mesh and the two images at once would be the shade's peak.
+    del mesh, job, lights, viewer, shadows
+    measure("mesh let go")
     img = store_image(name, done.values, params.overwrite)
+    measure("image written")
     if keep is not None:
         keep(done.baked)
     # bpy.context, not the context the steps began with: they may resume in a later modal call.
@@ -63,3 +81,5 @@ def bake_texture_steps(context, obj, params, result, progress=None):
     result.pixels = int(done.stats.covered)
     result.output = img.name
     result.seconds = {"read": t1 - t0, "shade": t2 - t1, "write": t3 - t2, "total": t3 - t0}
+    if measured:
+        result.memory["measured"] = measured

@@ -33,7 +33,9 @@ stand-in: ours PHONG at 1920x1080 on the command line, Cycles at 1 sample
 8192² texture; for each the wall time, the seconds it reports and the
 child's peak RSS (``wait4``). For ours it prints where the memory goes:
 the parts of the estimate the shade made before it started
-(``lib_shading.memory``) against the measured peak. Heavy (about 10 GB of
+(``lib_shading.memory``) against the measured peak, and for the texture
+what the child held after each step of the shade (the report's
+``memory.measured``: its resident set and its peak so far). Heavy (about 10 GB of
 memory in all, a few minutes on 2 cores):
 
     .venv/blender-5.3/bin/python benchmarks/bench_render.py --dense [--segments 2828 --rings 1414]
@@ -274,6 +276,13 @@ def dense(args):
         mem = rep["memory"]
         print(f"    estimated before the start: {mem['estimate'] / 2**20:.0f} MB over the scene: "
               + ", ".join(f"{k} {v / 2**20:.0f} MB" for k, v in mem["parts"].items()))
+        if mem.get("measured"):
+            steps = mem["measured"]
+            print("    measured in the child after each step (resident / peak so far): "
+                  + ", ".join(f"{k} {v['resident'] / 2**20:.0f} / {v['peak'] / 2**20:.0f} MB" for k, v in steps.items()))
+            added = rss * 2**20 - steps["start"]["resident"]
+            print(f"    the shade added {added / 2**20:.0f} MB at its peak over the {steps['start']['resident'] / 2**20:.0f} "
+                  f"MB held at its start; estimate / added {mem['estimate'] / added:.2f}")
     load1 = " ".join(f"{x:.2f}" for x in os.getloadavg())
     ratio_t = runs["cycles"]["wall"] / runs["render"]["wall"]
     ratio_m = runs["render"]["rss"] / runs["cycles"]["rss"]
@@ -304,6 +313,12 @@ def dense(args):
     for label in ("render", "texture"):
         for k, v in runs[label]["memory"]["parts"].items():
             lines.append(f"| {label} | {k} | {v / 2**20:.0f} |")
+    steps = runs["texture"]["memory"].get("measured")
+    if steps:
+        lines += ["", f"Measured in the texture's process after each of its steps (its resident set, and its "
+                  "peak so far; the peak is the largest of the step that raised it):", "",
+                  "| step | resident | peak so far |", "|---|---|---|"]
+        lines += [f"| {k} | {v['resident'] / 2**20:.0f} MB | {v['peak'] / 2**20:.0f} MB |" for k, v in steps.items()]
     _report.record("render-dense", "Render and texture, dense mesh: memory and time against Cycles", lines,
                    f"{_report.python()} benchmarks/bench_render.py --dense")
 

@@ -64,11 +64,14 @@ of about ``chunk_samples`` candidate texels, large enough that the Python
 overhead stays small. The image and the coverage mask are anonymous memory
 maps from 4 MB up (:func:`_zeros`). Extra memory beyond the image (16 bytes
 per texel): 1 byte per texel for the coverage mask, an int32 owner map only
-for bands where UVs overlap, the mesh's world geometry and UV triangles
-(about 0.2 kB per triangle; for PHONG with Blender's normals given per
-vertex, as for a smooth mesh, a ``(v, 6) float64`` table of position and
-normal per vertex that each band's corners gather, 48 bytes per vertex),
-the set-up of the bands in flight, O(chunk)
+for bands where UVs overlap, the bands each triangle reaches (two small
+integers per triangle; each band makes its triangles' pixel coordinates
+from the UV map again, so the whole map's ``(t, 3, 2) float64`` is held only
+while the cull runs), the mesh's world geometry (for PHONG with Blender's
+normals given per vertex, as for a smooth mesh, only a ``(v, 6) float64``
+table of position and normal per vertex that each band's corners gather,
+48 bytes per vertex, unless surface samples are kept, or reflections or a
+material table need more), the set-up of the bands in flight, O(chunk)
 (about 30 MB per thread) and, in the margin fill, O(block of rows) per
 thread (``benchmarks/bench_raster.py`` measures it).
 """
@@ -276,12 +279,21 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
     report = surface.Progress(progress, lambda: Cancelled("the bake was cancelled"))
     report(0.0)
 
-    pixel_tris = uv_to_pixel(np.take(mesh.uv, mesh.tri_corners, axis=0), n, n)   # (t, 3, 2) float64
+    # Bands depend on the resolution only, so that the image does not depend
+    # on the number of threads (column runs start at band edges).
+    band_rows = min(n, max(MIN_BAND_ROWS, BAND_TEXELS // n))
+    bands = [(r, min(r + band_rows, n)) for r in range(0, n, band_rows)]
+    pixel_tris = _pixel_triangles(mesh, None, n)                             # (t, 3, 2) float64
     codes = np.unique(tri_modes).tolist() if tri_modes is not None else [MODES.index(mode)]
     try:
         candidates, bits = cull(pixel_tris, n, n)       # once, and one precision for every band
     except ValueError as exc:
         raise ShadingError(f"the UV map cannot be baked: {exc}") from exc
+    # What a band needs of the whole UV map: which triangles reach it. Each
+    # band makes its own triangles' pixel coordinates again (the same bits),
+    # so the (t, 3, 2) float64 array is not held while the image fills.
+    band_lo, band_hi = _band_spans(pixel_tris, candidates, bands)
+    del pixel_tris
     # Corner normals for PHONG (GOURAUD's corner shading finds its own).
     world = pipelines.world_geometry(mesh, normals_method if surface.PHONG in codes else None,
                                      need_faces=surface.FLAT in codes)
@@ -303,12 +315,20 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
 
     image = _zeros((n, n, 4), np.float32)
     covered = _zeros((n, n), bool)                                       # alpha == 1, set band by band
-    baker = _BandBaker(mesh, pixel_tris, bits, codes, world, mode, shader, image, covered,
-                       max(int(chunk_samples), 1), tri_modes, keep, candidates)
-    # Bands depend on the resolution only, so that the image does not depend
-    # on the number of threads (column runs start at band edges).
-    band_rows = min(n, max(MIN_BAND_ROWS, BAND_TEXELS // n))
-    bands = [(r, min(r + band_rows, n)) for r in range(0, n, band_rows)]
+    baker = _BandBaker(mesh, (bands, band_lo, band_hi), bits, codes, world, mode, shader, image, covered,
+                       max(int(chunk_samples), 1), tri_modes, keep)
+    del band_lo, band_hi, candidates
+    if (baker.vertex_table is not None and codes == [surface.PHONG] and not keep and mirrors is None
+            and shader.table is None):
+        # Only PHONG, no kept samples, reflections or material table: nothing
+        # but the bands' corner tables reads the world geometry, and they
+        # gather the vertex table alone. What it was made of (the per-corner
+        # normals, (c, 3) float64, the largest array of the set-up; the
+        # vertex positions and normals) and FLAT's face of each triangle go
+        # before the image fills.
+        world.corner_normals = world.corner_valid = None
+        world.positions = world.vertex_normals = world.vertex_valid = None
+        geometry.tri_face = None
     results = surface.run_bands(bands, baker, threads, report, lambda done: 0.9 * done / n, "shading_lab_bake")
     stats.samples = sum(r[0] for r in results)
     for r in results:
@@ -392,20 +412,12 @@ class _BandBaker:
     triangles overlap, resolves the coverage and does the owned texels
     again."""
 
-    def __init__(self, mesh, pixel_tris, bits, codes, world, mode, shader, image, covered, chunk_samples,
-                 tri_modes=None, keep=False, candidates=None):
+    def __init__(self, mesh, band_spans, bits, codes, world, mode, shader, image, covered, chunk_samples,
+                 tri_modes=None, keep=False):
         self.mesh = mesh
-        self.pixel_tris = pixel_tris
-        with np.errstate(invalid="ignore"):
-            self.ymin = pixel_tris[:, :, 1].min(axis=1)
-            self.ymax = pixel_tris[:, :, 1].max(axis=1)
-        # Only the candidates of raster.cull (none other can cover a texel)
-        # reach a band, whose rasterizer then skips its own cull.
-        self.culled = candidates is not None
-        if self.culled and len(candidates) < len(pixel_tris):
-            far = np.ones(len(pixel_tris), dtype=bool)
-            far[candidates] = False
-            self.ymin[far] = np.nan
+        # (bands, lo, hi) of _band_spans: triangle k reaches bands lo[k] .. hi[k].
+        bands, self.band_lo, self.band_hi = band_spans
+        self.band_index = {rows: k for k, rows in enumerate(bands)}
         self.bits = bits
         self.codes = codes
         self.world = world
@@ -430,11 +442,12 @@ class _BandBaker:
         ``(m,) int64`` whose rows reach the band, their
         :class:`raster.Rasterizer` (local triangle ``i`` is ``sel[i]``) and
         ``{method code: surface.Planes}`` for GOURAUD and PHONG."""
-        r0, r1 = rows
         n = self.image.shape[0]
-        sel = np.flatnonzero((self.ymax >= r0) & (self.ymin <= r1))
-        rast = Rasterizer(np.take(self.pixel_tris, sel, axis=0), n, n, "tiles", bits=self.bits,
-                          culled=self.culled)
+        k = self.band_index[tuple(rows)]
+        sel = np.flatnonzero((self.band_lo <= k) & (self.band_hi >= k))
+        # Only candidates of raster.cull reach a band (none other can cover a
+        # texel), whose rasterizer then skips its own cull.
+        rast = Rasterizer(_pixel_triangles(self.mesh, sel, n), n, n, "tiles", bits=self.bits, culled=True)
         planes = {}
         smooth = [c for c in self.codes if c != surface.FLAT or self.with_bc]
         if smooth:
@@ -551,6 +564,37 @@ class _BandBaker:
         if len(codes) == 1:
             return ((codes[0], sp),)
         return [(code, sp.subset(run_mode == code)) for code in codes]
+
+
+def _pixel_triangles(mesh: Mesh, tris, n: int) -> np.ndarray:
+    """``(m, 3, 2) float64``: the UV triangles ``tris`` (indices ``(m,)``;
+    all if None) of ``mesh`` in the pixel space of an ``n x n`` texture
+    (:func:`raster.uv_to_pixel`), elementwise, so a band's triangles have
+    the same bits as the whole map's."""
+    corners = mesh.tri_corners if tris is None else np.take(mesh.tri_corners, tris, axis=0)
+    return uv_to_pixel(np.take(mesh.uv, corners, axis=0), n, n)
+
+
+def _band_spans(pixel_tris: np.ndarray, candidates: np.ndarray, bands: list):
+    """``(lo, hi)``, ``(t,)`` small ints: triangle ``k`` of ``pixel_tris
+    (t, 3, 2)`` reaches the bands ``lo[k] <= b <= hi[k]`` of ``bands``
+    (``(r0, r1)`` rows, in order), those with ``ymax >= r0`` and ``ymin <=
+    r1``; a triangle that is not one of ``candidates`` (:func:`raster.cull`)
+    reaches none (``lo`` past the last band)."""
+    dtype = np.int16 if len(bands) < np.iinfo(np.int16).max else np.int32
+    starts = np.array([b[0] for b in bands], dtype=np.float64)
+    ends = np.array([b[1] for b in bands], dtype=np.float64)
+    y = [pixel_tris[:, v, 1] for v in range(3)]
+    with np.errstate(invalid="ignore"):           # (NaN: past the last band)
+        ymin = np.minimum(np.minimum(y[0], y[1]), y[2])
+        lo = np.searchsorted(ends, ymin, side="left").astype(dtype)           # the first band with r1 >= ymin
+        ymax = np.maximum(np.maximum(y[0], y[1]), y[2], out=ymin)
+        hi = (np.searchsorted(starts, ymax, side="right") - 1).astype(dtype)  # the last with r0 <= ymax
+    if len(candidates) < len(pixel_tris):
+        far = np.ones(len(pixel_tris), dtype=bool)
+        far[candidates] = False
+        lo[far] = len(bands)
+    return lo, hi
 
 
 def texture_samples(sr, code: int, planes) -> surface.SurfaceSamples:

@@ -5,7 +5,10 @@ The estimate (:func:`estimate`) is a sum of parts, each a count the shade
 knows before any work (triangles, texels or pixels and samples, threads)
 times a measured cost per item: what the shade allocates over what the
 process held before it (the scene, Blender's own copy of the mesh), at its
-peak, including the result written into Blender (the image's pixels). The
+peak, including the result written into Blender (the image's pixels). A
+texture's peak is the larger of two moments, the end of the bake and the
+write of the image into Blender, which comes after the mesh is let go: the
+part for Blender's copy counts only what it adds beyond that. The
 costs were measured on smooth UV spheres (one quad per two triangles, half
 a vertex per triangle) with ``blender_tests/memory_probe.py``, which reads
 the kernel's peak resident set (``VmHWM``) of a child process after
@@ -25,6 +28,10 @@ raises :class:`MemoryLimitError`, a :class:`lighting.ShadingError` whose
 message gives both figures and what to lower. ``ignore=True`` (the scene
 setting *No Memory Limit*, ``--ignore-memory-limit`` on the command
 line) skips it.
+
+:func:`resident` reads what the process holds now and at its peak
+(Linux): the texture target records it at each of its steps, in the
+report's ``memory``.
 
 The environment variable ``SHADING_LAB_MEMORY_AVAILABLE`` (bytes, or a
 number with ``K``, ``M`` or ``G``) replaces the system's figure: tests use
@@ -53,12 +60,23 @@ MB = 1 << 20
 #: Vertex colours: per triangle (the mesh read, the world geometry, the colours, the attribute written).
 CORNERS_PER_TRIANGLE = 228.0
 CORNERS_FIXED = 2 * MB
-#: Texture: per texel (our image, Blender's copy of it, the coverage mask, the margin's work).
-TEXTURE_PER_TEXEL = 32.5
-#: Texture: per triangle for the whole shade (the mesh read, world geometry, UV triangles, the vertex table).
+# The texture's peak is the larger of two moments (``addon/texture.py``): the
+# end of the bake (our image, the mesh read, the bands' set-up) and the write
+# of the image into Blender (our image and Blender's copy of it; the mesh is
+# let go before it).
+#: Texture: per texel, held from the bake to the write (our RGBA float32 image; during the bake
+#: also the coverage mask and the margin's work).
+TEXTURE_PER_TEXEL = 17.0
+#: Texture: per triangle during the bake (the mesh read, with what Blender adds to read it, the
+#: vertex table of position and normal, each triangle's bands).
 TEXTURE_PER_TRIANGLE = 250.0
 #: Texture: per triangle of the bands in flight (rasterizer and interpolation set-up, held per band).
 TEXTURE_PER_BAND_TRIANGLE = 950.0
+#: Texture: per texel, Blender's copy of the image (``Image.pixels``), made after the bake.
+TEXTURE_COPY_PER_TEXEL = 16.0
+#: Texture: per triangle, still held when the image is written (Blender's triangulation of the
+#: mesh, memory the allocator keeps from the bake).
+TEXTURE_WRITE_PER_TRIANGLE = 100.0
 TEXTURE_FIXED = 8 * MB
 #: Render: per pixel (our image, the interior masks, Blender's copy of the image).
 RENDER_PER_PIXEL = 22.5
@@ -70,6 +88,8 @@ RENDER_PER_TRIANGLE = 400.0
 #: Render: per triangle of the bands in flight (the set-up of the triangles that reach them).
 RENDER_PER_BAND_TRIANGLE = 116.0
 RENDER_FIXED = 0
+#: The texture's part for Blender's copy of the image: what it adds beyond the memory let go before it.
+COPY_PART = "Blender's copy, beyond what the bake let go"
 #: A kept buffer for live relighting: per covered texel or visible sample, at most (PHONG: index,
 #: triangle, position, normal; the render adds a back-facing flag).
 KEPT_PER_SAMPLE = 41.0
@@ -116,6 +136,10 @@ def estimate(target: str, triangles: int, *, resolution: int = 0, width: int = 0
         parts["image"] = TEXTURE_PER_TEXEL * n * n
         parts["mesh"] = TEXTURE_PER_TRIANGLE * t
         parts["bands' set-up"] = TEXTURE_PER_BAND_TRIANGLE * t * min(threads, bands) / bands
+        # Blender's copy comes after the mesh and the set-up are let go: it
+        # counts only where it (with what is still held then) is larger.
+        written = TEXTURE_COPY_PER_TEXEL * n * n + TEXTURE_WRITE_PER_TRIANGLE * t
+        parts[COPY_PART] = max(0.0, written - parts["mesh"] - parts["bands' set-up"])
         parts["fixed"] = TEXTURE_FIXED
         if keep:
             parts["kept for relighting"] = KEPT_PER_SAMPLE * n * n
@@ -170,6 +194,25 @@ def available() -> int | None:
     except (OSError, ValueError, IndexError):
         pass
     return None
+
+
+#: Where Linux tells a process's resident set.
+_STATUS = "/proc/self/status"
+
+
+def resident() -> dict | None:
+    """``{"resident": bytes, "peak": bytes}``: this process's resident set
+    now (``VmRSS``) and its largest so far (``VmHWM``), from
+    ``/proc/self/status`` (Linux); None where that is not known."""
+    found = {}
+    try:
+        with open(_STATUS, encoding="ascii") as f:
+            for line in f:
+                if line.startswith(("VmRSS:", "VmHWM:")):
+                    found["resident" if line.startswith("VmRSS") else "peak"] = int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return found if len(found) == 2 else None
 
 
 class MemoryLimitError(ShadingError):

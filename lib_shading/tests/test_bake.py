@@ -600,6 +600,46 @@ def test_peak_memory_stays_within_64_bytes_per_texel():
     assert extra < 64 * n * n, extra / (n * n)
 
 
+def grid_sheet(cells: int) -> Mesh:
+    """A flat sheet of ``cells x cells`` quads (``2 cells**2`` triangles) in
+    z = 0, UV-mapped onto [0.01, 0.99]^2, with Blender's normals given per
+    vertex (+z), as for a smooth mesh; built in bulk."""
+    k = cells + 1
+    x, y = np.meshgrid(np.linspace(0.0, 1.0, k), np.linspace(0.0, 1.0, k), indexing="xy")
+    pos = np.stack([x.ravel(), y.ravel(), np.zeros(k * k)], axis=1)
+    a = (np.arange(cells)[:, None] * k + np.arange(cells)[None, :]).ravel()
+    corner_verts = np.stack([a, a + 1, a + k + 1, a + k], axis=1).ravel()
+    starts = np.arange(0, 4 * cells * cells, 4)
+    uv = 0.01 + 0.98 * pos[corner_verts, :2]
+    return Mesh(pos, corner_verts, starts, np.full(cells * cells, 4), uv=uv,
+                vertex_normals=np.tile([0.0, 0.0, 1.0], (k * k, 1)))
+
+
+def test_while_the_bands_run_a_phong_bake_holds_no_per_corner_or_uv_triangle_array():
+    # What the bake holds while its bands run (measured between bands, from
+    # the progress callback, one thread): the vertex table (48 bytes per
+    # vertex), each triangle's bands (a few bytes) and the coverage mask, not
+    # the UV triangles in pixel space ((t, 3, 2) float64), the per-corner
+    # normals or the world positions the vertex table was made of.
+    mesh = grid_sheet(300)                                # 180,000 triangles, 90,601 vertices
+    n = 512
+    held = []
+
+    def progress(fraction):
+        if 0.0 < fraction <= 0.9:
+            held.append(tracemalloc.get_traced_memory()[0])
+
+    tracemalloc.start()
+    try:
+        image, stats = bake_it(mesh, resolution=n, margin=0, threads=1, progress=progress)
+    finally:
+        tracemalloc.stop()
+    assert stats.covered > 0.9 * (0.98 * n) ** 2 and len(held) > 1
+    image_bytes = 0 if bake.is_mapped(image) else image.nbytes
+    bound = 48 * mesh.n_vertices + 8 * mesh.n_triangles + n * n + image_bytes
+    assert max(held) < bound, (max(held) - image_bytes) / mesh.n_triangles
+
+
 def test_image_sized_buffers_are_zeroed_writable_maps_and_bake_the_same(monkeypatch):
     # bake._zeros: below MAPPED_BYTES NumPy's zeros, from it a memory map
     # (bake.is_mapped tells them apart); both zeroed, writable, of the shape

@@ -297,3 +297,39 @@ def test_invoke_in_background_runs_at_once(sphere, empty_scene):
     # No window, no event loop: the button's modal run falls back to execute.
     assert bpy.ops.shading_lab.shade("INVOKE_DEFAULT", mode="PHONG", target="TEXTURE", resolution=32) == {"FINISHED"}
     assert image_pixels("ShadingLab Sphere")[..., 3].max() == 1.0
+
+
+def test_the_mesh_read_is_let_go_before_blenders_copy_of_the_image(extension, empty_scene):
+    # On a dense mesh the mesh read and the two images (ours, Blender's
+    # copy) at once would be the shade's peak: the report's measured steps
+    # show the resident set fall, before the write, by the mesh's largest
+    # arrays (the UV map per corner, the triangles: above the 32 MB from
+    # which the C allocator maps blocks and so gives them back when freed).
+    import math
+    import os
+    import sys
+
+    from conftest import ROOT
+
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    import _scene
+
+    me = _scene.uv_sphere_mesh(1000, 751)                                  # 1,500,000 triangles
+    obj = bpy.data.objects.new("Sphere", me)
+    empty_scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    _scene.add_point_light_and_camera(empty_scene, (2.0, -2.0, 3.0), (0.0, -4.0, 0.0), (math.radians(90), 0.0, 0.0))
+    shade = __import__(extension.__name__ + ".addon.shade", fromlist=["shade"])
+    params = empty_scene.shading_lab.to_params().with_overrides(mode="PHONG", target="TEXTURE", resolution=2048)
+    result = shade.shade_object(bpy.context, obj, params.validate())
+    steps = result.memory.get("measured")
+    if not steps:
+        pytest.skip("the resident memory is not known on this system")
+    assert list(steps) == ["start", "mesh read", "baked", "mesh let go", "image written"]
+    peaks = [s["peak"] for s in steps.values()]
+    assert peaks == sorted(peaks) and all(s["peak"] >= s["resident"] > 0 for s in steps.values())
+    c, t = len(me.loops), len(me.loops) - 2 * len(me.polygons)
+    largest = 16 * c + 24 * t                          # float64 UV per corner, int64 corners per triangle
+    assert min(16 * c, 24 * t) > 32 << 20
+    drop = steps["baked"]["resident"] - steps["mesh let go"]["resident"]
+    assert drop > 0.8 * largest, (drop / 2**20, largest / 2**20)

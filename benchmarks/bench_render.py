@@ -315,10 +315,14 @@ def dense(args):
             lines.append(f"| {label} | {k} | {v / 2**20:.0f} |")
     steps = runs["texture"]["memory"].get("measured")
     if steps:
-        lines += ["", f"Measured in the texture's process after each of its steps (its resident set, and its "
-                  "peak so far; the peak is the largest of the step that raised it):", "",
+        added = runs["texture"]["rss"] * 2**20 - steps["start"]["resident"]
+        lines += ["", "Measured in the texture's process after each step of the shade: its resident set, and its "
+                  "peak so far (the peak was reached during the step where it last rose):", "",
                   "| step | resident | peak so far |", "|---|---|---|"]
         lines += [f"| {k} | {v['resident'] / 2**20:.0f} MB | {v['peak'] / 2**20:.0f} MB |" for k, v in steps.items()]
+        lines += ["", f"The texture's shade added {added / 2**20:.0f} MB at its peak over the "
+                  f"{steps['start']['resident'] / 2**20:.0f} MB held at its start; its estimate / that: "
+                  f"{runs['texture']['memory']['estimate'] / added:.2f}."]
     _report.record("render-dense", "Render and texture, dense mesh: memory and time against Cycles", lines,
                    f"{_report.python()} benchmarks/bench_render.py --dense")
 

@@ -39,18 +39,38 @@ class WorldGeometry:
     - ``vertex_normals`` ``(v, 3) float64``, ``vertex_valid (v,) bool``: when
       every corner takes its vertex's normal (BLENDER normals given per
       vertex), the world normals per vertex, of which ``corner_normals`` is
-      the gather by ``mesh.corner_verts``; else None.
+      the gather by ``corner_verts`` ``(c,) int``, made on first use only
+      (on a dense mesh the per-corner copy is the largest array, and the
+      render and the bake gather from the vertices themselves); else None.
     """
 
     positions: np.ndarray
     face_normals: np.ndarray
     face_valid: np.ndarray
     face_centers: np.ndarray
-    corner_normals: np.ndarray = None
-    corner_valid: np.ndarray = None
+    _corner_normals: np.ndarray = None
+    _corner_valid: np.ndarray = None
     origin: np.ndarray = None
     vertex_normals: np.ndarray = None
     vertex_valid: np.ndarray = None
+    corner_verts: np.ndarray = None
+
+    @property
+    def has_normals(self) -> bool:
+        """Whether the corners have normals (given per corner or per vertex)."""
+        return self._corner_normals is not None or self.vertex_normals is not None
+
+    @property
+    def corner_normals(self):
+        if self._corner_normals is None and self.vertex_normals is not None:
+            self._corner_normals = np.take(self.vertex_normals, self.corner_verts, axis=0)
+        return self._corner_normals
+
+    @property
+    def corner_valid(self):
+        if self._corner_valid is None and self.vertex_valid is not None:
+            self._corner_valid = np.take(self.vertex_valid, self.corner_verts)
+        return self._corner_valid
 
 
 def world_geometry(mesh: Mesh, normals_method: str | None = None, need_faces: bool = True) -> WorldGeometry:
@@ -72,11 +92,9 @@ def world_geometry(mesh: Mesh, normals_method: str | None = None, need_faces: bo
         if vn is None:
             on, ovalid = normals_mod.corner_normals(mesh.positions, mesh, normals_method, faces)
             cn, cvalid = normals_mod.transform_normals(on, mesh.matrix_world, ovalid)
-        else:
-            cn, cvalid = np.take(vn, mesh.corner_verts, axis=0), np.take(vvalid, mesh.corner_verts)
     # The origin from the object-space positions, as vertex_rows finds it (the same bits).
     return WorldGeometry(world_pos, fn, fvalid, centers, cn, cvalid, _origin(mesh.positions, mesh.matrix_world),
-                         vn, vvalid)
+                         vn, vvalid, mesh.corner_verts if vn is not None else None)
 
 
 def _vertex_blender_normals(mesh: Mesh, normals_method: str):
@@ -227,7 +245,7 @@ def gouraud_points(mesh: Mesh, normals_method: str = "BLENDER", options: ShadeOp
         # (``world`` or not, so that every caller gets the same bits).
         return vertex_rows(mesh, options)
     if normals_method.upper() == "BLENDER":
-        world = world if world is not None and world.corner_normals is not None else world_geometry(mesh, "BLENDER")
+        world = world if world is not None and world.has_normals else world_geometry(mesh, "BLENDER")
         options = _with_origin(options, world.origin)
         pos = world.positions[mesh.corner_verts]
         return _points(pos, world.corner_normals, world.corner_valid, options)

@@ -304,13 +304,25 @@ def _prepare(tris: np.ndarray, width: int, height: int, bits: int | None = None,
     (``bits``, when given, is taken as it is: the bound pass is skipped).
     ``holding``: also drop those whose box holds no sample centre
     (:func:`cull`'s sample test; the rasterizer's exact test on the snapped
-    triangles needs none).
+    triangles needs none), when there are many triangles for the samples
+    (:data:`SMALL_TRIANGLES`).
 
     Returns ``(candidates (m,) int64, s)``.
     """
+    x = [np.ascontiguousarray(tris[:, v, 0]) for v in range(3)]
+    y = [np.ascontiguousarray(tris[:, v, 1]) for v in range(3)]
+    return cull_columns(x, y, width, height, bits, None if holding else False)
+
+
+def cull_columns(x, y, width: int, height: int, bits: int | None = None, holding: bool | None = True):
+    """:func:`cull` of the triangles whose vertex ``v`` is at ``(x[v],
+    y[v])`` (three ``(t,) float64`` arrays each, pixel space): ``(candidates
+    (m,) int64, s)``, the sample test applied if ``holding`` (None: when the
+    candidates are many for the samples, :data:`SMALL_TRIANGLES`). Every value is
+    per triangle, except ``s``, which the largest coordinate sets: so the
+    candidates of a mesh taken in chunks are the chunks' candidates, and its
+    ``s`` the smallest of theirs (the render's whole-mesh pass)."""
     with np.errstate(invalid="ignore"):
-        x = [np.ascontiguousarray(tris[:, v, 0]) for v in range(3)]
-        y = [np.ascontiguousarray(tris[:, v, 1]) for v in range(3)]
         finite = np.isfinite(x[0]) & np.isfinite(x[1]) & np.isfinite(x[2])
         finite &= np.isfinite(y[0]) & np.isfinite(y[1]) & np.isfinite(y[2])
         box = [np.minimum(np.minimum(x[0], x[1]), x[2]), np.maximum(np.maximum(x[0], x[1]), x[2]),
@@ -320,10 +332,13 @@ def _prepare(tris: np.ndarray, width: int, height: int, bits: int | None = None,
     candidates = np.flatnonzero(near).astype(np.int64)
     if bits is None:
         bound = float(max(width, height, 1))
-        if len(candidates) and len(candidates) == len(tris):
-            bound = max(bound, max(float(np.abs(c).max()) for c in x + y))
-        elif len(candidates):
-            bound = max(bound, float(np.abs(np.take(tris, candidates, axis=0)).max()))
+        if len(candidates):
+            if len(candidates) == len(near):
+                big = [box[1], box[3], -box[0], -box[2]]
+            else:
+                big = [np.take(b, candidates) for b in (box[1], box[3])] \
+                    + [-np.take(b, candidates) for b in (box[0], box[2])]
+            bound = max(bound, max(float(b.max()) for b in big))
         e = math.frexp(bound)[1]  # bound < 2**e
         bits = min(MAX_SUBPIXEL_BITS, _L_MAX - e)
         if bits < 1:
@@ -332,7 +347,9 @@ def _prepare(tris: np.ndarray, width: int, height: int, bits: int | None = None,
                 f"{width}x{height} image to rasterize exactly"
             )
     bits = int(bits)
-    if holding and len(candidates) * SMALL_TRIANGLES > width * height:
+    if holding is None:
+        holding = len(candidates) * SMALL_TRIANGLES > width * height
+    if holding:
         candidates = _holding_a_sample(candidates, box, bits)
     return candidates, bits
 

@@ -332,7 +332,7 @@ def scene_mirrors(scene: MirrorScene, mesh, world, normals: str, lighting: surfa
     scene geometry holds ``mesh`` first, then ``scene.others``, each with
     PHONG corner normals (``normals``); the hits' lighting is ``lighting``
     with ``scene.materials``."""
-    if world.corner_normals is None or world.face_centers is None:
+    if not world.has_normals or world.face_centers is None:
         world = pipelines.world_geometry(mesh, normals, need_faces=True)
     worlds = [world] + [pipelines.world_geometry(m, normals, need_faces=True) for m in scene.others]
     geometry = surface.SurfaceGeometry.build([mesh] + list(scene.others), normals, world.origin, worlds)

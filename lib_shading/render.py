@@ -81,8 +81,8 @@ from . import eye_rays, pipelines, reflect, surface
 from .camera import Camera
 from .geometry import Mesh
 from .lighting import Material, ShadeOptions, ShadingError
-from .raster import MAX_SUBPIXEL_BITS, Rasterizer, cull, subpixel_bits
-from .tolerances import ENCLOSED_VOLUME_REL
+from .raster import MAX_SUBPIXEL_BITS, SMALL_TRIANGLES, Rasterizer, cull, cull_columns, subpixel_bits
+from .tolerances import ENCLOSED_VOLUME_REL, FACING_AREA_REL
 
 MODES = ("FLAT", "GOURAUD", "PHONG")
 #: Each face in its own method (Auto): ``SceneObject.face_modes``.
@@ -328,8 +328,8 @@ def _components(u: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
     with edges ``u[k] - v[k]`` (``(e,) int64`` each), as one node of each
     component (the smallest): each round hooks, for every edge joining two
     trees, the larger root onto the smaller one, then compresses every path
-    to its root; rounds repeat until no edge joins two trees (a few; each
-    O(e + n))."""
+    to its root, jumping only the nodes whose parent is not yet a root;
+    rounds repeat until no edge joins two trees (a few; each O(e + n))."""
     parent = np.arange(n, dtype=np.int64)
     while len(u):
         pu, pv = np.take(parent, u), np.take(parent, v)
@@ -338,15 +338,16 @@ def _components(u: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
             break
         u, v, pu, pv = u[apart], v[apart], pu[apart], pv[apart]
         parent[np.maximum(pu, pv)] = np.minimum(pu, pv)    # any smaller root joined by an edge: no cycle
-        while True:
-            grand = np.take(parent, parent)
-            if np.array_equal(grand, parent):
-                break
-            parent = grand
+        active = np.flatnonzero(np.take(parent, parent) != parent)
+        while len(active):
+            up = np.take(parent, active)
+            grand = np.take(parent, up)
+            parent[active] = grand
+            active = active[grand != up]
     return parent
 
 
-def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float) -> bool:
+def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float, tri_groups=None) -> bool:
     """Whether the triangles ``tv (t, 3) int64`` (vertex indices into
     ``positions (v, 3)``, world space) form closed surfaces with outward
     normals: no triangle repeats a vertex; every edge is used by exactly two
@@ -354,19 +355,25 @@ def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float) -> bo
     component (triangles joined across edges) has a signed volume, times
     ``handed`` (the sign of ``det(matrix_world)``), above
     :data:`tolerances.ENCLOSED_VOLUME_REL` times the sum of its terms'
-    absolute values. O(e log e) for the ``e = 3 t`` edges."""
+    absolute values. ``tri_groups (t,) int``: if given, a group of each
+    triangle (its face) such that the triangles of a group are joined across
+    edges: the components are then found over the groups, fewer nodes.
+    O(e log e) for the ``e = 3 t`` edges."""
     tv = np.asarray(tv, dtype=np.int64)
     t = len(tv)
     if t == 0 or np.any(tv[:, 0] == tv[:, 1]) or np.any(tv[:, 1] == tv[:, 2]) or np.any(tv[:, 2] == tv[:, 0]):
         return False
     n = int(tv.max()) + 1
-    a = tv.reshape(-1)
-    b = tv[:, [1, 2, 0]].reshape(-1)
-    forward = a < b
-    key = np.minimum(a, b)                                 # the undirected edge: min * n + max, in place
-    key *= n
-    key += np.maximum(a, b)
-    del b
+    # Edge e = k t + i runs from corner k of triangle i to corner k + 1.
+    key = np.empty(3 * t, np.int64)                        # the undirected edge: min * n + max
+    forward = np.empty(3 * t, bool)
+    for k in range(3):
+        a, b = tv[:, k], tv[:, (k + 1) % 3]
+        part = key[k * t:(k + 1) * t]
+        np.minimum(a, b, out=part)
+        part *= n
+        part += np.maximum(a, b)
+        np.less(a, b, out=forward[k * t:(k + 1) * t])
     order = np.argsort(key, kind="stable")
     k = key[order]
     del key
@@ -377,9 +384,17 @@ def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float) -> bo
         return False                                       # an edge of one triangle, or of three or more
     if np.any(forward[first] == forward[second]):
         return False                                       # two triangles traverse it the same way
-    del k, forward
-    label = _components(first // 3, second // 3, t)
-    del order, first, second
+    del k, forward, order
+    first %= t                                             # the triangles on each side of the edge
+    second %= t
+    if tri_groups is None:
+        label = _components(first, second, t)
+    else:
+        groups = np.asarray(tri_groups, dtype=np.int64)
+        u, v = np.take(groups, first), np.take(groups, second)
+        apart = u != v
+        label = np.take(_components(u[apart], v[apart], int(groups.max()) + 1), groups)
+    del first, second
     p = np.asarray(positions, dtype=np.float64)
     cols = [np.ascontiguousarray(p[:, c]) for c in range(3)]
     with np.errstate(invalid="ignore", over="ignore"):
@@ -404,23 +419,21 @@ def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float) -> bo
             term[a:a + SCREEN_CHUNK] = part
         if not np.all(np.isfinite(term)):
             return False
-        roots = np.flatnonzero(label == np.arange(t))
-        volume = np.bincount(label, term * handed, minlength=t)[roots]
-        size = np.bincount(label, np.abs(term), minlength=t)[roots]
+        used = np.bincount(label) > 0                      # one entry per component (its label)
+        volume = np.bincount(label, term * handed)[used]
+        size = np.bincount(label, np.abs(term))[used]
     return bool(np.all(volume > ENCLOSED_VOLUME_REL * size))
 
 
-def hidden_back_faces(tv, positions, handed, inside_v, back, drawn, proj_v, camera: Camera, s: int) -> np.ndarray:
+def hidden_back_faces(tv: np.ndarray, candidate: np.ndarray, n_vertices: int) -> np.ndarray:
     """``(t,) bool``: the triangles of one object that the render need not
     rasterize because their every sample loses the depth test to a front
     face of the same object.
 
-    ``tv (t, 3) int64`` vertex indices, ``positions (v, 3)`` world space,
-    ``handed`` the sign of ``det(matrix_world)``, ``inside_v (v,) bool``
-    vertices inside the near plane and the guard band, ``back (t,) bool``
-    back-facing, ``drawn (t,) bool`` kept by the far plane (and culling),
-    ``proj_v (v, 3) float64`` the projected vertices (pixel x, y, depth),
-    ``s`` samples per pixel.
+    ``tv (t, 3) int64`` vertex indices; ``candidate (t,) bool`` the back
+    faces kept by the far plane with a screen area clearly of the back
+    winding, beyond what snapping can change (:func:`_scan`, with the step
+    of :func:`_hide_step`).
 
     The object must be closed with outward normals (:func:`encloses_outward`)
     and have every vertex inside (the camera is outside it and nothing is
@@ -431,10 +444,9 @@ def hidden_back_faces(tv, positions, handed, inside_v, back, drawn, proj_v, came
     snapped triangles with the top-left rule, keeps this: the snapped closed
     surface covers every sample as many times with the front winding as with
     the back one, so a sample of a hidden back face has a front face in
-    front of it. A triangle is skipped when it is back-facing with a screen
-    area clearly of the back winding (beyond what snapping can change) and
-    no triangle at any of its vertices is otherwise: so a front face and a
-    skipped one never meet, and cannot tie in depth at a silhouette.
+    front of it. A candidate is skipped when no triangle at any of its
+    vertices is not a candidate: so a front face and a skipped one never
+    meet, and cannot tie in depth at a silhouette.
 
     Assumed, not checked (a full test would cost more than it saves): no
     component intersects itself, and parts of the surface that face each
@@ -442,31 +454,22 @@ def hidden_back_faces(tv, positions, handed, inside_v, back, drawn, proj_v, came
     snap step. A surface folded through itself may show a back face; such
     meshes render correctly with :data:`HIDE_BACK_FACES` off.
     """
-    t = len(tv)
-    none = np.zeros(t, bool)
-    if not (back & drawn).any() or not np.all(np.take(inside_v, tv)):
-        return none
-    if not encloses_outward(tv, positions, handed):
-        return none
-    # The snap moves a vertex by at most 2**-(bits + 1) samples, bits at
-    # least that of a triangle reaching twice past the guard band.
+    other = np.zeros(n_vertices, bool)
+    other[tv[~candidate]] = True                             # vertices of a triangle that is not a candidate
+    hide = candidate.copy()
+    at = np.flatnonzero(candidate)
+    hide[at] = ~np.take(other, tv[at]).any(axis=1)
+    return hide
+
+
+def _hide_step(camera: Camera, s: int) -> float:
+    """The snap step ``d`` that :func:`hidden_back_faces`' screen test allows
+    for: the snap moves a vertex by at most ``2**-(bits + 1)`` samples,
+    ``bits`` at least that of a triangle reaching twice past the guard band."""
     Ws, Hs = camera.width * s, camera.height * s
     reach = 2.0 * (1.0 + 2.0 * GUARD_BAND) * max(Ws, Hs)
     bits = subpixel_bits(np.array([[[-reach, -reach], [reach, -reach], [-reach, reach]]]), Ws, Hs)
-    d = 2.0 ** -(bits + 1)
-    candidate = np.zeros(t, bool)
-    for a in range(0, t, SCREEN_CHUNK):
-        b = min(t, a + SCREEN_CHUNK)
-        xy = np.take(proj_v[:, :2], tv[a:b], axis=0) * s                    # (chunk, 3, 2) as drawn
-        e1 = xy[:, 1] - xy[:, 0]
-        e2 = xy[:, 2] - xy[:, 0]
-        area2 = (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) * handed        # > 0 for the front winding
-        slack = 2.0 * np.sqrt(2.0) * d * (np.hypot(e1[:, 0], e1[:, 1]) + np.hypot(e2[:, 0], e2[:, 1])) \
-            + 8.0 * d * d
-        candidate[a:b] = back[a:b] & drawn[a:b] & (area2 < -2.0 * slack)
-    other = np.zeros(len(inside_v), bool)
-    other[tv[~candidate]] = True                             # vertices of a triangle that is not a candidate
-    return candidate & ~np.take(other, tv).any(axis=1)
+    return 2.0 ** -(bits + 1)
 
 
 # --------------------------------------------------------------------------- the renderer
@@ -479,9 +482,11 @@ class _Drawn:
     - ``xy`` ``(m, 3, 2) float64``: sample-space vertices (``s`` samples per pixel);
     - ``z`` ``(m, 3) float64``: their depth;
     - ``src`` ``(m,) int64``: the global source triangle;
-    - ``w`` ``(m, 3, 3) float64``: each vertex's weights on the source corners;
     - ``back`` ``(m,) bool``: back-facing (shaded with flipped normals);
-    - ``cut`` ``(m,) bool``: made by clipping (else ``w`` is the identity);
+    - ``cut_at`` ``(m,) int64``: for a triangle made by clipping, its row
+      of ``w_cut``, else -1; ``w_cut`` ``(k, 3, 3) float64``: each vertex's
+      weights on the source corners (the identity for the others, which
+      are not stored: :meth:`weights`);
     - ``hidden``: the hidden back faces left out (:func:`hidden_back_faces`);
       ``unseen``: the drawn triangles left out because they cover no sample
       (:func:`raster.cull`, with :data:`CULL_UNSEEN`); ``m`` does not count
@@ -497,13 +502,32 @@ class _Drawn:
     xy: np.ndarray
     z: np.ndarray
     src: np.ndarray
-    w: np.ndarray
     back: np.ndarray
-    cut: np.ndarray
+    cut_at: np.ndarray
+    w_cut: np.ndarray
     hidden: int = 0
     unseen: int = 0
     bits: int = 16
     key_bits: int = 1
+
+    @property
+    def cut(self) -> np.ndarray:
+        """``(m,) bool``: made by clipping."""
+        return self.cut_at >= 0
+
+    def weights(self, sel: np.ndarray) -> np.ndarray:
+        """``(len(sel), 3, 3) float64``: the corner weights of the drawn triangles ``sel``."""
+        w = np.broadcast_to(np.eye(3), (len(sel), 3, 3)).copy()
+        at = self.cut_at[sel]
+        cut = np.flatnonzero(at >= 0)
+        if len(cut):
+            w[cut] = self.w_cut[at[cut]]
+        return w
+
+    @classmethod
+    def empty(cls) -> "_Drawn":
+        return cls(np.zeros((0, 3, 2)), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, bool),
+                   np.zeros(0, np.int64), np.zeros((0, 3, 3)))
 
 
 #: Leave out the drawn triangles that cover no sample (:func:`raster.cull`,
@@ -519,46 +543,121 @@ CULL_UNSEEN = True
 SCREEN_CHUNK = 1 << 18
 
 
-def _facing_and_kept(cam_v: np.ndarray, tv: np.ndarray, camera: Camera, handed: float):
-    """``(back (t,) bool, keep (t,) bool)`` of the triangles ``tv (t, 3)``
-    (vertex indices into ``cam_v (v, 3) float64``, camera space): back-facing
-    (the geometric normal, times ``handed``, away from the viewer), and
-    finite and not wholly beyond the far plane. In chunks of
-    :data:`SCREEN_CHUNK` triangles."""
+def _camera_back(cam_v: np.ndarray, tv: np.ndarray, camera: Camera, handed: float) -> np.ndarray:
+    """``(n,) bool``: back-facing, the geometric normal of the triangles
+    ``tv (n, 3)`` (vertex indices into ``cam_v (v, 3) float64``, camera
+    space), times ``handed``, pointing away from the viewer."""
+    cam = [np.take(cam_v[:, c], tv) for c in range(3)]                   # X, Y, Z: (n, 3) each
+    with np.errstate(invalid="ignore", over="ignore"):
+        e1 = [c[:, 1] - c[:, 0] for c in cam]
+        e2 = [c[:, 2] - c[:, 0] for c in cam]
+        # The geometric normal's component toward the viewer (camera space).
+        gz = e1[0] * e2[1] - e1[1] * e2[0]
+        if camera.orthographic:
+            facing = gz * handed
+        else:
+            gx = e1[1] * e2[2] - e1[2] * e2[1]
+            gy = e1[2] * e2[0] - e1[0] * e2[2]
+            facing = -(gx * cam[0][:, 0] + gy * cam[1][:, 0] + gz * cam[2][:, 0]) * handed
+        return facing < 0
+
+
+@dataclass
+class _Scan:
+    """What the whole-mesh pass (:func:`_scan`) finds of one object's ``t``
+    triangles: ``back``, ``keep`` (finite, not wholly beyond the far plane,
+    not a culled back face), ``whole`` (every vertex inside the near plane
+    and the guard band) and ``candidate`` (a back face clearly of the back
+    winding on screen, for :func:`hidden_back_faces`), ``(t,) bool`` each;
+    ``seen (n,) int64`` the kept whole triangles that can cover a sample
+    (all the kept whole ones without the cull), in order; ``bits`` the snap
+    precision of all the kept whole ones (:func:`raster.cull_columns`)."""
+
+    back: np.ndarray
+    keep: np.ndarray
+    whole: np.ndarray
+    candidate: np.ndarray
+    seen: np.ndarray
+    bits: int
+
+
+def _scan(tv, cam_v, px, py, inside_v, camera: Camera, s: int, handed: float, cull_backfaces: bool,
+          hide_step: float | None) -> _Scan:
+    """One pass over the triangles ``tv (t, 3)`` (vertex indices), in chunks
+    of :data:`SCREEN_CHUNK`: their facing, the far plane, the cull and the
+    hidden back faces' screen test, from one gather of their vertices' flags
+    and sample-space coordinates ``px, py (v,) float64`` (``cam_v (v, 3)``
+    camera space, ``inside_v (v,) bool``).
+
+    Facing: the sign of the screen area, times ``handed``, for the whole
+    triangles (equal to the camera-space test's when all three vertices are
+    in front of the eye); the nearly edge-on ones
+    (:data:`tolerances.FACING_AREA_REL`) and those not whole take the
+    camera-space test itself (:func:`_camera_back`). ``hide_step``: the snap
+    step ``d`` of :func:`hidden_back_faces` (None: no candidates)."""
     t = len(tv)
-    back = np.empty(t, bool)
-    keep = np.empty(t, bool)
+    Ws, Hs = camera.width * s, camera.height * s
+    with np.errstate(invalid="ignore"):
+        finite_v = np.isfinite(cam_v).all(axis=1)
+        far_v = -cam_v[:, 2] > camera.clip_end
+    # Float64 rounding of a whole triangle's coordinates, which lie in the guard band.
+    coord_err = 64.0 * np.finfo(np.float64).eps * (1.0 + 2.0 * GUARD_BAND) * max(Ws, Hs)
+    holding = CULL_UNSEEN and t * SMALL_TRIANGLES > Ws * Hs
+    back, keep = np.empty(t, bool), np.empty(t, bool)
+    whole, candidate = np.empty(t, bool), np.zeros(t, bool)
+    seen, bits = [], MAX_SUBPIXEL_BITS
     for a in range(0, t, SCREEN_CHUNK):
         b = min(t, a + SCREEN_CHUNK)
-        cam = [np.take(cam_v[:, c], tv[a:b]) for c in range(3)]            # X, Y, Z: (chunk, 3) each
+        cv = np.ascontiguousarray(tv[a:b].T)                                 # (3, chunk)
+        fin = np.take(finite_v, cv).all(axis=0)
+        kp = fin & ~np.take(far_v, cv).all(axis=0)
+        wh = np.take(inside_v, cv).all(axis=0)
+        x = [np.take(px, c) for c in cv]
+        y = [np.take(py, c) for c in cv]
         with np.errstate(invalid="ignore", over="ignore"):
-            finite = np.isfinite(cam[0]).all(axis=1) & np.isfinite(cam[1]).all(axis=1) \
-                & np.isfinite(cam[2]).all(axis=1)
-            e1 = [c[:, 1] - c[:, 0] for c in cam]
-            e2 = [c[:, 2] - c[:, 0] for c in cam]
-            # The geometric normal's component toward the viewer (camera space).
-            gz = e1[0] * e2[1] - e1[1] * e2[0]
-            if camera.orthographic:
-                facing = gz * handed
-            else:
-                gx = e1[1] * e2[2] - e1[2] * e2[1]
-                gy = e1[2] * e2[0] - e1[0] * e2[2]
-                facing = -(gx * cam[0][:, 0] + gy * cam[1][:, 0] + gz * cam[2][:, 0]) * handed
-            back[a:b] = facing < 0
-            keep[a:b] = finite & ~np.all(-cam[2] > camera.clip_end, axis=1)   # not wholly beyond the far plane
-    return back, keep
+            e1x, e1y, e2x, e2y = x[1] - x[0], y[1] - y[0], x[2] - x[0], y[2] - y[0]
+            area2 = e1x * e2y
+            area2 -= e1y * e2x
+            area2 *= handed                                                  # > 0 for the front winding
+            l1, l2 = np.abs(e1x) + np.abs(e1y), np.abs(e2x) + np.abs(e2y)
+            sure = np.abs(area2) > FACING_AREA_REL * l1 * l2 + coord_err * (l1 + l2)
+        sure &= wh
+        bk = area2 < 0
+        unsure = np.flatnonzero(~sure)
+        if len(unsure):
+            bk[unsure] = _camera_back(cam_v, tv[a:b][unsure], camera, handed)
+        if cull_backfaces:
+            kp &= ~bk
+        back[a:b], keep[a:b], whole[a:b] = bk, kp, wh
+        if hide_step is not None:
+            d = hide_step
+            with np.errstate(invalid="ignore", over="ignore"):
+                slack = 2.0 * np.sqrt(2.0) * d * (np.hypot(e1x, e1y) + np.hypot(e2x, e2y)) + 8.0 * d * d
+                candidate[a:b] = bk & kp & (area2 < -2.0 * slack)
+        kw = np.flatnonzero(kp & wh)
+        if len(kw):
+            got, bb = cull_columns([np.take(c, kw) for c in x], [np.take(c, kw) for c in y], Ws, Hs,
+                                   holding=holding)
+            bits = min(bits, bb)
+            seen.append(kw[got] + a if CULL_UNSEEN else kw + a)
+    seen = np.concatenate(seen) if seen else np.zeros(0, np.int64)
+    return _Scan(back, keep, whole, candidate, seen, bits)
 
 
-def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera, s: int) -> _Drawn:
+def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera, s: int,
+                      threads: int = 1) -> _Drawn:
     """Cull, clip and project every object's triangles. Vertices are carried
-    to camera space and projected once each; only the triangles with a
-    vertex outside the near plane or the guard band are clipped. Then the
-    triangles that cover no sample are dropped (:data:`CULL_UNSEEN`), before
-    their clip weights are made: what a render holds per triangle after this
-    grows with the triangles it sees, not with the mesh."""
-    out = {k: [] for k in ("xy", "z", "src", "w", "back", "cut")}
+    to camera space and projected once each; one pass over the triangles
+    (:func:`_scan`) finds their facing, the far plane and the triangles that
+    can cover a sample (:data:`CULL_UNSEEN`); only the triangles with a
+    vertex outside the near plane or the guard band are clipped. What a
+    render holds per triangle after this grows with the triangles it sees,
+    not with the mesh. With ``threads`` > 1 the closed-surface test of the
+    hidden back faces (:func:`encloses_outward`) runs beside the pass."""
+    out = {k: [] for k in ("xy", "z", "src", "back", "cut_at")}
+    w_cut = []
     Ws, Hs = camera.width * s, camera.height * s
-    bits, n_drawn, n_hidden, n_unseen = MAX_SUBPIXEL_BITS, 0, 0, 0
+    bits, n_drawn, n_hidden, n_unseen, n_cut = MAX_SUBPIXEL_BITS, 0, 0, 0, 0
     for obj, sob in zip(objects, geometry.objects):
         mesh, world = obj.mesh, sob.world
         if mesh.n_triangles == 0:
@@ -567,62 +666,76 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
         with np.errstate(invalid="ignore", over="ignore"):
             inside_v = np.all(_frame_distances(cam_v, camera, s) >= 0, axis=1)
             proj_v = camera.project_camera(cam_v)                         # (v, 3) x, y, depth
+            px, py = proj_v[:, 0] * s, proj_v[:, 1] * s                   # sample space
         tv = mesh.corner_verts[mesh.tri_corners]                          # (t, 3)
         handed = mesh.handedness
-        back, keep = _facing_and_kept(cam_v, tv, camera, handed)         # (t,) bool each, in chunks
-        if obj.cull_backfaces:
-            keep &= ~back
-        elif HIDE_BACK_FACES:
-            hide = hidden_back_faces(tv, world.positions, handed, inside_v, back, keep, proj_v, camera, s)
-            if hide.any():
-                gone = np.flatnonzero(hide)
-                bits = min(bits, subpixel_bits(np.take(proj_v[:, :2], tv[gone], axis=0) * s, Ws, Hs))
-                n_hidden += len(gone)
-                keep &= ~hide
-        idx = np.flatnonzero(keep)
-        whole = np.take(inside_v, tv[idx]).all(axis=1)
-        easy, hard = idx[whole], idx[~whole]
-        xy = [np.take(proj_v[:, :2], tv[easy], axis=0) * s]
-        z = [np.take(proj_v[:, 2], tv[easy])]
+        # The hidden back faces (see hidden_back_faces): every vertex inside, and a closed outward surface.
+        hide_step = None
+        closed = None
+        if HIDE_BACK_FACES and not obj.cull_backfaces and (inside_v.all() or np.take(inside_v, tv).all()):
+            hide_step = _hide_step(camera, s)
+            if threads > 1 and len(tv) > SCREEN_CHUNK:
+                import concurrent.futures
+
+                pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="shading_lab_closed")
+                closed = pool.submit(encloses_outward, tv, world.positions, handed, mesh.tri_faces)
+                pool.shutdown(wait=False)
+        scan = _scan(tv, cam_v, px, py, inside_v, camera, s, handed, obj.cull_backfaces, hide_step)
+        bits = min(bits, scan.bits)
+        easy = scan.seen
+        n_whole = int(np.count_nonzero(scan.keep & scan.whole))
+        if hide_step is not None and scan.candidate.any():
+            closed = closed.result() if closed is not None else \
+                encloses_outward(tv, world.positions, handed, mesh.tri_faces)
+            if closed:
+                hide = hidden_back_faces(tv, scan.candidate, len(inside_v))
+                n_hidden += int(np.count_nonzero(hide))
+                n_whole -= int(np.count_nonzero(hide))
+                easy = easy[~hide[easy]]
+        elif closed is not None:
+            closed.cancel()
+        n_drawn += n_whole
+        n_unseen += n_whole - len(easy)
+        cols = np.ascontiguousarray(tv[easy].T)                           # (3, m)
+        xy = [np.stack([np.take(px, cols).T, np.take(py, cols).T], axis=2)]    # (m, 3, 2)
+        z = [np.take(proj_v[:, 2], cols).T]
         src = [easy]
-        w = [np.broadcast_to(np.eye(3), (len(easy), 3, 3))]
+        cut_at = [np.full(len(easy), -1, np.int64)]
+        hard = np.flatnonzero(scan.keep & ~scan.whole)
         if len(hard):
             cam_h = np.take(cam_v, tv[hard], axis=0)                       # (h, 3, 3)
             sub, wh = clip_frame(cam_h, camera, s)
             cpos = np.einsum("mkj,mjc->mkc", wh, cam_h[sub])
             proj = camera.project_camera(cpos.reshape(-1, 3)).reshape(-1, 3, 3)
-            xy.append(proj[:, :, :2] * s)
-            z.append(proj[:, :, 2])
-            src.append(hard[sub])
-            w.append(wh)
+            xy_h = proj[:, :, :2] * s
+            n_drawn += len(sub)
+            if CULL_UNSEEN:
+                got, b = cull(xy_h, Ws, Hs)
+            else:
+                got, b = np.arange(len(sub)), subpixel_bits(xy_h, Ws, Hs)
+            bits = min(bits, b)
+            n_unseen += len(sub) - len(got)
+            xy.append(xy_h[got])
+            z.append(proj[got, :, 2])
+            src.append(hard[sub[got]])
+            cut_at.append(n_cut + np.arange(len(got)))
+            w_cut.append(wh[got])
+            n_cut += len(got)
         src = np.concatenate(src) if len(src) > 1 else src[0]
-        xy = np.concatenate(xy) if len(xy) > 1 else xy[0]
-        n_drawn += len(src)
-        if CULL_UNSEEN:
-            seen, b = cull(xy, Ws, Hs)                     # those that can cover a sample, and the snap of all
-            n_unseen += len(src) - len(seen)
-        else:
-            seen, b = np.arange(len(src)), subpixel_bits(xy, Ws, Hs)
-        bits = min(bits, b)
-        order = seen[np.argsort(src[seen], kind="stable")]  # by source triangle, as all of them would be
+        order = np.argsort(src, kind="stable") if len(src) > len(easy) else slice(None)  # by source triangle
         src = src[order]
-        z = np.concatenate(z)[order]
-        out["xy"].append(xy[order])
+        xy = (np.concatenate(xy) if len(xy) > 1 else xy[0])[order]
+        z = (np.concatenate(z) if len(z) > 1 else z[0])[order]
+        out["xy"].append(xy)
         out["z"].append(np.maximum(z, camera.clip_start) if not camera.orthographic else z)
         out["src"].append(src + sob.tri_offset)
-        cut = order >= len(easy)
-        wo = np.empty((len(order), 3, 3))
-        wo[~cut] = np.eye(3)
-        if len(hard):
-            wo[cut] = w[1][order[cut] - len(easy)]
-        out["w"].append(wo)
-        out["back"].append(back[src])
-        out["cut"].append(cut)
+        out["cut_at"].append((np.concatenate(cut_at) if len(cut_at) > 1 else cut_at[0])[order])
+        out["back"].append(scan.back[src])
     counts = dict(hidden=n_hidden, unseen=n_unseen, bits=bits, key_bits=int(n_drawn + n_hidden).bit_length())
+    w_cut = np.concatenate(w_cut) if w_cut else np.zeros((0, 3, 3))
     if not out["xy"]:
-        return _Drawn(np.zeros((0, 3, 2)), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 3, 3)),
-                      np.zeros(0, bool), np.zeros(0, bool), **counts)
-    return _Drawn(*(np.concatenate(out[k]) for k in ("xy", "z", "src", "w", "back", "cut")), **counts)
+        return replace(_Drawn.empty(), **counts)
+    return _Drawn(*(np.concatenate(out[k]) for k in ("xy", "z", "src", "back", "cut_at")), w_cut, **counts)
 
 
 def _to_camera(camera: Camera, points: np.ndarray) -> np.ndarray:
@@ -704,12 +817,13 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     normals = None if settings.mode == "FLAT" and not mirrored else settings.normals
     flat_faces = settings.mode == "FLAT" or (settings.mode == MIXED and any(
         np.any(np.asarray(o.face_modes) == surface.FLAT) for o in objects))
-    worlds = [o.world if o.world is not None and (normals is None or o.world.corner_normals is not None)
+    worlds = [o.world if o.world is not None and (normals is None or o.world.has_normals)
               else pipelines.world_geometry(o.mesh, normals, need_faces=flat_faces) for o in objects]
     geometry = surface.SurfaceGeometry.build([o.mesh for o in objects], normals, worlds=worlds)
     options = pipelines._with_origin(options, geometry.origin)
     geometry.origin = options.origin
     lighting = surface.Lighting(material, list(lights), camera.viewer(), options, materials)
+    threads = surface.worker_threads(threads)
     tri_methods = None
     if settings.mode == MIXED:
         tri_methods = np.concatenate([pipelines.face_methods(o.face_modes, o.mesh.n_faces)[o.mesh.tri_faces]
@@ -718,14 +832,12 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     t_geometry = time.perf_counter()
     eyes = None
     if settings.visibility == "RAYS":
-        drawn = _Drawn(np.zeros((0, 3, 2)), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 3, 3)),
-                       np.zeros(0, bool), np.zeros(0, bool))
+        drawn = _Drawn.empty()
     else:
-        drawn = _screen_triangles(objects, geometry, camera, s)
+        drawn = _screen_triangles(objects, geometry, camera, s, threads)
     t1 = time.perf_counter()
 
     band_rows = max(1, min(H, max(BAND_SAMPLES // max(Ws * s, 1), MIN_BAND_ROWS // s)))   # pixel rows per band
-    threads = surface.worker_threads(threads)
     with np.errstate(invalid="ignore"):
         ymin = drawn.xy[:, :, 1].min(axis=1) if len(drawn.src) else np.zeros(0)
         ymax = drawn.xy[:, :, 1].max(axis=1) if len(drawn.src) else np.zeros(0)
@@ -1041,7 +1153,7 @@ class _Band:
             return {}
         reference = surface.reference_samples(rast)
         local = surface.local_planes(rast.barycentric_planes(), reference)
-        w = d.w[sel]
+        w = d.weights(sel)
         out = {}
         for code in methods:
             if code != surface.PHONG:

@@ -250,8 +250,8 @@ class Shader:
         L = self.lighting
         mesh, world = obj.mesh, obj.world
         if method == FLAT and world.face_normals is None:
-            world = obj.world = pipelines.world_geometry(mesh, self.geometry.normals if world.corner_normals
-                                                         is not None else None)
+            world = obj.world = pipelines.world_geometry(mesh, self.geometry.normals if world.has_normals
+                                                         else None)
         if method == FLAT:
             if not back:
                 return pipelines.shade_flat(mesh, L.material, L.lights, L.viewer, L.options, world)
@@ -271,8 +271,8 @@ class Shader:
     def _world(self, obj: SurfaceObject, method: int):
         world = obj.world
         if method == FLAT and world.face_normals is None:
-            world = obj.world = pipelines.world_geometry(obj.mesh, self.geometry.normals if world.corner_normals
-                                                         is not None else None)
+            world = obj.world = pipelines.world_geometry(obj.mesh, self.geometry.normals if world.has_normals
+                                                         else None)
         return world
 
     def _object_split(self, obj: SurfaceObject, method: int, back: bool) -> np.ndarray:

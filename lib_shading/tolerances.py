@@ -63,3 +63,11 @@ __all__ = [
     "EYE_RAY_EDGE_TIE_REL",
     "EYE_RAY_COLOUR_ATOL",
 ]
+
+#: The render reads a triangle's facing from the sign of its screen area
+#: (one pass with the cull), unless that area is within this fraction of the
+#: product of its edges' lengths, or within float64 rounding of the
+#: coordinates (nearly edge-on): those, and the triangles with a vertex
+#: outside the guard band, take the camera-space test, so that the two
+#: agree on every triangle.
+FACING_AREA_REL = 1e-9

@@ -282,3 +282,84 @@ def test_chunked_passes_skip_and_render_as_without_the_skip(monkeypatch, chunk):
     assert on1.hidden == whole.hidden > 0.4 * sphere.n_triangles
     assert np.array_equal(on1.rgba, whole.rgba)
     assert on.hidden > 0.8 * sphere.n_triangles
+
+
+@pytest.mark.parametrize("kind", ["PERSPECTIVE", "ORTHOGRAPHIC"])
+@pytest.mark.parametrize("handed", [1.0, -1.0])
+def test_the_passs_facing_is_the_camera_space_test(kind, handed):
+    """The pass reads facing from the screen area; on every triangle it must
+    agree with the camera-space test (render._camera_back), including the
+    nearly edge-on ones and those reaching past the guard band or behind
+    the camera, where it takes that test itself."""
+    rng = np.random.default_rng(7)
+    cam = camera(kind=kind, width=320, height=200)
+    n = 20000
+    centre = rng.uniform(-3, 3, (n, 1, 3)) + np.array([0.0, 0.0, 0.0])
+    size = 10.0 ** rng.uniform(-6, 0.5, (n, 1, 1))
+    tris = centre + size * rng.normal(size=(n, 3, 3))
+    # A third nearly edge-on: the third vertex close to the plane through the
+    # eye (perspective) or parallel to the view (orthographic) and the edge.
+    k = n // 3
+    eye = cam.matrix_world[:3, 3]
+    axis = cam.matrix_world[:3, 2]
+    for i in range(k):
+        p0, p1 = tris[i, 0], tris[i, 1]
+        d = (p0 - eye) if kind == "PERSPECTIVE" else axis
+        along = rng.uniform(-1, 1) * (p1 - p0) + rng.uniform(-1, 1) * d * size[i, 0, 0]
+        tris[i, 2] = p0 + along + rng.normal() * 1e-13 * np.linalg.norm(along) * np.cross(d, p1 - p0)
+    positions = tris.reshape(-1, 3)
+    tv = np.arange(3 * n).reshape(n, 3)
+    cam_v = render_mod._to_camera(cam, positions)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        inside_v = np.all(render_mod._frame_distances(cam_v, cam, 1) >= 0, axis=1)
+        proj_v = cam.project_camera(cam_v)
+    scan = render_mod._scan(tv, cam_v, proj_v[:, 0].copy(), proj_v[:, 1].copy(), inside_v, cam, 1, handed,
+                            False, None)
+    expect = render_mod._camera_back(cam_v, tv, cam, handed)
+    assert scan.whole.any() and (~scan.whole).any()
+    assert np.array_equal(scan.back, expect)
+
+
+@pytest.mark.parametrize("graph", ["random", "paths"])
+def test_components_against_a_breadth_first_search(graph):
+    rng = np.random.default_rng(3)
+    n = 400
+    if graph == "random":
+        u, v = rng.integers(0, n, 300), rng.integers(0, n, 300)
+    else:                                                  # long chains: many jumps to the roots
+        u = np.concatenate([np.arange(0, 199), np.arange(201, 399)])
+        v = u + 1
+        u, v = np.concatenate([u, [5]]), np.concatenate([v, [390]])
+    label = render_mod._components(u.astype(np.int64), v.astype(np.int64), n)
+    adj = [[] for _ in range(n)]
+    for a, b in zip(u.tolist(), v.tolist()):
+        adj[a].append(b)
+        adj[b].append(a)
+    expect = np.full(n, -1)
+    for start in range(n):
+        if expect[start] >= 0:
+            continue
+        expect[start], todo = start, [start]
+        while todo:
+            for m in adj[todo.pop()]:
+                if expect[m] < 0:
+                    expect[m] = start
+                    todo.append(m)
+    assert np.array_equal(label, expect)                   # each the smallest node of its component
+
+
+def test_components_over_faces_give_the_same_verdict():
+    """encloses_outward with the triangles' faces as groups (fewer nodes for
+    the components) decides as it does over the triangles."""
+    for mesh in (torus(), grid_cube(4), make_uv_sphere(24, 12)):
+        tv = mesh.corner_verts[mesh.tri_corners]
+        for t, handed in ((tv, 1.0), (tv[:, ::-1], 1.0), (tv[:, ::-1], -1.0)):
+            assert encloses_outward(t, mesh.positions, handed, mesh.tri_faces) == \
+                encloses_outward(t, mesh.positions, handed)
+        # Two parts, one inverted: each part a component of its own, over faces too.
+        other = moved(mesh, (5, 0, 0))
+        both_tv = np.concatenate([tv, other.corner_verts[other.tri_corners][:, ::-1] + len(mesh.positions)])
+        pos = np.concatenate([mesh.positions, other.positions])
+        faces = np.concatenate([mesh.tri_faces, other.tri_faces + mesh.n_faces])
+        assert not encloses_outward(both_tv, pos, 1.0, faces)
+        assert not encloses_outward(both_tv, pos, 1.0)

@@ -1,5 +1,5 @@
-"""Benchmark: the texture bake of two versions of ``lib_shading``, alternating
-in one process (bpy-free).
+"""Benchmark: the texture bake (or the render) of two versions of
+``lib_shading``, alternating in one process (bpy-free).
 
 On a shared machine the time of one bake moves by tens of per cent from run
 to run, which hides a change of a few per cent. This script takes the
@@ -10,10 +10,16 @@ the median and the minimum of every phase of ``BakeStats.seconds``.
 
     python benchmarks/bench_ab.py REV_A [REV_B] [--threads 2] [--size 2048]
                                   [--rounds 10] [--mesh sphere|torus]
+    python benchmarks/bench_ab.py REV_A [REV_B] --render [--dense] [--rounds 10]
 
 ``REV_B`` defaults to ``WORK``, the working tree. The meshes are those of
 ``bench_raster.py`` (a UV sphere of 100,352 triangles, or a torus unwrapped
-into 128 islands), PHONG, one point light, margin 16. Not a test: it measures.
+into 128 islands), PHONG, one point light, margin 16. ``--render``: instead
+a PHONG render at 1920 x 1080 of the UV sphere of ``bench_render.py``
+(256 x 200, 101,888 triangles; with ``--dense`` 2828 x 1414, 7,991,928
+triangles), its normals per vertex as Blender gives a smooth mesh's, seen
+from the camera of those scenes, and the phases of ``RenderResult.seconds``
+and ``stages``. Not a test: it measures.
 """
 
 from __future__ import annotations
@@ -70,7 +76,11 @@ def main(argv=None):
     ap.add_argument("--size", type=int, default=2048)
     ap.add_argument("--rounds", type=int, default=10, help="bakes of each version")
     ap.add_argument("--mesh", choices=("sphere", "torus"), default="sphere")
+    ap.add_argument("--render", action="store_true", help="the render at 1920 x 1080 instead of the bake")
+    ap.add_argument("--dense", action="store_true", help="--render: the 7,991,928-triangle sphere")
     args = ap.parse_args(argv)
+    if args.render:
+        return main_render(args)
     into = tempfile.mkdtemp(prefix="shading_lab_ab_")
     sys.path.insert(0, into)
     versions = {}
@@ -94,6 +104,51 @@ def main(argv=None):
     for label, (rev, _) in versions.items():
         t = np.array(times[label])
         cells = "  ".join(f"{p} {np.median(t[:, k]):.3f} ({t[:, k].min():.3f})" for k, p in enumerate(PHASES))
+        print(f"  {label} {rev:<10} median (min) s: {cells}")
+    print(f"  load average after: {bench_raster.load_average()}")
+
+
+def render_scene(dense: bool):
+    """``(mesh, camera matrix_world)`` of ``--render``: the sphere with its
+    vertex normals (the unit sphere's positions), the camera at (0, -4.2, 0)
+    looking along +y."""
+    mesh = bench_raster.uv_sphere(*((2828, 1415) if dense else (256, 201)))
+    mesh.uv = mesh.corner_normals = None
+    mesh.vertex_normals = mesh.positions.copy()
+    look = np.array([[1.0, 0, 0, 0], [0, 0, -1, -4.2], [0, 1, 0, 0], [0, 0, 0, 1]])
+    return mesh, look
+
+
+def main_render(args):
+    into = tempfile.mkdtemp(prefix="shading_lab_ab_")
+    sys.path.insert(0, into)
+    versions = {}
+    for label, rev in (("A", args.rev_a), ("B", args.rev_b)):
+        package = materialise(rev, f"lib_shading_{label.lower()}", into)
+        versions[label] = (rev, importlib.import_module(f"{package}.render"),
+                           importlib.import_module(f"{package}.camera"))
+    mesh, look = render_scene(args.dense)
+    lights = [bench_raster.Light("POINT", position=(2.0, -2.5, 3.0)),
+              bench_raster.Light("POINT", position=(-3.0, -1.5, 1.0))]
+    print(f"bench_ab --render: numpy {np.__version__}, python {sys.version.split()[0]}, {os.cpu_count()} CPUs, "
+          f"load average {bench_raster.load_average()}; {mesh.n_triangles:,} triangles, 1920 x 1080, "
+          f"{args.threads} threads, {args.rounds} renders each, in turns")
+    times = {label: [] for label in versions}
+    names = None
+    for r in range(args.rounds):
+        for label in (("A", "B") if r % 2 == 0 else ("B", "A")):
+            _, render, camera = versions[label]
+            cam = camera.Camera(matrix_world=look, width=1920, height=1080)
+            obj = render.SceneObject(mesh, "Sphere")
+            res = render.render([obj], cam, bench_raster.MATERIAL, lights, settings=render.RenderSettings("PHONG"),
+                                threads=args.threads)
+            phases = {"total": res.seconds["total"], **res.stages}
+            names = names or list(phases)
+            times[label].append([phases.get(p, 0.0) for p in names])
+            del res
+    for label, (rev, _, _) in versions.items():
+        t = np.array(times[label])
+        cells = "  ".join(f"{p} {np.median(t[:, k]):.3f} ({t[:, k].min():.3f})" for k, p in enumerate(names))
         print(f"  {label} {rev:<10} median (min) s: {cells}")
     print(f"  load average after: {bench_raster.load_average()}")
 

@@ -79,7 +79,7 @@ import numpy as np
 
 from . import eye_rays, pipelines, reflect, surface
 from .camera import Camera
-from .geometry import Mesh
+from .geometry import Mesh, transform_points
 from .lighting import Material, ShadeOptions, ShadingError
 from .raster import MAX_SUBPIXEL_BITS, SMALL_TRIANGLES, Rasterizer, cull, cull_columns, subpixel_bits
 from .tolerances import ENCLOSED_VOLUME_REL, FACING_AREA_REL
@@ -365,15 +365,17 @@ def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float, tri_g
         return False
     n = int(tv.max()) + 1
     # Edge e = k t + i runs from corner k of triangle i to corner k + 1.
+    rows = np.ascontiguousarray(tv.T)                      # (3, t): contiguous rows, faster than columns
     key = np.empty(3 * t, np.int64)                        # the undirected edge: min * n + max
     forward = np.empty(3 * t, bool)
     for k in range(3):
-        a, b = tv[:, k], tv[:, (k + 1) % 3]
+        a, b = rows[k], rows[(k + 1) % 3]
         part = key[k * t:(k + 1) * t]
         np.minimum(a, b, out=part)
         part *= n
         part += np.maximum(a, b)
         np.less(a, b, out=forward[k * t:(k + 1) * t])
+    del rows
     order = np.argsort(key, kind="stable")
     k = key[order]
     del key
@@ -385,16 +387,20 @@ def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float, tri_g
     if np.any(forward[first] == forward[second]):
         return False                                       # two triangles traverse it the same way
     del k, forward, order
-    first %= t                                             # the triangles on each side of the edge
-    second %= t
+    sides = []
+    for e in (first, second):                              # the triangle on each side of the edge: e mod t
+        e = np.where(e >= t, e - t, e)
+        sides.append(np.where(e >= t, e - t, e))
+    del first, second
     if tri_groups is None:
-        label = _components(first, second, t)
+        label = _components(sides[0], sides[1], t)
     else:
         groups = np.asarray(tri_groups, dtype=np.int64)
-        u, v = np.take(groups, first), np.take(groups, second)
+        u, v = np.take(groups, sides[0]), np.take(groups, sides[1])
         apart = u != v
         label = np.take(_components(u[apart], v[apart], int(groups.max()) + 1), groups)
-    del first, second
+        del u, v, apart
+    del sides
     p = np.asarray(positions, dtype=np.float64)
     cols = [np.ascontiguousarray(p[:, c]) for c in range(3)]
     with np.errstate(invalid="ignore", over="ignore"):
@@ -644,21 +650,61 @@ def _scan(tv, cam_v, px, py, inside_v, camera: Camera, s: int, handed: float, cu
     return _Scan(back, keep, whole, candidate, seen, bits)
 
 
+def _closed_outward(mesh: Mesh) -> bool:
+    """:func:`encloses_outward` of ``mesh``'s triangles in object space, over
+    its faces: the orientation that counts is the mesh's own (a mirroring
+    ``matrix_world`` turns both the winding's front and the volume's sign,
+    and the render counts it in the facing)."""
+    return encloses_outward(mesh.corner_verts[mesh.tri_corners], mesh.positions, 1.0, mesh.tri_faces)
+
+
+def _start_closed_tests(objects, camera: Camera, s: int, threads: int) -> dict:
+    """``{object index: concurrent.futures.Future of _closed_outward}`` for
+    the objects of more than :data:`SCREEN_CHUNK` triangles whose world
+    bounding box lies inside the near plane and the guard band (so every
+    vertex does, and :func:`_screen_triangles` will ask): started in one
+    background thread, beside the rest of the set-up (on a dense mesh the
+    test costs as much as the set-up and the whole-mesh pass together).
+    Empty with one thread, or when back faces are not skipped."""
+    if not HIDE_BACK_FACES or threads < 2:
+        return {}
+    futures, pool = {}, None
+    for i, obj in enumerate(objects):
+        mesh = obj.mesh
+        if obj.cull_backfaces or mesh.n_triangles <= SCREEN_CHUNK:
+            continue
+        with np.errstate(invalid="ignore", over="ignore"):
+            lo, hi = mesh.positions.min(axis=0), mesh.positions.max(axis=0)
+            box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+            inside = np.all(_frame_distances(_to_camera(camera, transform_points(box, mesh.matrix_world)), camera, s) >= 0)
+        if inside:
+            if pool is None:
+                import concurrent.futures
+
+                pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="shading_lab_closed")
+            futures[i] = pool.submit(_closed_outward, mesh)
+    if pool is not None:
+        pool.shutdown(wait=False)
+    return futures
+
+
 def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera, s: int,
-                      threads: int = 1) -> _Drawn:
+                      closed_tests: dict | None = None) -> _Drawn:
     """Cull, clip and project every object's triangles. Vertices are carried
     to camera space and projected once each; one pass over the triangles
     (:func:`_scan`) finds their facing, the far plane and the triangles that
     can cover a sample (:data:`CULL_UNSEEN`); only the triangles with a
     vertex outside the near plane or the guard band are clipped. What a
     render holds per triangle after this grows with the triangles it sees,
-    not with the mesh. With ``threads`` > 1 the closed-surface test of the
-    hidden back faces (:func:`encloses_outward`) runs beside the pass."""
+    not with the mesh. ``closed_tests``: the closed-surface tests of the
+    hidden back faces already started (:func:`_start_closed_tests`); the
+    others run here, when needed."""
     out = {k: [] for k in ("xy", "z", "src", "back", "cut_at")}
     w_cut = []
     Ws, Hs = camera.width * s, camera.height * s
     bits, n_drawn, n_hidden, n_unseen, n_cut = MAX_SUBPIXEL_BITS, 0, 0, 0, 0
-    for obj, sob in zip(objects, geometry.objects):
+    closed_tests = closed_tests or {}
+    for index, (obj, sob) in enumerate(zip(objects, geometry.objects)):
         mesh, world = obj.mesh, sob.world
         if mesh.n_triangles == 0:
             continue
@@ -671,29 +717,19 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
         handed = mesh.handedness
         # The hidden back faces (see hidden_back_faces): every vertex inside, and a closed outward surface.
         hide_step = None
-        closed = None
         if HIDE_BACK_FACES and not obj.cull_backfaces and (inside_v.all() or np.take(inside_v, tv).all()):
             hide_step = _hide_step(camera, s)
-            if threads > 1 and len(tv) > SCREEN_CHUNK:
-                import concurrent.futures
-
-                pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="shading_lab_closed")
-                closed = pool.submit(encloses_outward, tv, world.positions, handed, mesh.tri_faces)
-                pool.shutdown(wait=False)
         scan = _scan(tv, cam_v, px, py, inside_v, camera, s, handed, obj.cull_backfaces, hide_step)
         bits = min(bits, scan.bits)
         easy = scan.seen
         n_whole = int(np.count_nonzero(scan.keep & scan.whole))
         if hide_step is not None and scan.candidate.any():
-            closed = closed.result() if closed is not None else \
-                encloses_outward(tv, world.positions, handed, mesh.tri_faces)
-            if closed:
+            test = closed_tests.get(index)
+            if test.result() if test is not None else _closed_outward(mesh):
                 hide = hidden_back_faces(tv, scan.candidate, len(inside_v))
                 n_hidden += int(np.count_nonzero(hide))
                 n_whole -= int(np.count_nonzero(hide))
                 easy = easy[~hide[easy]]
-        elif closed is not None:
-            closed.cancel()
         n_drawn += n_whole
         n_unseen += n_whole - len(easy)
         cols = np.ascontiguousarray(tv[easy].T)                           # (3, m)
@@ -817,13 +853,14 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     normals = None if settings.mode == "FLAT" and not mirrored else settings.normals
     flat_faces = settings.mode == "FLAT" or (settings.mode == MIXED and any(
         np.any(np.asarray(o.face_modes) == surface.FLAT) for o in objects))
+    threads = surface.worker_threads(threads)
+    closed_tests = _start_closed_tests(objects, camera, s, threads) if settings.visibility != "RAYS" else {}
     worlds = [o.world if o.world is not None and (normals is None or o.world.has_normals)
               else pipelines.world_geometry(o.mesh, normals, need_faces=flat_faces) for o in objects]
     geometry = surface.SurfaceGeometry.build([o.mesh for o in objects], normals, worlds=worlds)
     options = pipelines._with_origin(options, geometry.origin)
     geometry.origin = options.origin
     lighting = surface.Lighting(material, list(lights), camera.viewer(), options, materials)
-    threads = surface.worker_threads(threads)
     tri_methods = None
     if settings.mode == MIXED:
         tri_methods = np.concatenate([pipelines.face_methods(o.face_modes, o.mesh.n_faces)[o.mesh.tri_faces]
@@ -834,7 +871,7 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     if settings.visibility == "RAYS":
         drawn = _Drawn.empty()
     else:
-        drawn = _screen_triangles(objects, geometry, camera, s, threads)
+        drawn = _screen_triangles(objects, geometry, camera, s, closed_tests)
     t1 = time.perf_counter()
 
     band_rows = max(1, min(H, max(BAND_SAMPLES // max(Ws * s, 1), MIN_BAND_ROWS // s)))   # pixel rows per band

@@ -350,7 +350,7 @@ def cull_columns(x, y, width: int, height: int, bits: int | None = None, holding
     if holding is None:
         holding = len(candidates) * SMALL_TRIANGLES > width * height
     if holding:
-        candidates = _holding_a_sample(candidates, box, bits)
+        candidates = _holding_a_sample(candidates, box, bits, x, y)
     return candidates, bits
 
 
@@ -360,22 +360,62 @@ def cull_columns(x, y, width: int, height: int, bits: int | None = None, holding
 SMALL_TRIANGLES = 4
 
 
-def _holding_a_sample(candidates: np.ndarray, box, s: int) -> np.ndarray:
+def _holding_a_sample(candidates: np.ndarray, box, s: int, x=None, y=None) -> np.ndarray:
     """The ``candidates`` whose bounding box (``box``: x min, x max, y min,
     y max, ``(t,)`` arrays over all triangles), widened by ``2**-s``, holds
-    a sample centre in x and in y."""
+    a sample centre in x and in y. With the vertices ``x``, ``y`` (three
+    ``(t,)`` arrays each), a box that holds one centre only keeps its
+    triangle only if that centre is within the snap of the triangle
+    (:func:`_near_the_centre`): a sub-sample triangle of a dense mesh often
+    holds a centre in its box but not in itself."""
     if not len(candidates):
         return candidates
     widen = 2.0 ** -s
     whole = len(candidates) == len(box[0])
-    holds = None
+    holds, first, single = None, [], None
     for lo, hi in ((box[0], box[1]), (box[2], box[3])):
         lo = (lo if whole else np.take(lo, candidates)) - (0.5 + widen)
         hi = (hi if whole else np.take(hi, candidates)) - (0.5 - widen)
         # A whole number (sample index) in [lo, hi].
-        ok = np.ceil(lo) <= np.floor(hi)
+        i0, i1 = np.ceil(lo), np.floor(hi)
+        ok = i0 <= i1
         holds = ok if holds is None else holds & ok
+        first.append(i0)
+        single = (i0 == i1) if single is None else single & (i0 == i1)
+    if x is not None:
+        one = np.flatnonzero(holds & single)
+        if len(one):
+            at = one if whole else np.take(candidates, one)
+            cx, cy = np.take(first[0], one) + 0.5, np.take(first[1], one) + 0.5
+            holds[one] = _near_the_centre([np.take(c, at) for c in x], [np.take(c, at) for c in y], cx, cy, widen)
     return candidates if holds.all() else candidates[holds]
+
+
+def _near_the_centre(x, y, cx: np.ndarray, cy: np.ndarray, widen: float) -> np.ndarray:
+    """``(n,) bool``: False only where the point ``(cx, cy)`` lies outside
+    the triangle ``(x[v], y[v])`` (three ``(n,)`` arrays each) by more than
+    the snap can move an edge (a vertex moves by at most ``widen / 2`` in x
+    and in y, so by less than ``widen``), with room for float64 rounding;
+    True (kept) where the triangle is so thin that the snap may turn it over."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        area2 = (x[1] - x[0]) * (y[2] - y[0]) - (y[1] - y[0]) * (x[2] - x[0])
+        sign = np.sign(area2)
+        perimeter = 0.0
+        outside = np.zeros(len(cx), bool)
+        for k in range(3):
+            ex, ey = x[(k + 1) % 3] - x[k], y[(k + 1) % 3] - y[k]
+            length = np.abs(ex) + np.abs(ey)                  # >= the Euclidean length
+            perimeter = perimeter + length
+            edge = ex * (cy - y[k]) - ey * (cx - x[k])         # > 0 on the inside of a positive triangle
+            outside |= edge * sign < -(2.0 * widen * length + CENTRE_ROUNDING)
+        steady = np.abs(area2) > 4.0 * widen * perimeter + CENTRE_ROUNDING
+    return ~(outside & steady)
+
+
+#: Absolute room, in squared samples, for the float64 rounding of the edge
+#: functions of :func:`_near_the_centre` (coordinates up to a few frame sizes:
+#: rounding near 1e-12).
+CENTRE_ROUNDING = 1e-9
 
 
 class Rasterizer:

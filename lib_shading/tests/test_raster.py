@@ -325,6 +325,35 @@ def test_cull_drops_the_triangles_that_hold_no_sample_centre_and_keeps_every_one
     assert got == oracle
 
 
+def test_cull_drops_sub_sample_triangles_that_miss_their_one_centre_and_keeps_the_near_misses():
+    # Sub-sample triangles each with one sample centre in its box: many miss
+    # it (cull drops those), some pass at less than a snap step from it, on
+    # either side (the snap may put it inside: kept). What cull keeps covers
+    # what all of them cover, fragment for fragment.
+    rng = np.random.default_rng(29)
+    n = 3000
+    centre = rng.integers([1, 1], [W - 1, H - 1], size=(n, 1, 2)) + 0.5
+    tris = centre + rng.uniform(-0.45, 0.45, size=(n, 3, 2))
+    s = raster.subpixel_bits(tris, W, H)
+    step = 2.0 ** -s
+    # A third: an edge moved to pass within a fraction of a snap step of the centre.
+    for k in range(0, n, 3):
+        a, b = tris[k, 0], tris[k, 1]
+        d = (b - a) / np.linalg.norm(b - a)
+        normal = np.array([-d[1], d[0]])
+        gap = np.dot(centre[k, 0] - a, normal) - rng.uniform(-1.5, 1.5) * step
+        tris[k, :2] += gap * normal
+    cand, s2 = raster.cull(tris, W, H)
+    assert s2 == s
+    ref = fragments(tris)
+    covering = set(ref[1].tolist())
+    assert set(cand.tolist()) >= covering
+    assert len(cand) < len(covering) + 0.2 * (n - len(covering))       # most of those that miss are dropped
+    part = raster.Rasterizer(tris[cand], W, H, bits=s, culled=True)
+    got = [(int(p), int(cand[t])) for fr in part.fragments(max_samples=64) for p, t in zip(fr.pixel, fr.tri)]
+    assert sorted(got) == sorted(zip(ref[0].tolist(), ref[1].tolist()))
+
+
 # --------------------------------------------------- chunks, bands, order
 
 def test_chunks_and_row_bands_give_the_same_fragments():

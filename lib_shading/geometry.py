@@ -5,12 +5,17 @@ Conventions
 A mesh is stored the way Blender stores it (structure of arrays):
 
 - ``positions``    ``(v, 3) float64``  vertex positions (object space)
-- ``corner_verts`` ``(c,) int64``      vertex index of each face corner (loop)
-- ``face_starts``  ``(f,) int64``      first corner of each face
-- ``face_sizes``   ``(f,) int64``      number of corners of each face
-- ``tri_corners``  ``(t, 3) int64``    corner indices of each triangle of the
+- ``corner_verts`` ``(c,) int32``      vertex index of each face corner (loop)
+- ``face_starts``  ``(f,) int32``      first corner of each face
+- ``face_sizes``   ``(f,) int32``      number of corners of each face
+- ``tri_corners``  ``(t, 3) int32``    corner indices of each triangle of the
   triangulation (Blender's ``loop_triangles``)
-- ``tri_faces``    ``(t,) int64``      face of each triangle
+- ``tri_faces``    ``(t,) int32``      face of each triangle
+
+The index arrays are :data:`INDEX` (int32, as Blender keeps them: a mesh
+has fewer than 2**31 corners), so a mesh read from Blender is not copied
+into wider ones (at 8M triangles that would be 300 MB more). Arithmetic on
+indices that may pass 2**31 (edge keys, say) widens them first.
 
 Optional per-corner data:
 
@@ -28,6 +33,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .tolerances import DEGENERATE_AREA_REL
+
+#: The dtype of a mesh's index arrays (see the module docstring).
+INDEX = np.int32
 
 
 @dataclass
@@ -59,7 +67,7 @@ class Mesh:
 
     def __post_init__(self):
         self.positions = np.asarray(self.positions, dtype=np.float64).reshape(-1, 3)
-        self.corner_verts = np.asarray(self.corner_verts, dtype=np.int64).ravel()
+        self.corner_verts = np.asarray(self.corner_verts, dtype=INDEX).ravel()
         if self.face_starts is None and self.faces_loader is not None:
             # Unset, so that the first access goes to __getattr__, which loads them.
             del self.face_starts, self.face_sizes
@@ -69,10 +77,11 @@ class Mesh:
         self.matrix_world = np.asarray(self.matrix_world, dtype=np.float64).reshape(4, 4)
         if self.tri_corners is None:
             if not self.defer_triangles:
-                self.tri_corners, self.tri_faces = fan_triangulation(self.face_starts, self.face_sizes)
+                tc, tf = fan_triangulation(self.face_starts, self.face_sizes)
+                self.tri_corners, self.tri_faces = tc.astype(INDEX), tf.astype(INDEX)
         else:
-            self.tri_corners = np.asarray(self.tri_corners, dtype=np.int64).reshape(-1, 3)
-            self.tri_faces = np.asarray(self.tri_faces, dtype=np.int64).ravel()
+            self.tri_corners = np.asarray(self.tri_corners, dtype=INDEX).reshape(-1, 3)
+            self.tri_faces = np.asarray(self.tri_faces, dtype=INDEX).ravel()
         if self.corner_normals is not None:
             self.corner_normals = np.asarray(self.corner_normals, dtype=np.float64).reshape(-1, 3)
         if self.uv is not None:
@@ -81,8 +90,8 @@ class Mesh:
             self.vertex_normals = np.asarray(self.vertex_normals, dtype=np.float64).reshape(-1, 3)
 
     def _set_faces(self, face_starts, face_sizes) -> None:
-        self.face_starts = np.asarray(face_starts, dtype=np.int64).ravel()
-        self.face_sizes = np.asarray(face_sizes, dtype=np.int64).ravel()
+        self.face_starts = np.asarray(face_starts, dtype=INDEX).ravel()
+        self.face_sizes = np.asarray(face_sizes, dtype=INDEX).ravel()
         self.faces_loader = None
         self.face_count = len(self.face_starts)
 

@@ -84,7 +84,7 @@ RENDER_PER_PIXEL = 22.5
 RENDER_PER_BAND_SAMPLE = 80.0
 #: Render: per triangle (the mesh read without its UV map, world geometry, the projection of every
 #: triangle, the closed-surface test's edge sort).
-RENDER_PER_TRIANGLE = 400.0
+RENDER_PER_TRIANGLE = 330.0
 #: Render: per triangle of the bands in flight (the set-up of the triangles that reach them).
 RENDER_PER_BAND_TRIANGLE = 116.0
 RENDER_FIXED = 0

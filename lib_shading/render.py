@@ -57,12 +57,15 @@ Conventions
 
 Memory is bounded: the triangles that cover no sample (a dense mesh: most
 of them) are dropped right after projection, by the bake's cull
-(:func:`raster.cull`, :data:`CULL_UNSEEN`), so what is held per triangle
-from then on grows with the triangles seen. The projection itself runs
-over the whole mesh, per vertex; its per-triangle passes (facing, the far
-plane, the hidden back faces' area and volume terms) run in chunks of
-:data:`SCREEN_CHUNK` triangles, so they hold boolean masks of the whole
-mesh but float64 temporaries of one chunk only. The image is processed in bands of
+(:func:`raster.cull_columns`, :data:`CULL_UNSEEN`), so what is held per
+triangle from then on grows with the triangles seen. The projection itself
+runs over the whole mesh, per vertex; then one pass over the triangles, in
+chunks of :data:`SCREEN_CHUNK` (:func:`_scan`), finds their facing, the far
+plane, the cull and the hidden back faces' candidates, so it holds boolean
+masks of the whole mesh but float64 temporaries of one chunk only. The
+closed-surface test of the hidden back faces (:func:`encloses_outward`, a
+sort of the edges) runs in a background thread from the start of the render
+on, beside the rest of the set-up. The image is processed in bands of
 :data:`BAND_SAMPLES` samples; the rasterizer's and the interpolation's
 per-triangle set-up is made per band, for the triangles that reach the
 band; the band's samples go through in chunks of :data:`CHUNK_SAMPLES`
@@ -348,7 +351,7 @@ def _components(u: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
 
 
 def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float, tri_groups=None) -> bool:
-    """Whether the triangles ``tv (t, 3) int64`` (vertex indices into
+    """Whether the triangles ``tv (t, 3) int`` (vertex indices into
     ``positions (v, 3)``, world space) form closed surfaces with outward
     normals: no triangle repeats a vertex; every edge is used by exactly two
     triangles, traversed in opposite directions; and every connected
@@ -359,7 +362,7 @@ def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float, tri_g
     triangle (its face) such that the triangles of a group are joined across
     edges: the components are then found over the groups, fewer nodes.
     O(e log e) for the ``e = 3 t`` edges."""
-    tv = np.asarray(tv, dtype=np.int64)
+    tv = np.asarray(tv)
     t = len(tv)
     if t == 0 or np.any(tv[:, 0] == tv[:, 1]) or np.any(tv[:, 1] == tv[:, 2]) or np.any(tv[:, 2] == tv[:, 0]):
         return False
@@ -386,16 +389,16 @@ def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float, tri_g
         return False                                       # an edge of one triangle, or of three or more
     if np.any(forward[first] == forward[second]):
         return False                                       # two triangles traverse it the same way
-    del k, forward, order
+    del k, forward
     sides = []
     for e in (first, second):                              # the triangle on each side of the edge: e mod t
         e = np.where(e >= t, e - t, e)
-        sides.append(np.where(e >= t, e - t, e))
-    del first, second
+        sides.append(np.where(e >= t, e - t, e).astype(np.int32 if t < 2**31 else np.int64))
+    del first, second, order
     if tri_groups is None:
         label = _components(sides[0], sides[1], t)
     else:
-        groups = np.asarray(tri_groups, dtype=np.int64)
+        groups = np.asarray(tri_groups)
         u, v = np.take(groups, sides[0]), np.take(groups, sides[1])
         apart = u != v
         label = np.take(_components(u[apart], v[apart], int(groups.max()) + 1), groups)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import make_cube, rotation
-from lib_shading.geometry import Mesh, corner_faces, face_geometry, fan_triangulation, triangle_cross
+from lib_shading.geometry import INDEX, Mesh, corner_faces, face_geometry, fan_triangulation, triangle_cross
 
 # Tolerances, named once.
 TOL_EXACT = 1e-12   # relative, float64 arithmetic on small integers / unit-size data
@@ -224,7 +224,7 @@ def test_lazy_faces_load_once_on_first_use():
     assert lazy.n_faces == 6 and lazy.n_triangles == 12 and not lazy.faces_loaded and calls == []
     np.testing.assert_array_equal(lazy.face_sizes, cube.face_sizes)
     np.testing.assert_array_equal(lazy.face_starts, cube.face_starts)
-    assert calls == [1] and lazy.faces_loaded and lazy.face_starts.dtype == np.int64
+    assert calls == [1] and lazy.faces_loaded and lazy.face_starts.dtype == INDEX
     assert lazy.n_triangles == 12
     np.testing.assert_array_equal(lazy.corner_faces(), cube.corner_faces())
     with pytest.raises(AttributeError):

@@ -169,6 +169,7 @@ def render_scene_steps(context, obj, params, result, progress=None):
     if res.reflection_rays:
         result.rays = dict(result.rays or {}, reflection=[int(n) for n in res.reflection_rays])   # per bounce
     result.seconds = {"read": read_s, "shade": (t1 - t0) - read_s, "write": t2 - t1, "total": t2 - t0}
+    result.stages = {k: float(v) for k, v in res.stages.items()}
     # shade.shade_steps adds the settings shared by every target.
     result.settings = {"objects": [o.name for o in objs], "size": [int(camera.width), int(camera.height)]}
     return result

@@ -55,6 +55,10 @@ class ShadeResult:
     rays: dict = None
     #: The memory estimated before the shade started (``memory.Estimate.to_dict``) and what was available.
     memory: dict = field(default_factory=dict)
+    #: Render only (else None): where its time went, seconds per stage
+    #: (``lib_shading.render.RenderResult.stages``: the set-up's stages, then
+    #: the bands' stages summed over the threads that ran them).
+    stages: dict = None
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -68,6 +68,20 @@ def materialise(rev: str, package: str, into: str) -> str:
     return package
 
 
+def import_versions(rev_a: str, rev_b: str, modules, prefix: str = "shading_lab_ab_") -> dict:
+    """``{"A": (rev_a, module, ...), "B": (rev_b, ...)}``: the ``modules``
+    (names inside ``lib_shading``, such as ``"bake"``) of each revision,
+    materialised into a new temporary folder and imported under their own
+    package names."""
+    into = tempfile.mkdtemp(prefix=prefix)
+    sys.path.insert(0, into)
+    versions = {}
+    for label, rev in (("A", rev_a), ("B", rev_b)):
+        package = materialise(rev, f"lib_shading_{label.lower()}", into)
+        versions[label] = (rev, *(importlib.import_module(f"{package}.{m}") for m in modules))
+    return versions
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("rev_a")
@@ -81,12 +95,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.render:
         return main_render(args)
-    into = tempfile.mkdtemp(prefix="shading_lab_ab_")
-    sys.path.insert(0, into)
-    versions = {}
-    for label, rev in (("A", args.rev_a), ("B", args.rev_b)):
-        package = materialise(rev, f"lib_shading_{label.lower()}", into)
-        versions[label] = (rev, importlib.import_module(f"{package}.bake"))
+    versions = import_versions(args.rev_a, args.rev_b, ["bake"])
     mesh = bench_raster.uv_sphere(256, 197) if args.mesh == "sphere" else bench_raster.torus_islands(512, 98, 16, 7)
     print(f"bench_ab: numpy {np.__version__}, python {sys.version.split()[0]}, {os.cpu_count()} CPUs, "
           f"load average {bench_raster.load_average()}; {args.mesh} {args.size}^2, {args.threads} threads, "
@@ -120,13 +129,7 @@ def render_scene(dense: bool):
 
 
 def main_render(args):
-    into = tempfile.mkdtemp(prefix="shading_lab_ab_")
-    sys.path.insert(0, into)
-    versions = {}
-    for label, rev in (("A", args.rev_a), ("B", args.rev_b)):
-        package = materialise(rev, f"lib_shading_{label.lower()}", into)
-        versions[label] = (rev, importlib.import_module(f"{package}.render"),
-                           importlib.import_module(f"{package}.camera"))
+    versions = import_versions(args.rev_a, args.rev_b, ["render", "camera"])
     mesh, look = render_scene(args.dense)
     lights = [bench_raster.Light("POINT", position=(2.0, -2.5, 3.0)),
               bench_raster.Light("POINT", position=(-3.0, -1.5, 1.0))]

@@ -19,10 +19,8 @@ sweep's sizes). Not a test: it measures.
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import sys
-import tempfile
 import time
 
 import numpy as np
@@ -30,7 +28,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-from bench_ab import materialise  # noqa: E402
+from bench_ab import import_versions  # noqa: E402
 import bench_raster  # noqa: E402
 
 #: The points of the sweep where Auto was measured above 1.15x PHONG.
@@ -49,13 +47,8 @@ def main(argv=None):
     ap.add_argument("--render-size", type=int, default=384)
     ap.add_argument("--points", nargs="*", default=POINTS)
     args = ap.parse_args(argv)
-    into = tempfile.mkdtemp(prefix="shading_lab_auto_ab_")
-    sys.path.insert(0, into)
-    versions = {}
-    for label, rev in (("A", args.rev_a), ("B", args.rev_b)):
-        package = materialise(rev, f"lib_shading_{label.lower()}", into)
-        versions[label] = (rev, importlib.import_module(f"{package}.evaluation.sweep"),
-                           importlib.import_module(f"{package}.evaluation.analytic"))
+    versions = import_versions(args.rev_a, args.rev_b, ["evaluation.sweep", "evaluation.analytic"],
+                               "shading_lab_auto_ab_")
     print(f"bench_auto_ab: numpy {np.__version__}, python {sys.version.split()[0]}, {os.cpu_count()} CPUs, "
           f"load average {bench_raster.load_average()}; {args.rounds} rounds, best of each")
     for point in args.points:

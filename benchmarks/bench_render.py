@@ -31,7 +31,8 @@ side runs once, cold, in its own child process through the ``blender``
 stand-in: ours PHONG at 1920x1080 on the command line, Cycles at 1 sample
 (``compare.engine_render``, in a ``--python`` script), and ours PHONG as a
 8192² texture; for each the wall time, the seconds it reports and the
-child's peak RSS (``wait4``). For ours it prints where the memory goes:
+child's peak RSS (``wait4``). For ours it prints where the render's time
+goes (the report's ``stages``) and where the memory goes:
 the parts of the estimate the shade made before it started
 (``lib_shading.memory``) against the measured peak, and for the texture
 what the child held after each step of the shade (the report's
@@ -269,10 +270,14 @@ def dense(args):
         out, wall, rss = child(["--command", "shading_lab", "shade", path, *extra, "--report", report])
         with open(report) as fh:
             rep = json.load(fh)
-        runs[label] = {"wall": wall, "seconds": rep["seconds"], "rss": rss, "memory": rep["memory"]}
+        runs[label] = {"wall": wall, "seconds": rep["seconds"], "rss": rss, "memory": rep["memory"],
+                       "stages": rep.get("stages") or {}}
         sec = rep["seconds"]
         print(f"  ours PHONG {label} (command line, cold): wall {wall:.2f} s (read {sec['read']:.2f}, shade "
               f"{sec['shade']:.2f}, write {sec['write']:.2f}, total {sec['total']:.2f}); peak RSS {rss:.0f} MB")
+        if runs[label]["stages"]:
+            print("    stages (s; the bands' summed over the threads): "
+                  + ", ".join(f"{k} {v:.2f}" for k, v in runs[label]["stages"].items()))
         mem = rep["memory"]
         print(f"    estimated before the start: {mem['estimate'] / 2**20:.0f} MB over the scene: "
               + ", ".join(f"{k} {v / 2**20:.0f} MB" for k, v in mem["parts"].items()))
@@ -308,6 +313,11 @@ def dense(args):
     lines += ["", f"Cycles / ours (process wall): {ratio_t:.2f}, goal above 1. Ours / Cycles (peak RSS): "
               f"{ratio_m:.2f}, goal below 1. Texture {DENSE_TEXTURE}² peak RSS: "
               f"{runs['texture']['rss'] / 1024:.2f} GB, goal at most 4 GB.", "",
+              "Where the render's time goes (its report's `stages`: seconds; the set-up's stages on one "
+              "thread, the bands' summed over the threads that ran them):", "",
+              "| " + " | ".join(runs["render"]["stages"]) + " |",
+              "|" + "---|" * len(runs["render"]["stages"]),
+              "| " + " | ".join(f"{v:.2f}" for v in runs["render"]["stages"].values()) + " |", "",
               "Where the memory goes (the estimate each shade makes before it starts, over the scene already "
               "loaded):", "", "| | " + " | ".join(["part", "MB"]) + " |", "|---|---|---|"]
     for label in ("render", "texture"):

@@ -804,17 +804,22 @@ class _Corners:
         self._vertex_tables = {}         # per object, made on first use (by any band: the same values)
 
     def phong(self, src: np.ndarray) -> np.ndarray:
+        if len(self.geometry.objects) == 1:                  # one object: its table is the answer
+            return self._table(0, src - self.geometry.objects[0].tri_offset)
         out = np.zeros((len(src), 3, 6))
         obj = self.object_of(src)
-        origin = self.geometry.origin
         for k in np.unique(obj).tolist():
             sel = np.flatnonzero(obj == k)
-            sob = self.geometry.objects[k]
-            if k not in self._vertex_tables:
-                self._vertex_tables[k] = surface.vertex_table(sob.world, origin)
-            out[sel] = surface.corner_table(sob.mesh, surface.PHONG, sob.world, origin, src[sel] - sob.tri_offset,
-                                            self._vertex_tables[k])
+            out[sel] = self._table(k, src[sel] - self.geometry.objects[k].tri_offset)
         return out
+
+    def _table(self, k: int, tris: np.ndarray) -> np.ndarray:
+        """:func:`surface.corner_table` of object ``k``'s triangles ``tris``."""
+        sob = self.geometry.objects[k]
+        if k not in self._vertex_tables:
+            self._vertex_tables[k] = surface.vertex_table(sob.world, self.geometry.origin)
+        return surface.corner_table(sob.mesh, surface.PHONG, sob.world, self.geometry.origin, tris,
+                                    self._vertex_tables[k])
 
     def object_of(self, src: np.ndarray) -> np.ndarray:
         return np.searchsorted(self.offsets, src, side="right") - 1
@@ -1200,13 +1205,16 @@ class _Band:
                 corner = w                                                   # (m, 3, 3) weights on the source
             else:
                 live = np.flatnonzero(alive)
-                corner = np.zeros((len(sel), 3, 6))
+                corner = np.zeros((len(sel), 3, 6)) if len(live) < len(sel) else None
                 src_c = self.corners.phong(d.src[sel[live]])                 # (n, 3, 6)
                 cut = np.flatnonzero(d.cut[sel[live]])                       # clipped: new corners
                 if len(cut):
                     src_c[cut] = np.einsum("mkj,mjc->mkc", w[live[cut]], src_c[cut])
                 src_c[np.take(d.back[sel], live), :, 3:] *= -1.0              # back faces: normals flipped
-                corner[live] = src_c
+                if len(live) == len(sel):
+                    corner = src_c
+                else:
+                    corner[live] = src_c
                 if self.with_bc:                                             # the Cd coordinates after them
                     coord = np.zeros((len(sel), 3, 3))
                     coord[live] = np.einsum("mkj,mjc->mkc", w[live],

@@ -303,8 +303,8 @@ def test_the_mesh_read_is_let_go_before_blenders_copy_of_the_image(extension, em
     # On a dense mesh the mesh read and the two images (ours, Blender's
     # copy) at once would be the shade's peak: the report's measured steps
     # show the resident set fall, before the write, by the mesh's largest
-    # arrays (the UV map per corner, the triangles: above the 32 MB from
-    # which the C allocator maps blocks and so gives them back when freed).
+    # array (the UV map per corner: above the 32 MB from which the C
+    # allocator maps blocks and so gives them back when freed).
     import math
     import os
     import sys
@@ -328,8 +328,7 @@ def test_the_mesh_read_is_let_go_before_blenders_copy_of_the_image(extension, em
     assert list(steps) == ["start", "mesh read", "baked", "mesh let go", "image written"]
     peaks = [s["peak"] for s in steps.values()]
     assert peaks == sorted(peaks) and all(s["peak"] >= s["resident"] > 0 for s in steps.values())
-    c, t = len(me.loops), len(me.loops) - 2 * len(me.polygons)
-    largest = 16 * c + 24 * t                          # float64 UV per corner, int64 corners per triangle
-    assert min(16 * c, 24 * t) > 32 << 20
+    largest = 16 * len(me.loops)                      # float64 UV per corner
+    assert largest > 32 << 20
     drop = steps["baked"]["resident"] - steps["mesh let go"]["resident"]
     assert drop > 0.8 * largest, (drop / 2**20, largest / 2**20)

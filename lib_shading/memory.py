@@ -71,7 +71,7 @@ TEXTURE_PER_TEXEL = 17.0
 #: vertex table of position and normal, each triangle's bands).
 TEXTURE_PER_TRIANGLE = 250.0
 #: Texture: per triangle of the bands in flight (rasterizer and interpolation set-up, held per band).
-TEXTURE_PER_BAND_TRIANGLE = 950.0
+TEXTURE_PER_BAND_TRIANGLE = 670.0
 #: Texture: per texel, Blender's copy of the image (``Image.pixels``), made after the bake.
 TEXTURE_COPY_PER_TEXEL = 16.0
 #: Texture: per triangle, still held when the image is written (Blender's triangulation of the

@@ -72,6 +72,14 @@ class WorldGeometry:
             self._corner_valid = np.take(self.vertex_valid, self.corner_verts)
         return self._corner_valid
 
+    @corner_normals.setter
+    def corner_normals(self, value):
+        self._corner_normals = value
+
+    @corner_valid.setter
+    def corner_valid(self, value):
+        self._corner_valid = value
+
 
 def world_geometry(mesh: Mesh, normals_method: str | None = None, need_faces: bool = True) -> WorldGeometry:
     """Face (and, if ``normals_method`` is given, corner) normals computed in

@@ -89,7 +89,7 @@ def _faces(me, n_f: int, n_c: int):
 
 
 def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangles: bool = True,
-                      lazy_faces: bool = False, read_uv: bool = True) -> Mesh:
+                      lazy_faces: bool = False, read_uv: bool = True, read_edges: bool = False) -> Mesh:
     """Read a ``bpy.types.Mesh`` (already evaluated) into a :class:`Mesh`.
 
     Positions stay in object space; ``matrix_world (4, 4) float64`` goes with
@@ -105,7 +105,10 @@ def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangl
     while the :class:`Mesh` is used (see :class:`EvaluatedMesh`). Without
     ``read_uv`` (and ``need_uv``) the UV map is not read (``Mesh.uv`` is
     None): a render that does not choose by Auto needs none, and on a dense
-    mesh it is the largest per-corner array (``(c, 2) float64``).
+    mesh it is the largest per-corner array (``(c, 2) float64``). With
+    ``read_edges`` Blender's edges are read too (``Mesh.corner_edges``,
+    ``Mesh.edge_verts``; 0.07 s at 8M triangles): the render's closed-surface
+    test then sorts nothing.
     """
     n_v, n_c, n_f = len(me.vertices), len(me.loops), len(me.polygons)
     positions = _positions(me, n_v)
@@ -131,6 +134,10 @@ def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangl
         vertex_normals = _get(me.vertex_normals, "vector", n_v, 3, np.float32)
     else:
         corner_normals = _get(me.corner_normals, "vector", n_c, 3, np.float32)
+    corner_edges = edge_verts = None
+    if read_edges:
+        corner_edges = _attribute(me, ".corner_edge", n_c, 1, np.int32, "value")
+        edge_verts = _attribute(me, ".edge_verts", len(me.edges), 2, np.int32, "value")
     uv = None
     layer = active_render_uv(me) if (read_uv or need_uv) else None
     if layer is not None:
@@ -145,6 +152,7 @@ def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangl
         matrix_world=np.eye(4) if matrix_world is None else matrix_to_numpy(matrix_world),
         vertex_normals=vertex_normals, defer_triangles=not need_triangles,
         faces_loader=(lambda: _faces(me, n_f, n_c)) if lazy_faces else None, face_count=n_f,
+        corner_edges=corner_edges, edge_verts=edge_verts,
     )
 
 
@@ -166,8 +174,9 @@ class EvaluatedMesh:
     first use, which must come before the exit (after it they raise).
     """
 
-    def __init__(self, obj, depsgraph, need_uv=False, need_triangles=True, lazy_faces=False, read_uv=True):
-        self.obj, self.depsgraph, self.read_uv = obj, depsgraph, read_uv
+    def __init__(self, obj, depsgraph, need_uv=False, need_triangles=True, lazy_faces=False, read_uv=True,
+                 read_edges=False):
+        self.obj, self.depsgraph, self.read_uv, self.read_edges = obj, depsgraph, read_uv, read_edges
         self.need_uv, self.need_triangles, self.lazy_faces = need_uv, need_triangles, lazy_faces
         self.mesh = None
 
@@ -176,7 +185,7 @@ class EvaluatedMesh:
         self.me_eval, self.temporary = _evaluated_data(self.obj, self.obj_eval)
         try:
             self.mesh = mesh_from_blender(self.me_eval, self.obj_eval.matrix_world, self.need_uv,
-                                          self.need_triangles, self.lazy_faces, self.read_uv)
+                                          self.need_triangles, self.lazy_faces, self.read_uv, self.read_edges)
         except BaseException:
             self.__exit__()
             raise

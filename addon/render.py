@@ -90,7 +90,7 @@ def read_scene_objects(objs, depsgraph, reader=None, read_uv=True) -> list:
     without ``read_uv`` their UV maps are not read (``Mesh.uv`` None)."""
     scene_objects = []
     for o in objs:
-        with blender_io.EvaluatedMesh(o, depsgraph, read_uv=read_uv) as (mesh, me):
+        with blender_io.EvaluatedMesh(o, depsgraph, read_uv=read_uv, read_edges=True) as (mesh, me):
             scene_objects.append(render_mod.SceneObject(mesh, o.name, _cull(o)))
             if reader is not None:
                 reader.add(o, me, mesh)

@@ -98,8 +98,10 @@ def test_bulk_read_equals_blenders_items(extension, empty_scene, case, lazy_face
     io = _io(extension)
     obj = _object("Read", **CASES[case])
     depsgraph = bpy.context.evaluated_depsgraph_get()
-    with io.EvaluatedMesh(obj, depsgraph, lazy_faces=lazy_faces) as (mesh, me):
+    with io.EvaluatedMesh(obj, depsgraph, lazy_faces=lazy_faces, read_edges=True) as (mesh, me):
         n_t = len(me.loop_triangles)
+        np.testing.assert_array_equal(mesh.corner_edges, _items(me.loops, "edge_index", np.int64))
+        np.testing.assert_array_equal(mesh.edge_verts, _items(me.edges, "vertices", np.int64))
         assert n_t == len(me.loops) - 2 * len(me.polygons) > 0
         np.testing.assert_array_equal(mesh.positions, _items(me.vertices, "co", np.float32))
         np.testing.assert_array_equal(mesh.corner_verts, _items(me.loops, "vertex_index", np.int64))
@@ -156,3 +158,33 @@ def test_occluders_equal_blenders_items(extension, empty_scene):
     finally:
         bpy.ops.object.mode_set(mode="OBJECT")
     np.testing.assert_allclose(in_edit, expected, rtol=tolerances.REORDERED_SUM_RTOL, atol=1e-12)
+
+
+@pytest.mark.parametrize("primitive", ["uv_sphere", "cube", "torus", "monkey", "grid", "cylinder"])
+def test_the_closed_surface_test_by_blenders_edges_decides_as_by_sorting(extension, empty_scene, primitive):
+    """The render's closed-surface test on Blender's own edges decides as
+    the sorted test on the triangles alone, on closed and open primitives,
+    and with one face turned over."""
+    render = importlib.import_module(f"{extension.__name__}.lib_shading.render")
+    getattr(bpy.ops.mesh, f"primitive_{primitive}_add")()
+    obj = bpy.context.active_object
+    verdicts = []
+    for turned in (False, True):
+        if turned:
+            import bmesh
+
+            bm = bmesh.new()
+            bm.from_mesh(obj.data)
+            bm.faces.ensure_lookup_table()
+            bm.faces[3].normal_flip()
+            bm.to_mesh(obj.data)
+            bm.free()
+            obj.data.update()
+        with _io(extension).EvaluatedMesh(obj, bpy.context.evaluated_depsgraph_get(), read_edges=True) as (mesh, _):
+            assert mesh.corner_edges is not None
+            tv = mesh.corner_verts[mesh.tri_corners]
+            expect = render.encloses_outward(tv, mesh.positions, 1.0)
+            assert render.encloses_outward_by_edges(mesh, tv) == expect
+            verdicts.append(expect)
+    closed = primitive in ("uv_sphere", "cube", "torus", "cylinder")
+    assert verdicts == [closed, False]

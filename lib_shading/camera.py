@@ -129,16 +129,21 @@ class Camera:
         """Camera-space ``(n, 3)`` with depth >= clip start -> ``(n, 3)``:
         pixel x, pixel y (row 0 at the bottom) and the depth z."""
         cam_points = np.asarray(cam_points, dtype=np.float64)
-        z = -cam_points[:, 2]
+        return np.stack(self.project_columns(cam_points[:, 0], cam_points[:, 1], cam_points[:, 2]), axis=1)
+
+    def project_columns(self, X, Y, Z):
+        """:meth:`project_camera` of the camera-space columns ``X, Y, Z``
+        (``(n,) float64`` each): ``(px, py, z)``, ``(n,) float64`` each."""
+        z = -Z
         if self.orthographic:
-            sx, sy = cam_points[:, 0], cam_points[:, 1]
+            sx, sy = X, Y
         else:
             with np.errstate(divide="ignore", invalid="ignore"):
                 safe = np.where(z > 0, z, np.nan)
-                sx, sy = cam_points[:, 0] / safe, cam_points[:, 1] / safe
+                sx, sy = X / safe, Y / safe
         px = sx * self.scale + self.cx
         py = sy * self.scale / self.ycor + self.cy
-        return np.stack([px, py, z], axis=1)
+        return px, py, z
 
     def project(self, points: np.ndarray) -> np.ndarray:
         """World ``(n, 3)`` -> ``(n, 3)`` pixel x, pixel y, depth (NaN x, y behind a perspective camera)."""

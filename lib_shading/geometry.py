@@ -64,6 +64,12 @@ class Mesh:
     #: nothing needs them (Gouraud with Blender's per-vertex normals).
     faces_loader: object = None
     face_count: int = None
+    #: Blender's edges, when given: ``corner_edges (c,) int32`` the edge that
+    #: runs from each corner's vertex to the next corner's (``.corner_edge``),
+    #: ``edge_verts (e, 2) int32`` its two vertices (``.edge_verts``). The
+    #: render's closed-surface test then needs no sort of the edges.
+    corner_edges: np.ndarray = None
+    edge_verts: np.ndarray = None
 
     def __post_init__(self):
         self.positions = np.asarray(self.positions, dtype=np.float64).reshape(-1, 3)
@@ -88,6 +94,11 @@ class Mesh:
             self.uv = np.asarray(self.uv, dtype=np.float64).reshape(-1, 2)
         if self.vertex_normals is not None:
             self.vertex_normals = np.asarray(self.vertex_normals, dtype=np.float64).reshape(-1, 3)
+        if self.corner_edges is not None and self.edge_verts is not None:
+            self.corner_edges = np.asarray(self.corner_edges, dtype=INDEX).ravel()
+            self.edge_verts = np.asarray(self.edge_verts, dtype=INDEX).reshape(-1, 2)
+        else:
+            self.corner_edges = self.edge_verts = None
 
     def _set_faces(self, face_starts, face_sizes) -> None:
         self.face_starts = np.asarray(face_starts, dtype=INDEX).ravel()

@@ -82,7 +82,7 @@ import numpy as np
 
 from . import eye_rays, pipelines, reflect, surface
 from .camera import Camera
-from .geometry import Mesh, transform_points
+from .geometry import INDEX, Mesh, transform_points
 from .lighting import Material, ShadeOptions, ShadingError
 from .raster import MAX_SUBPIXEL_BITS, SMALL_TRIANGLES, Rasterizer, cull, cull_columns, subpixel_bits
 from .tolerances import ENCLOSED_VOLUME_REL, FACING_AREA_REL
@@ -328,11 +328,30 @@ HIDE_BACK_FACES = True
 
 def _components(u: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
     """``(n,) int64``: the connected components of the graph on ``n`` nodes
-    with edges ``u[k] - v[k]`` (``(e,) int64`` each), as one node of each
-    component (the smallest): each round hooks, for every edge joining two
-    trees, the larger root onto the smaller one, then compresses every path
-    to its root, jumping only the nodes whose parent is not yet a root;
-    rounds repeat until no edge joins two trees (a few; each O(e + n))."""
+    with edges ``u[k] - v[k]`` (``(e,) int`` each), as one node of each
+    component (the smallest). Runs of consecutive nodes joined by edges
+    (``i - i + 1``: a mesh's neighbouring faces are mostly numbered so) are
+    one node each first, found by a cumulative sum; the rest is a union-find
+    over the runs (:func:`_union_find`)."""
+    if not len(u):
+        return np.arange(n, dtype=np.int64)
+    join = np.zeros(n, bool)                                 # node i joined to node i + 1
+    join[np.minimum(u, v)[np.abs(np.subtract(u, v, dtype=np.int64)) == 1]] = True
+    start = np.ones(n, bool)
+    start[1:] = ~join[:-1]
+    run = np.cumsum(start) - 1                               # (n,) the run of each node
+    run_start = np.flatnonzero(start)
+    ru, rv = np.take(run, u), np.take(run, v)
+    apart = ru != rv
+    return np.take(run_start, np.take(_union_find(ru[apart], rv[apart], len(run_start)), run))
+
+
+def _union_find(u: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
+    """``(n,) int64``: the smallest node of each node's component (edges
+    ``u[k] - v[k]``): each round hooks, for every edge joining two trees,
+    the larger root onto the smaller one, then compresses every path to its
+    root, jumping only the nodes whose parent is not yet a root; rounds
+    repeat until no edge joins two trees (a few; each O(e + n))."""
     parent = np.arange(n, dtype=np.int64)
     while len(u):
         pu, pv = np.take(parent, u), np.take(parent, v)
@@ -404,17 +423,20 @@ def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float, tri_g
         label = np.take(_components(u[apart], v[apart], int(groups.max()) + 1), groups)
         del u, v, apart
     del sides
+    return _volumes_outward(tv, positions, handed, label)
+
+
+def _volumes_outward(tv, positions, handed: float, label: np.ndarray) -> bool:
+    """Whether every component (``label (t,)``, one value per component) of
+    the triangles ``tv (t, 3)`` has a signed volume, times ``handed``, above
+    :data:`tolerances.ENCLOSED_VOLUME_REL` times the sum of its terms'
+    absolute values (:func:`encloses_outward`)."""
+    t = len(tv)
     p = np.asarray(positions, dtype=np.float64)
     cols = [np.ascontiguousarray(p[:, c]) for c in range(3)]
     with np.errstate(invalid="ignore", over="ignore"):
-        # About the centre of the corners' box (min and max: exact in any order).
-        centre = [0.0, 0.0, 0.0]
-        for c in range(3):
-            lo, hi = np.inf, -np.inf
-            for a in range(0, t, SCREEN_CHUNK):
-                q = np.take(cols[c], tv[a:a + SCREEN_CHUNK])
-                lo, hi = min(lo, q.min()), max(hi, q.max())
-            centre[c] = 0.5 * (lo + hi)
+        # About the centre of the vertices' box (min and max: exact in any order).
+        centre = [0.5 * (float(col.min()) + float(col.max())) if len(col) else 0.0 for col in cols]
         # 6 x the signed volume: sum over triangles of (z0 + z1 + z2) times
         # twice the signed area of the projection on the xy plane; the
         # terms in chunks (each is of its own triangle).
@@ -463,11 +485,15 @@ def hidden_back_faces(tv: np.ndarray, candidate: np.ndarray, n_vertices: int) ->
     snap step. A surface folded through itself may show a back face; such
     meshes render correctly with :data:`HIDE_BACK_FACES` off.
     """
-    other = np.zeros(n_vertices, bool)
-    other[tv[~candidate]] = True                             # vertices of a triangle that is not a candidate
-    hide = candidate.copy()
-    at = np.flatnonzero(candidate)
-    hide[at] = ~np.take(other, tv[at]).any(axis=1)
+    other = np.zeros(n_vertices, bool)                       # vertices of a triangle that is not a candidate
+    rest, at = np.flatnonzero(~candidate), np.flatnonzero(candidate)
+    for k in range(3):
+        other[tv[rest, k]] = True
+    touches = np.take(other, tv[at, 0])
+    for k in (1, 2):
+        touches |= np.take(other, tv[at, k])
+    hide = np.zeros(len(candidate), bool)
+    hide[at[~touches]] = True
     return hide
 
 
@@ -552,11 +578,12 @@ CULL_UNSEEN = True
 SCREEN_CHUNK = 1 << 18
 
 
-def _camera_back(cam_v: np.ndarray, tv: np.ndarray, camera: Camera, handed: float) -> np.ndarray:
+def _camera_back(cam_v, tv: np.ndarray, camera: Camera, handed: float) -> np.ndarray:
     """``(n,) bool``: back-facing, the geometric normal of the triangles
-    ``tv (n, 3)`` (vertex indices into ``cam_v (v, 3) float64``, camera
-    space), times ``handed``, pointing away from the viewer."""
-    cam = [np.take(cam_v[:, c], tv) for c in range(3)]                   # X, Y, Z: (n, 3) each
+    ``tv (n, 3)`` (vertex indices into ``cam_v``, the camera-space columns
+    ``X, Y, Z``, ``(v,) float64`` each), times ``handed``, pointing away from
+    the viewer."""
+    cam = [np.take(c, tv) for c in cam_v]                                 # X, Y, Z: (n, 3) each
     with np.errstate(invalid="ignore", over="ignore"):
         e1 = [c[:, 1] - c[:, 0] for c in cam]
         e2 = [c[:, 2] - c[:, 0] for c in cam]
@@ -595,8 +622,8 @@ def _scan(tv, cam_v, px, py, inside_v, camera: Camera, s: int, handed: float, cu
     """One pass over the triangles ``tv (t, 3)`` (vertex indices), in chunks
     of :data:`SCREEN_CHUNK`: their facing, the far plane, the cull and the
     hidden back faces' screen test, from one gather of their vertices' flags
-    and sample-space coordinates ``px, py (v,) float64`` (``cam_v (v, 3)``
-    camera space, ``inside_v (v,) bool``).
+    and sample-space coordinates ``px, py (v,) float64`` (``cam_v`` the
+    camera-space columns ``X, Y, Z``, ``inside_v (v,) bool``).
 
     Facing: the sign of the screen area, times ``handed``, for the whole
     triangles (equal to the camera-space test's when all three vertices are
@@ -607,8 +634,8 @@ def _scan(tv, cam_v, px, py, inside_v, camera: Camera, s: int, handed: float, cu
     t = len(tv)
     Ws, Hs = camera.width * s, camera.height * s
     with np.errstate(invalid="ignore"):
-        finite_v = np.isfinite(cam_v).all(axis=1)
-        far_v = -cam_v[:, 2] > camera.clip_end
+        finite_v = np.isfinite(cam_v[0]) & np.isfinite(cam_v[1]) & np.isfinite(cam_v[2])
+        far_v = -cam_v[2] > camera.clip_end
     # Float64 rounding of a whole triangle's coordinates, which lie in the guard band.
     coord_err = 64.0 * np.finfo(np.float64).eps * (1.0 + 2.0 * GUARD_BAND) * max(Ws, Hs)
     holding = CULL_UNSEEN and t * SMALL_TRIANGLES > Ws * Hs
@@ -657,8 +684,55 @@ def _closed_outward(mesh: Mesh) -> bool:
     """:func:`encloses_outward` of ``mesh``'s triangles in object space, over
     its faces: the orientation that counts is the mesh's own (a mirroring
     ``matrix_world`` turns both the winding's front and the volume's sign,
-    and the render counts it in the facing)."""
-    return encloses_outward(mesh.corner_verts[mesh.tri_corners], mesh.positions, 1.0, mesh.tri_faces)
+    and the render counts it in the facing). With Blender's edges
+    (``mesh.corner_edges``) the same test without sorting the edges
+    (:func:`encloses_outward_by_edges`)."""
+    tv = mesh.corner_verts[mesh.tri_corners]
+    if mesh.corner_edges is not None:
+        return encloses_outward_by_edges(mesh, tv)
+    return encloses_outward(tv, mesh.positions, 1.0, mesh.tri_faces)
+
+
+def encloses_outward_by_edges(mesh: Mesh, tv: np.ndarray) -> bool:
+    """:func:`encloses_outward` (object space) of a mesh that carries its
+    edges (``corner_edges``, ``edge_verts``), at the level of its faces: no
+    triangle repeats a vertex; every edge a face uses is used by exactly two
+    corners, one running from its first vertex and one from its second
+    (traversed in opposite directions); and every component of faces joined
+    across edges encloses a positive volume, as there. Blender's
+    triangulation of a face is a disk whose inner edges its own triangles
+    traverse both ways, so the triangles are then closed and consistent as
+    the faces are, and their components are the faces'. O(c) for the ``c``
+    corners: counts and scatters, no sort. ``tv (t, 3)``: the triangles'
+    vertices."""
+    t = len(tv)
+    if t == 0 or np.any(tv[:, 0] == tv[:, 1]) or np.any(tv[:, 1] == tv[:, 2]) or np.any(tv[:, 2] == tv[:, 0]):
+        return False
+    ce, ev = mesh.corner_edges, mesh.edge_verts
+    n_c, n_e = len(ce), len(ev)
+    count = np.bincount(ce, minlength=n_e)
+    used = count > 0
+    if np.any(count[used] != 2):
+        return False                                       # an edge of one corner, or of three or more
+    from_first = np.take(np.ascontiguousarray(ev[:, 0]), ce) == mesh.corner_verts
+    if np.any(np.bincount(ce, weights=from_first, minlength=n_e)[used] != 1):
+        return False                                       # two corners traverse it the same way
+    del from_first, count, used
+    # The two corners of each edge: the one written last into its slot, and the other.
+    slot = np.empty(n_e, INDEX)
+    slot[ce] = np.arange(n_c, dtype=INDEX)
+    partner = np.take(slot, ce)
+    del slot
+    one = np.flatnonzero(partner != np.arange(n_c, dtype=INDEX))
+    face_of = np.empty(n_c, INDEX)                     # each corner's face, from the triangles at it
+    for k in range(3):
+        face_of[mesh.tri_corners[:, k]] = mesh.tri_faces
+    u, v = np.take(face_of, one), np.take(face_of, np.take(partner, one))
+    del partner, one, face_of
+    apart = u != v
+    label = np.take(_components(u[apart], v[apart], mesh.n_faces), mesh.tri_faces)
+    del u, v, apart
+    return _volumes_outward(tv, mesh.positions, 1.0, label)
 
 
 def _start_closed_tests(objects, camera: Camera, s: int, threads: int) -> dict:
@@ -677,7 +751,8 @@ def _start_closed_tests(objects, camera: Camera, s: int, threads: int) -> dict:
         if obj.cull_backfaces or mesh.n_triangles <= SCREEN_CHUNK:
             continue
         with np.errstate(invalid="ignore", over="ignore"):
-            lo, hi = mesh.positions.min(axis=0), mesh.positions.max(axis=0)
+            cols = [mesh.positions[:, c] for c in range(3)]             # a column's min: 8x an axis-0 min's speed
+            lo, hi = [c.min() for c in cols], [c.max() for c in cols]
             box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
             inside = np.all(_frame_distances(_to_camera(camera, transform_points(box, mesh.matrix_world)), camera, s) >= 0)
         if inside:
@@ -711,18 +786,19 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
         mesh, world = obj.mesh, sob.world
         if mesh.n_triangles == 0:
             continue
-        cam_v = _to_camera(camera, world.positions)                       # (v, 3) per vertex
+        cam = _camera_columns(camera, world.positions)                    # X, Y, Z: (v,) each
+        inside_v = _inside_frame(cam, camera, s)
         with np.errstate(invalid="ignore", over="ignore"):
-            inside_v = np.all(_frame_distances(cam_v, camera, s) >= 0, axis=1)
-            proj_v = camera.project_camera(cam_v)                         # (v, 3) x, y, depth
-            px, py = proj_v[:, 0] * s, proj_v[:, 1] * s                   # sample space
+            px, py, depth = camera.project_columns(*cam)                  # pixel x, y and depth
+            px *= s                                                       # sample space
+            py *= s
         tv = mesh.corner_verts[mesh.tri_corners]                          # (t, 3)
         handed = mesh.handedness
         # The hidden back faces (see hidden_back_faces): every vertex inside, and a closed outward surface.
         hide_step = None
         if HIDE_BACK_FACES and not obj.cull_backfaces and (inside_v.all() or np.take(inside_v, tv).all()):
             hide_step = _hide_step(camera, s)
-        scan = _scan(tv, cam_v, px, py, inside_v, camera, s, handed, obj.cull_backfaces, hide_step)
+        scan = _scan(tv, cam, px, py, inside_v, camera, s, handed, obj.cull_backfaces, hide_step)
         bits = min(bits, scan.bits)
         easy = scan.seen
         n_whole = int(np.count_nonzero(scan.keep & scan.whole))
@@ -737,12 +813,13 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
         n_unseen += n_whole - len(easy)
         cols = np.ascontiguousarray(tv[easy].T)                           # (3, m)
         xy = [np.stack([np.take(px, cols).T, np.take(py, cols).T], axis=2)]    # (m, 3, 2)
-        z = [np.take(proj_v[:, 2], cols).T]
+        z = [np.take(depth, cols).T]
         src = [easy]
         cut_at = [np.full(len(easy), -1, np.int64)]
         hard = np.flatnonzero(scan.keep & ~scan.whole)
         if len(hard):
-            cam_h = np.take(cam_v, tv[hard], axis=0)                       # (h, 3, 3)
+            at = tv[hard]
+            cam_h = np.stack([np.take(c, at) for c in cam], axis=2)          # (h, 3, 3)
             sub, wh = clip_frame(cam_h, camera, s)
             cpos = np.einsum("mkj,mjc->mkc", wh, cam_h[sub])
             proj = camera.project_camera(cpos.reshape(-1, 3)).reshape(-1, 3, 3)
@@ -775,6 +852,40 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
     if not out["xy"]:
         return replace(_Drawn.empty(), **counts)
     return _Drawn(*(np.concatenate(out[k]) for k in ("xy", "z", "src", "back", "cut_at")), w_cut, **counts)
+
+
+def _camera_columns(camera: Camera, points: np.ndarray):
+    """World ``(n, 3)`` -> camera space as three contiguous columns ``(X, Y,
+    Z)``, ``(n,) float64`` each: the arithmetic of :func:`_to_camera` (the
+    same bits), with no strided writes."""
+    p = np.asarray(points, dtype=np.float64)
+    q = [p[:, c] - camera.location[c] for c in range(3)]
+    r = camera.rotation
+    out = []
+    for c in range(3):
+        col = np.multiply(q[0], r[0, c])
+        col += q[1] * r[1, c]
+        col += q[2] * r[2, c]
+        out.append(col)
+    return tuple(out)
+
+
+def _inside_frame(cam, camera: Camera, s: int) -> np.ndarray:
+    """``(n,) bool``: the camera-space points ``cam`` (columns ``X, Y, Z``)
+    inside the near plane and the guard band: :func:`_frame_distances` all
+    >= 0, plane by plane (the same bits)."""
+    a, b = _frame_planes(camera, s)
+    a = np.concatenate([[[0.0, 0.0, -1.0]], a])
+    b = np.concatenate([[-camera.clip_start], b])
+    inside = np.ones(len(cam[0]), bool)
+    with np.errstate(invalid="ignore", over="ignore"):
+        for p in range(len(b)):
+            d = np.multiply(cam[0], a[p, 0])
+            d += cam[1] * a[p, 1]
+            d += cam[2] * a[p, 2]
+            d += b[p]
+            inside &= d >= 0
+    return inside
 
 
 def _to_camera(camera: Camera, points: np.ndarray) -> np.ndarray:

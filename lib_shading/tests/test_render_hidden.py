@@ -313,9 +313,10 @@ def test_the_passs_facing_is_the_camera_space_test(kind, handed):
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         inside_v = np.all(render_mod._frame_distances(cam_v, cam, 1) >= 0, axis=1)
         proj_v = cam.project_camera(cam_v)
-    scan = render_mod._scan(tv, cam_v, proj_v[:, 0].copy(), proj_v[:, 1].copy(), inside_v, cam, 1, handed,
+    cols = tuple(np.ascontiguousarray(cam_v[:, c]) for c in range(3))
+    scan = render_mod._scan(tv, cols, proj_v[:, 0].copy(), proj_v[:, 1].copy(), inside_v, cam, 1, handed,
                             False, None)
-    expect = render_mod._camera_back(cam_v, tv, cam, handed)
+    expect = render_mod._camera_back(cols, tv, cam, handed)
     assert scan.whole.any() and (~scan.whole).any()
     assert np.array_equal(scan.back, expect)
 
@@ -363,3 +364,64 @@ def test_components_over_faces_give_the_same_verdict():
         faces = np.concatenate([mesh.tri_faces, other.tri_faces + mesh.n_faces])
         assert not encloses_outward(both_tv, pos, 1.0, faces)
         assert not encloses_outward(both_tv, pos, 1.0)
+
+
+def with_edges(mesh, flip=False):
+    """``mesh`` with Blender's kind of edges: each corner's edge to the next
+    corner of its face, the edges' vertices in (min, max) order (or the
+    other way with ``flip``, as Blender may store them)."""
+    starts, sizes, cv = mesh.face_starts, mesh.face_sizes, mesh.corner_verts
+    nxt = np.arange(len(cv)) + 1
+    nxt[starts + sizes - 1] = starts
+    a, b = cv, cv[nxt]
+    n = len(mesh.positions)
+    key = np.minimum(a, b).astype(np.int64) * n + np.maximum(a, b)
+    uniq, corner_edges = np.unique(key, return_inverse=True)
+    edge_verts = np.stack([uniq // n, uniq % n], axis=1)
+    if flip:
+        edge_verts = edge_verts[:, ::-1]
+    m = Mesh(mesh.positions, mesh.corner_verts, mesh.face_starts, mesh.face_sizes, mesh.tri_corners,
+             mesh.tri_faces, corner_edges=corner_edges, edge_verts=edge_verts)
+    return m
+
+
+def _joined(a, b):
+    return Mesh(np.concatenate([a.positions, b.positions]),
+                np.concatenate([a.corner_verts, b.corner_verts + len(a.positions)]),
+                np.concatenate([a.face_starts, b.face_starts + a.n_corners]),
+                np.concatenate([a.face_sizes, b.face_sizes]),
+                np.concatenate([a.tri_corners, b.tri_corners + a.n_corners]),
+                np.concatenate([a.tri_faces, b.tri_faces + a.n_faces]))
+
+
+def test_the_closed_surface_test_by_blenders_edges_decides_as_the_sorted_one():
+    """With the mesh's edges (Blender's corner edges) the test counts and
+    scatters instead of sorting; on closed, inverted, open, mirrored-in-part
+    and non-manifold meshes it decides as encloses_outward does."""
+    cases = {"torus": torus(), "cube": grid_cube(4), "sphere": make_uv_sphere(24, 12)}
+    cases["inverted"] = flipped(cases["torus"])
+    cases["open"] = Mesh.from_faces(cases["cube"].positions,
+                                    [cases["cube"].corner_verts[s:s + n].tolist() for s, n in
+                                     zip(cases["cube"].face_starts[1:], cases["cube"].face_sizes[1:])])
+    cases["one part inverted"] = _joined(cases["sphere"], flipped(moved(cases["torus"], (5, 0, 0))))
+    cases["two parts"] = _joined(cases["sphere"], moved(cases["torus"], (5, 0, 0)))
+    cases["doubled"] = _joined(cases["sphere"], cases["sphere"])          # every edge four times, once merged
+    doubled = cases["doubled"]
+    cases["doubled"] = Mesh(doubled.positions[:len(cases["sphere"].positions)],
+                            doubled.corner_verts % len(cases["sphere"].positions), doubled.face_starts,
+                            doubled.face_sizes, doubled.tri_corners, doubled.tri_faces)
+    t = cases["torus"]
+    faces = [t.corner_verts[s:s + n].tolist() for s, n in zip(t.face_starts, t.face_sizes)]
+    faces[7] = faces[7][::-1]
+    cases["one face turned"] = Mesh.from_faces(t.positions, faces)
+    verdicts = {}
+    for name, mesh in cases.items():
+        tv = mesh.corner_verts[mesh.tri_corners]
+        expect = encloses_outward(tv, mesh.positions, 1.0)
+        for flip in (False, True):
+            got = render_mod.encloses_outward_by_edges(with_edges(mesh, flip), tv)
+            assert got == expect, (name, flip)
+        verdicts[name] = expect
+    assert verdicts == {"torus": True, "cube": True, "sphere": True, "inverted": False, "open": False,
+                        "one part inverted": False, "two parts": True, "doubled": False,
+                        "one face turned": False}

@@ -1234,7 +1234,7 @@ class _Band:
         alive[win] = True                                                   # win = -1 marks the spare last
         alive = alive[:-1] if rank is None else alive[rank]
         clock.lap("select")
-        planes = self._planes(rast, sel, z, alive)
+        planes = self._planes(rast, sel, z, alive, bc_planes)
         clock.lap("interpolate")
         back = d.back[sel]
         back_any = bool(back.any())
@@ -1296,11 +1296,12 @@ class _Band:
             key[far] = _EMPTY
         return key
 
-    def _planes(self, rast, sel, z, alive):
+    def _planes(self, rast, sel, z, alive, bc_planes):
         """``{code: surface.Planes}`` for GOURAUD and PHONG in this band (what
         the drawn triangles' corners interpolate; over ``z`` and with a
         ``1/z`` channel when perspective-correct), for the triangles
-        ``alive ((m,) bool)`` (zero for the others)."""
+        ``alive ((m,) bool)`` (zero for the others); ``bc_planes`` the
+        rasterizer's barycentric planes (:meth:`Rasterizer.barycentric_planes`)."""
         d = self.drawn
         methods = set(np.unique(self._methods(d.src[sel])).tolist())
         if not self.with_bc:
@@ -1308,7 +1309,7 @@ class _Band:
         if not methods:
             return {}
         reference = surface.reference_samples(rast)
-        local = surface.local_planes(rast.barycentric_planes(), reference)
+        local = surface.local_planes(bc_planes, reference)
         w = d.weights(sel)
         out = {}
         for code in methods:
@@ -1331,9 +1332,12 @@ class _Band:
                     coord[live] = np.einsum("mkj,mjc->mkc", w[live],
                                             np.take(self.tri_coord, d.src[sel[live]], axis=0))
                     corner = np.concatenate([corner, coord], axis=2)
-            if not self.affine:
+            if not self.affine:                                             # over z, then 1/z
                 inv = 1.0 / z
-                corner = np.concatenate([corner * inv[:, :, None], inv[:, :, None]], axis=2)
+                over = np.empty(corner.shape[:2] + (corner.shape[2] + 1,))
+                np.multiply(corner, inv[:, :, None], out=over[:, :, :-1])
+                over[:, :, -1] = inv
+                corner = over
             out[code] = surface.Planes.build(local, reference, corner)
         return out
 

@@ -369,6 +369,11 @@ def _union_find(u: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
     return parent
 
 
+def _repeats_a_vertex(tv: np.ndarray) -> bool:
+    """Whether a triangle of ``tv (t, 3)`` has a vertex twice."""
+    return bool(np.any(tv[:, 0] == tv[:, 1]) or np.any(tv[:, 1] == tv[:, 2]) or np.any(tv[:, 2] == tv[:, 0]))
+
+
 def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float, tri_groups=None) -> bool:
     """Whether the triangles ``tv (t, 3) int`` (vertex indices into
     ``positions (v, 3)``, world space) form closed surfaces with outward
@@ -383,7 +388,7 @@ def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float, tri_g
     O(e log e) for the ``e = 3 t`` edges."""
     tv = np.asarray(tv)
     t = len(tv)
-    if t == 0 or np.any(tv[:, 0] == tv[:, 1]) or np.any(tv[:, 1] == tv[:, 2]) or np.any(tv[:, 2] == tv[:, 0]):
+    if t == 0 or _repeats_a_vertex(tv):
         return False
     n = int(tv.max()) + 1
     # Edge e = k t + i runs from corner k of triangle i to corner k + 1.
@@ -706,7 +711,7 @@ def encloses_outward_by_edges(mesh: Mesh, tv: np.ndarray) -> bool:
     corners: counts and scatters, no sort. ``tv (t, 3)``: the triangles'
     vertices."""
     t = len(tv)
-    if t == 0 or np.any(tv[:, 0] == tv[:, 1]) or np.any(tv[:, 1] == tv[:, 2]) or np.any(tv[:, 2] == tv[:, 0]):
+    if t == 0 or _repeats_a_vertex(tv):
         return False
     ce, ev = mesh.corner_edges, mesh.edge_verts
     n_c, n_e = len(ce), len(ev)
@@ -754,7 +759,7 @@ def _start_closed_tests(objects, camera: Camera, s: int, threads: int) -> dict:
             cols = [mesh.positions[:, c] for c in range(3)]             # a column's min: 8x an axis-0 min's speed
             lo, hi = [c.min() for c in cols], [c.max() for c in cols]
             box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-            inside = np.all(_frame_distances(_to_camera(camera, transform_points(box, mesh.matrix_world)), camera, s) >= 0)
+            inside = _inside_frame(_camera_columns(camera, transform_points(box, mesh.matrix_world)), camera, s).all()
         if inside:
             if pool is None:
                 import concurrent.futures
@@ -856,8 +861,9 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
 
 def _camera_columns(camera: Camera, points: np.ndarray):
     """World ``(n, 3)`` -> camera space as three contiguous columns ``(X, Y,
-    Z)``, ``(n,) float64`` each: the arithmetic of :func:`_to_camera` (the
-    same bits), with no strided writes."""
+    Z)``, ``(n,) float64`` each, as :meth:`Camera.to_camera` (one coordinate
+    at a time: no BLAS call for a product with a 3 x 3 matrix, no strided
+    writes)."""
     p = np.asarray(points, dtype=np.float64)
     q = [p[:, c] - camera.location[c] for c in range(3)]
     r = camera.rotation
@@ -886,20 +892,6 @@ def _inside_frame(cam, camera: Camera, s: int) -> np.ndarray:
             d += b[p]
             inside &= d >= 0
     return inside
-
-
-def _to_camera(camera: Camera, points: np.ndarray) -> np.ndarray:
-    """World ``(n, 3)`` -> camera space ``(n, 3) float64``, as
-    :meth:`Camera.to_camera`, one coordinate at a time (no BLAS call for a
-    product with a 3 x 3 matrix)."""
-    p = np.asarray(points, dtype=np.float64) - camera.location
-    r = camera.rotation
-    out = np.empty_like(p)
-    for c in range(3):
-        np.multiply(p[:, 0], r[0, c], out=out[:, c])
-        out[:, c] += p[:, 1] * r[1, c]
-        out[:, c] += p[:, 2] * r[2, c]
-    return out
 
 
 class _Corners:

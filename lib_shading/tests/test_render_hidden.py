@@ -309,13 +309,11 @@ def test_the_passs_facing_is_the_camera_space_test(kind, handed):
         tris[i, 2] = p0 + along + rng.normal() * 1e-13 * np.linalg.norm(along) * np.cross(d, p1 - p0)
     positions = tris.reshape(-1, 3)
     tv = np.arange(3 * n).reshape(n, 3)
-    cam_v = render_mod._to_camera(cam, positions)
+    cols = render_mod._camera_columns(cam, positions)
+    inside_v = render_mod._inside_frame(cols, cam, 1)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-        inside_v = np.all(render_mod._frame_distances(cam_v, cam, 1) >= 0, axis=1)
-        proj_v = cam.project_camera(cam_v)
-    cols = tuple(np.ascontiguousarray(cam_v[:, c]) for c in range(3))
-    scan = render_mod._scan(tv, cols, proj_v[:, 0].copy(), proj_v[:, 1].copy(), inside_v, cam, 1, handed,
-                            False, None)
+        px, py, _ = cam.project_columns(*cols)
+    scan = render_mod._scan(tv, cols, px, py, inside_v, cam, 1, handed, False, None)
     expect = render_mod._camera_back(cols, tv, cam, handed)
     assert scan.whole.any() and (~scan.whole).any()
     assert np.array_equal(scan.back, expect)
@@ -425,3 +423,23 @@ def test_the_closed_surface_test_by_blenders_edges_decides_as_the_sorted_one():
     assert verdicts == {"torus": True, "cube": True, "sphere": True, "inverted": False, "open": False,
                         "one part inverted": False, "two parts": True, "doubled": False,
                         "one face turned": False}
+
+
+def test_the_vertex_columns_are_the_camera_space_points_and_the_frame_distances():
+    """The render's per-vertex columns (render._camera_columns,
+    _inside_frame, Camera.project_columns) against Camera.to_camera, the
+    guard band's plane distances and Camera.project_camera."""
+    rng = np.random.default_rng(11)
+    cam = camera(width=320, height=200)
+    points = rng.uniform(-8, 8, (5000, 3))
+    points[:5] = [np.nan, 0, 0], [np.inf, 0, 0], cam.matrix_world[:3, 3], [0, 0, 1e30], [1, 1, 1]
+    cols = render_mod._camera_columns(cam, points)
+    with np.errstate(invalid="ignore", over="ignore"):
+        ref = cam.to_camera(points)
+        np.testing.assert_allclose(np.stack(cols, axis=1), ref, rtol=1e-12, atol=1e-12)
+        inside = render_mod._inside_frame(cols, cam, 2)
+        distances = render_mod._frame_distances(np.stack(cols, axis=1), cam, 2)
+        assert np.array_equal(inside, np.all(distances >= 0, axis=1))
+        assert inside.any() and (~inside).any()
+        np.testing.assert_array_equal(np.stack(cam.project_columns(*cols), axis=1),
+                                      cam.project_camera(np.stack(cols, axis=1)))

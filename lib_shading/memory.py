@@ -82,8 +82,8 @@ TEXTURE_FIXED = 8 * MB
 RENDER_PER_PIXEL = 22.5
 #: Render: per sample of the bands in flight (depth keys, winners, samples, box filter).
 RENDER_PER_BAND_SAMPLE = 80.0
-#: Render: per triangle (the mesh read without its UV map, world geometry, the projection of every
-#: triangle, the closed-surface test's edge sort).
+#: Render: per triangle (the mesh read without its UV map, with Blender's edges; world geometry; the
+#: projection of every vertex and the pass over the triangles; the closed-surface test beside them).
 RENDER_PER_TRIANGLE = 330.0
 #: Render: per triangle of the bands in flight (the set-up of the triangles that reach them).
 RENDER_PER_BAND_TRIANGLE = 116.0

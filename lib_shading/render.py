@@ -280,20 +280,30 @@ def _frame_planes(camera: Camera, s: int):
     return a, b
 
 
+def _clip_planes(camera: Camera, s: int):
+    """``(a (5, 3), b (5,))``: the near plane, then the guard band's four
+    (:func:`_frame_planes`), the kept side ``cam @ a + b >= 0``."""
+    a, b = _frame_planes(camera, s)
+    return np.concatenate([[[0.0, 0.0, -1.0]], a]), np.concatenate([[-camera.clip_start], b])
+
+
+def _plane_distance(cam, a: np.ndarray, b: float) -> np.ndarray:
+    """``(n,) float64``: ``X a[0] + Y a[1] + Z a[2] + b`` of the camera-space
+    columns ``cam = (X, Y, Z)``, in that order (no BLAS call for a product
+    with 3 columns; the same bits wherever it is used)."""
+    d = np.multiply(cam[0], a[0])
+    d += cam[1] * a[1]
+    d += cam[2] * a[2]
+    d += b
+    return d
+
+
 def _frame_distances(points: np.ndarray, camera: Camera, s: int) -> np.ndarray:
     """``(n, 5) float64``: the signed distances of camera-space ``points (n, 3)``
     to the near plane and the four guard-band planes (kept side >= 0)."""
-    a, b = _frame_planes(camera, s)
-    a = np.concatenate([[[0.0, 0.0, -1.0]], a])
-    b = np.concatenate([[-camera.clip_start], b])
-    out = np.empty((len(points), len(b)))
-    for p in range(len(b)):                     # no BLAS call for a product with 3 columns
-        col = out[:, p]
-        np.multiply(points[:, 0], a[p, 0], out=col)
-        col += points[:, 1] * a[p, 1]
-        col += points[:, 2] * a[p, 2]
-        col += b[p]
-    return out
+    a, b = _clip_planes(camera, s)
+    cam = (points[:, 0], points[:, 1], points[:, 2])
+    return np.stack([_plane_distance(cam, a[p], b[p]) for p in range(len(b))], axis=1)
 
 
 def clip_frame(cam_tris: np.ndarray, camera: Camera, s: int = 1):
@@ -344,6 +354,15 @@ def _components(u: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
     ru, rv = np.take(run, u), np.take(run, v)
     apart = ru != rv
     return np.take(run_start, np.take(_union_find(ru[apart], rv[apart], len(run_start)), run))
+
+
+def _group_labels(u: np.ndarray, v: np.ndarray, groups: np.ndarray, n: int) -> np.ndarray:
+    """``(t,) int64``: each triangle's component (:func:`_components`) when
+    its group (``groups (t,)``, one of ``n``: its face) is joined to group
+    ``v[k]`` by an edge from group ``u[k]``; edges inside one group (a face's
+    own triangles) are left out."""
+    apart = u != v
+    return np.take(_components(u[apart], v[apart], n), groups)
 
 
 def _union_find(u: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
@@ -423,10 +442,8 @@ def encloses_outward(tv: np.ndarray, positions: np.ndarray, handed: float, tri_g
         label = _components(sides[0], sides[1], t)
     else:
         groups = np.asarray(tri_groups)
-        u, v = np.take(groups, sides[0]), np.take(groups, sides[1])
-        apart = u != v
-        label = np.take(_components(u[apart], v[apart], int(groups.max()) + 1), groups)
-        del u, v, apart
+        label = _group_labels(np.take(groups, sides[0]), np.take(groups, sides[1]), groups,
+                              int(groups.max()) + 1)
     del sides
     return _volumes_outward(tv, positions, handed, label)
 
@@ -734,9 +751,7 @@ def encloses_outward_by_edges(mesh: Mesh, tv: np.ndarray) -> bool:
         face_of[mesh.tri_corners[:, k]] = mesh.tri_faces
     u, v = np.take(face_of, one), np.take(face_of, np.take(partner, one))
     del partner, one, face_of
-    apart = u != v
-    label = np.take(_components(u[apart], v[apart], mesh.n_faces), mesh.tri_faces)
-    del u, v, apart
+    label = _group_labels(u, v, mesh.tri_faces, mesh.n_faces)
     return _volumes_outward(tv, mesh.positions, 1.0, label)
 
 
@@ -880,17 +895,11 @@ def _inside_frame(cam, camera: Camera, s: int) -> np.ndarray:
     """``(n,) bool``: the camera-space points ``cam`` (columns ``X, Y, Z``)
     inside the near plane and the guard band: :func:`_frame_distances` all
     >= 0, plane by plane (the same bits)."""
-    a, b = _frame_planes(camera, s)
-    a = np.concatenate([[[0.0, 0.0, -1.0]], a])
-    b = np.concatenate([[-camera.clip_start], b])
+    a, b = _clip_planes(camera, s)
     inside = np.ones(len(cam[0]), bool)
     with np.errstate(invalid="ignore", over="ignore"):
         for p in range(len(b)):
-            d = np.multiply(cam[0], a[p, 0])
-            d += cam[1] * a[p, 1]
-            d += cam[2] * a[p, 2]
-            d += b[p]
-            inside &= d >= 0
+            inside &= _plane_distance(cam, a[p], b[p]) >= 0
     return inside
 
 

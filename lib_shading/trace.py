@@ -127,6 +127,21 @@ def _take(a: np.ndarray, i: np.ndarray) -> np.ndarray:
     return np.take(a, i, mode="clip")
 
 
+def _slabs(boxes, c: int, planes, node, origin, inv, combine, out, tmp) -> None:
+    """``out`` = ``combine`` (``np.fmax`` for the near end, ``np.fmin`` for
+    the far one) over the three axes of ``(box plane - origin) * inv``: the
+    ray parameters where the rays cross the boxes' planes ``planes`` (one
+    per axis, the rows ``c + planes[axis]`` of ``boxes``, gathered at
+    ``node``); ``origin``, ``inv`` the rays' origins and inverse directions
+    per axis, ``tmp`` scratch of the same size, in place."""
+    for axis in range(3):
+        dst = out if axis == 0 else tmp
+        np.subtract(_take(boxes[c + planes[axis]], node), origin[axis], out=dst)
+        np.multiply(dst, inv[axis], out=dst)
+        if axis:
+            combine(out, tmp, out=out)
+
+
 def _ray_class(d: np.ndarray) -> np.ndarray:
     """The axis permutation class ``(n,) int8`` of each direction: ``2 kz +
     swap`` with ``kz`` the axis of the largest component and ``swap`` its
@@ -238,8 +253,8 @@ def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceSta
             node = np.compress(inner, e)
             stats.node_visits += a.size
             stats.box_tests += 4 * a.size
-            ox, oy, oz = _take(Ox, a), _take(Oy, a), _take(Oz, a)
-            ix, iy, iz = _take(Ix, a), _take(Iy, a), _take(Iz, a)
+            origin = (_take(Ox, a), _take(Oy, a), _take(Oz, a))
+            inv = (_take(Ix, a), _take(Iy, a), _take(Iz, a))
             tm = _take(tmax, a)
             hits, nears = [], []
             k = a.size
@@ -252,23 +267,9 @@ def _trace_block(bvh: BVH, o, d, t_max, cls: int, closest: bool, stats: TraceSta
                 # A ray parallel to a slab with its origin on the slab's
                 # plane gives 0 * inf = NaN, which np.fmax/fmin ignore (that
                 # plane does not constrain: conservative).
-                np.subtract(_take(cb[c + nx], node), ox, out=near)
-                np.multiply(near, ix, out=near)
-                np.subtract(_take(cb[c + ny], node), oy, out=tmp)
-                np.multiply(tmp, iy, out=tmp)
-                np.fmax(near, tmp, out=near)
-                np.subtract(_take(cb[c + nz], node), oz, out=tmp)
-                np.multiply(tmp, iz, out=tmp)
-                np.fmax(near, tmp, out=near)
+                _slabs(cb, c, (nx, ny, nz), node, origin, inv, np.fmax, near, tmp)
                 np.fmax(near, zero, out=near)
-                np.subtract(_take(cb[c + fx], node), ox, out=far)
-                np.multiply(far, ix, out=far)
-                np.subtract(_take(cb[c + fy], node), oy, out=tmp)
-                np.multiply(tmp, iy, out=tmp)
-                np.fmin(far, tmp, out=far)
-                np.subtract(_take(cb[c + fz], node), oz, out=tmp)
-                np.multiply(tmp, iz, out=tmp)
-                np.fmin(far, tmp, out=far)
+                _slabs(cb, c, (fx, fy, fz), node, origin, inv, np.fmin, far, tmp)
                 np.fmin(far, tm, out=far)
                 np.multiply(far, _WIDEN, out=far)
                 hits.append(near <= far)

@@ -51,6 +51,16 @@ def add_camera(location=(0, -6, 2), look_at=(0, 0, 0), ortho=False, name="Camera
     return obj
 
 
+def empty_node_material(name):
+    """A new material with a node tree and no nodes in it (``use_nodes`` is
+    needed, and so set, before Blender 5.0)."""
+    mat = bpy.data.materials.new(name)
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    mat.node_tree.nodes.clear()
+    return mat
+
+
 def sphere_scene(segments=32, rings=16):
     """A UV sphere, a point light, a sun and a camera."""
     sphere = add_uv_sphere(segments=segments, rings=rings)

@@ -44,11 +44,8 @@ def test_cycles_glossy_at_roughness_0_is_a_perfect_mirror_without_fresnel(mods, 
     world = (1.0, 0.5, 0.25)
     _world(world)
     floor = _floor(size=200.0, z=0.0)
-    mat = bpy.data.materials.new("Mirror")
-    if bpy.app.version < (5, 0, 0):
-        mat.use_nodes = True
+    mat = scenes.empty_node_material("Mirror")
     nodes = mat.node_tree.nodes
-    nodes.clear()
     glossy = nodes.new("ShaderNodeBsdfGlossy")
     glossy.distribution = "GGX"
     glossy.inputs["Color"].default_value = (0.6, 0.6, 0.6, 1.0)
@@ -193,11 +190,8 @@ def test_cycles_counts_the_last_mirror_ray_as_direct_light(mods, empty_scene):
     _world((1.0, 1.0, 1.0))
 
     def glossy(name, c, emit=0.0):
-        m = bpy.data.materials.new(name)
-        if bpy.app.version < (5, 0, 0):
-            m.use_nodes = True
+        m = scenes.empty_node_material(name)
         nodes, links = m.node_tree.nodes, m.node_tree.links
-        nodes.clear()
         g = nodes.new("ShaderNodeBsdfGlossy")
         g.distribution = "GGX"
         g.inputs["Roughness"].default_value = 0.0

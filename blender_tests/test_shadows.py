@@ -183,11 +183,8 @@ def test_physical_diffuse_shadowed_texture_matches_cycles_bake(empty_scene):
     assert bpy.ops.shading_lab.shade() == {"FINISHED"}
     ours = image_pixels("ShadingLab Plane").copy()
 
-    mat = bpy.data.materials.new("Diffuse")
-    if bpy.app.version < (5, 0, 0):
-        mat.use_nodes = True
+    mat = scenes.empty_node_material("Diffuse")
     nodes = mat.node_tree.nodes
-    nodes.clear()
     bsdf = nodes.new("ShaderNodeBsdfDiffuse")
     bsdf.inputs["Color"].default_value = (0.8 * 0.9, 0.8 * 0.6, 0.8 * 0.4, 1.0)
     out = nodes.new("ShaderNodeOutputMaterial")

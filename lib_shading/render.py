@@ -75,6 +75,7 @@ kept render (``keep=True``).
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field, replace
 
@@ -914,6 +915,7 @@ class _Corners:
         self.geometry = geometry
         self.offsets = np.array([o.tri_offset for o in geometry.objects] + [geometry.n_triangles])
         self._vertex_tables = {}         # per object, made on first use (by any band: the same values)
+        self._lock = threading.Lock()    # ... by one band: the others wait for it rather than make their own
 
     def phong(self, src: np.ndarray) -> np.ndarray:
         if len(self.geometry.objects) == 1:                  # one object: its table is the answer
@@ -929,7 +931,9 @@ class _Corners:
         """:func:`surface.corner_table` of object ``k``'s triangles ``tris``."""
         sob = self.geometry.objects[k]
         if k not in self._vertex_tables:
-            self._vertex_tables[k] = surface.vertex_table(sob.world, self.geometry.origin)
+            with self._lock:
+                if k not in self._vertex_tables:
+                    self._vertex_tables[k] = surface.vertex_table(sob.world, self.geometry.origin)
         return surface.corner_table(sob.mesh, surface.PHONG, sob.world, self.geometry.origin, tris,
                                     self._vertex_tables[k])
 

@@ -86,6 +86,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import pipelines
+from .geometry import INDEX
 from .lighting import (Material, ShadeOptions, ShadingError, Viewer, check_inputs, normalize_rows, shade_points,
                        shade_rows)
 from .tolerances import MIN_NORMAL_LENGTH
@@ -161,7 +162,9 @@ class SurfaceGeometry:
     the FLAT and GOURAUD lighting needs.
 
     - ``objects``: :class:`SurfaceObject` list; ``n_triangles``, ``n_faces`` in all.
-    - ``tri_face`` ``(T,) int64``: the global face of each global triangle.
+    - ``tri_face`` ``(T,) int``: the global face of each global triangle
+      (``geometry.INDEX`` while the faces fit in it; one object's own
+      ``tri_faces``, not a copy).
     - ``origin`` ``(3,) float64``: PHONG positions are relative to it.
     - ``normals``: the corner-normal method (``pipelines.world_geometry``).
     """
@@ -190,10 +193,13 @@ class SurfaceGeometry:
         if origin is None:
             origins = [o.world.origin for o in objects if o.world.origin is not None]
             origin = np.mean(origins, axis=0) if origins else np.zeros(3)
-        tri_face = np.concatenate([o.mesh.tri_faces + o.face_offset for o in objects]) if objects \
-            else np.zeros(0, np.int64)
-        return cls(objects, np.asarray(origin, np.float64), normals or "BLENDER", tri_face.astype(np.int64),
-                   tri_off, face_off)
+        if len(objects) == 1:
+            tri_face = objects[0].mesh.tri_faces
+        else:
+            dtype = INDEX if face_off < np.iinfo(INDEX).max else np.int64
+            tri_face = np.concatenate([o.mesh.tri_faces.astype(dtype) + dtype(o.face_offset) for o in objects]) \
+                if objects else np.zeros(0, INDEX)
+        return cls(objects, np.asarray(origin, np.float64), normals or "BLENDER", tri_face, tri_off, face_off)
 
 
 class Shader:

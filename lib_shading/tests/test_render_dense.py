@@ -3,11 +3,14 @@ no sample before their set-up (render.CULL_UNSEEN, the bake's cull), and
 the image is the one it gives with that cull off: the same coverage and
 winners sample for sample (integer work), the same colours to rounding."""
 
+import time
+
 import numpy as np
 import pytest
 
 from conftest import make_icosphere
 from lib_shading import render as render_mod
+from lib_shading import surface
 from lib_shading.camera import Camera
 from lib_shading.lighting import Light, Material
 from lib_shading.render import RenderSettings, SceneObject, render
@@ -42,3 +45,27 @@ def test_the_cull_drops_work_never_samples(dense, monkeypatch, mode, supersample
     assert np.array_equal(on.interior_face, off.interior_face)            # the same winning faces' edges
     np.testing.assert_allclose(on.rgba, off.rgba, rtol=REORDERED_SUM_RTOL, atol=1e-7)
     assert on.pixels > 0.2 * cam.width * cam.height
+
+
+def test_bands_on_several_threads_make_the_vertex_table_once(monkeypatch):
+    # The PHONG bands gather their corners from one per-vertex table, made by
+    # the first band that needs it: a band that comes while it is being made
+    # waits for it rather than makes a second (at 8M triangles, 183 MB each).
+    sphere = make_icosphere(3)
+    sphere.vertex_normals = sphere.positions.copy()
+    cam = Camera(matrix_world=look((0.9, -3.2, 0.8), (0.0, 0, 0.0)), width=64, height=48, lens=40)
+    made = []
+    vertex_table = surface.vertex_table
+
+    def slow_table(world, origin):
+        made.append(1)
+        time.sleep(0.2)                                   # long enough for every band to come meanwhile
+        return vertex_table(world, origin)
+
+    monkeypatch.setattr(render_mod, "BAND_SAMPLES", 64 * 8)
+    monkeypatch.setattr(render_mod, "MIN_BAND_ROWS", 1)
+    one = render([SceneObject(sphere)], cam, MATERIAL, LIGHTS, settings=RenderSettings("PHONG"), threads=1)
+    monkeypatch.setattr(surface, "vertex_table", slow_table)
+    four = render([SceneObject(sphere)], cam, MATERIAL, LIGHTS, settings=RenderSettings("PHONG"), threads=4)
+    assert made == [1]
+    np.testing.assert_array_equal(one.rgba, four.rgba)    # the same table, the same arithmetic per band

@@ -4,7 +4,7 @@ Conventions
 -----------
 A mesh is stored the way Blender stores it (structure of arrays):
 
-- ``positions``    ``(v, 3) float64``  vertex positions (object space)
+- ``positions``    ``(v, 3) float``    vertex positions (object space)
 - ``corner_verts`` ``(c,) int32``      vertex index of each face corner (loop)
 - ``face_starts``  ``(f,) int32``      first corner of each face
 - ``face_sizes``   ``(f,) int32``      number of corners of each face
@@ -20,7 +20,14 @@ indices that may pass 2**31 (edge keys, say) widens them first.
 Optional per-corner data:
 
 - ``corner_normals`` ``(c, 3) float``  given corner normals (Blender's own)
-- ``uv``             ``(c, 2) float``  the active render UV map
+- ``uv``             ``(c, 2) float64``  the active render UV map
+
+The positions and the given normals (``corner_normals``,
+``vertex_normals``) keep the float32 Blender reads them in, not copied into
+float64 (at 8M triangles, 190 MB and 0.2 s less); other dtypes become
+float64. Whatever computes with them does so in float64 (converting, as
+:func:`transform_points` and :func:`face_geometry` do), so the values are
+the same either way.
 
 Nothing here raises or returns NaN for degenerate input: a face with no
 well-defined normal is flagged in a validity mask instead.
@@ -72,7 +79,7 @@ class Mesh:
     edge_verts: np.ndarray = None
 
     def __post_init__(self):
-        self.positions = np.asarray(self.positions, dtype=np.float64).reshape(-1, 3)
+        self.positions = _float(self.positions).reshape(-1, 3)
         self.corner_verts = np.asarray(self.corner_verts, dtype=INDEX).ravel()
         if self.face_starts is None and self.faces_loader is not None:
             # Unset, so that the first access goes to __getattr__, which loads them.
@@ -89,11 +96,11 @@ class Mesh:
             self.tri_corners = np.asarray(self.tri_corners, dtype=INDEX).reshape(-1, 3)
             self.tri_faces = np.asarray(self.tri_faces, dtype=INDEX).ravel()
         if self.corner_normals is not None:
-            self.corner_normals = np.asarray(self.corner_normals, dtype=np.float64).reshape(-1, 3)
+            self.corner_normals = _float(self.corner_normals).reshape(-1, 3)
         if self.uv is not None:
             self.uv = np.asarray(self.uv, dtype=np.float64).reshape(-1, 2)
         if self.vertex_normals is not None:
-            self.vertex_normals = np.asarray(self.vertex_normals, dtype=np.float64).reshape(-1, 3)
+            self.vertex_normals = _float(self.vertex_normals).reshape(-1, 3)
         if self.corner_edges is not None and self.edge_verts is not None:
             self.corner_edges = np.asarray(self.corner_edges, dtype=INDEX).ravel()
             self.edge_verts = np.asarray(self.edge_verts, dtype=INDEX).reshape(-1, 2)
@@ -163,6 +170,13 @@ class Mesh:
         return -1.0 if np.isfinite(det) and det < 0 else 1.0
 
 
+def _float(values) -> np.ndarray:
+    """``values`` as a float32 or float64 array: float32 kept as it is (no
+    copy), anything else as float64."""
+    values = np.asarray(values)
+    return values if values.dtype == np.float32 else np.asarray(values, dtype=np.float64)
+
+
 def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """Apply a 4x4 affine matrix. ``(n, 3) float`` -> ``(n, 3) float64``.
     Non-finite points stay non-finite (no floating-point warning)."""
@@ -170,7 +184,9 @@ def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore", over="ignore"):
         if np.array_equal(m[:3, :3], np.eye(3)):  # identity or a pure translation
             out = np.asarray(points, dtype=np.float64)
-            return out + m[:3, 3] if np.any(m[:3, 3]) else out.copy()
+            if np.any(m[:3, 3]):
+                return out + m[:3, 3]
+            return out.copy() if out is points or out.base is not None else out   # a new array, never a view
         return apply_matrix3(points, m[:3, :3]) + m[:3, 3]
 
 

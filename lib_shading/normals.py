@@ -29,11 +29,14 @@ def _accumulate(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
     return np.stack([np.bincount(index, weights=values[:, i], minlength=n) for i in range(3)], axis=1)
 
 
-def normalize(vectors: np.ndarray, eps: float = MIN_NORMAL_LENGTH):
+def normalize(vectors: np.ndarray, eps: float = MIN_NORMAL_LENGTH, in_place: bool = False):
     """Unit vectors and a validity mask.
 
     ``(n, 3) float`` -> ``((n, 3) float64, (n,) bool)``; invalid rows (zero,
-    NaN or Inf) are returned as zero vectors.
+    NaN or Inf) are returned as zero vectors. ``in_place``: a float64
+    ``vectors`` is overwritten with the result (the same values, no new
+    ``(n, 3)`` array); any other is converted, and the result written over
+    the conversion.
     """
     v = np.asarray(vectors, dtype=np.float64)
     with np.errstate(invalid="ignore", over="ignore"):
@@ -41,7 +44,8 @@ def normalize(vectors: np.ndarray, eps: float = MIN_NORMAL_LENGTH):
         valid = np.isfinite(length) & (length > eps)
         inv = np.zeros(length.shape)
         np.divide(1.0, length, out=inv, where=valid)
-        out = v * inv[..., None]
+        converted = v is not vectors and v.base is None                  # a new array: ours to overwrite
+        out = np.multiply(v, inv[..., None], out=v if in_place or converted else None)
         if not valid.all():
             out[~valid] = 0.0  # NaN * 0 stays NaN: clear invalid rows outright
     return out, valid
@@ -57,6 +61,7 @@ def corner_angles(positions: np.ndarray, mesh: Mesh) -> np.ndarray:
     c = base + local
     nxt = base + (local + 1) % n
     prv = base + (local - 1) % n
+    positions = np.asarray(positions, dtype=np.float64)       # a float32 mesh's too: the differences in float64
     p = positions[cv[c]]
     with np.errstate(invalid="ignore", over="ignore"):
         a, va = normalize(positions[cv[nxt]] - p)
@@ -191,15 +196,17 @@ def normal_matrix(matrix_world: np.ndarray):
     return np.linalg.inv(m3).T, True
 
 
-def transform_normals(normals: np.ndarray, matrix_world: np.ndarray, valid: np.ndarray | None = None):
+def transform_normals(normals: np.ndarray, matrix_world: np.ndarray, valid: np.ndarray | None = None,
+                      in_place: bool = False):
     """Object-space normals ``(n, 3)`` to world space by the inverse transpose
-    of the 3x3 part of ``matrix_world``, renormalised (spec 4).
+    of the 3x3 part of ``matrix_world``, renormalised (spec 4). ``in_place``:
+    ``normals`` (float64) may be overwritten with the result.
 
     Returns ``((n, 3) float64, (n,) bool)``.
     """
     nm, ok = normal_matrix(matrix_world)
     same = np.array_equal(nm, np.eye(3))  # no rotation or scale: only renormalise
-    out, v = normalize(normals if same else apply_matrix3(normals, nm))
+    out, v = normalize(normals if same else apply_matrix3(normals, nm), in_place=in_place or not same)
     if valid is not None:
         v &= valid
     if not ok:

@@ -99,7 +99,7 @@ def world_geometry(mesh: Mesh, normals_method: str | None = None, need_faces: bo
         vn, vvalid = _vertex_blender_normals(mesh, normals_method)
         if vn is None:
             on, ovalid = normals_mod.corner_normals(mesh.positions, mesh, normals_method, faces)
-            cn, cvalid = normals_mod.transform_normals(on, mesh.matrix_world, ovalid)
+            cn, cvalid = normals_mod.transform_normals(on, mesh.matrix_world, ovalid, in_place=True)
     # The origin from the object-space positions, as vertex_rows finds it (the same bits).
     return WorldGeometry(world_pos, fn, fvalid, centers, cn, cvalid, _origin(mesh.positions, mesh.matrix_world),
                          vn, vvalid, mesh.corner_verts if vn is not None else None)
@@ -119,7 +119,7 @@ def _vertex_blender_normals(mesh: Mesh, normals_method: str):
     vn, vvalid = normals_mod.normalize(mesh.vertex_normals)
     if not vvalid.all():
         return None, None
-    return normals_mod.transform_normals(vn, mesh.matrix_world, vvalid)
+    return normals_mod.transform_normals(vn, mesh.matrix_world, vvalid, in_place=True)
 
 
 #: Points sampled (evenly strided) to place the working origin.
@@ -134,7 +134,7 @@ def _origin(points: np.ndarray, matrix_world: np.ndarray | None = None) -> np.nd
     ``points (n, 3) float`` are in world space, or in object space when
     ``matrix_world (4, 4)`` is given (then only the sample is transformed)."""
     def world(p):
-        return p if matrix_world is None else geometry.transform_points(p, matrix_world)
+        return np.asarray(p, dtype=np.float64) if matrix_world is None else geometry.transform_points(p, matrix_world)
 
     step = max(1, len(points) // ORIGIN_SAMPLES)
     sample = world(points[::step])

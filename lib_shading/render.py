@@ -455,8 +455,8 @@ def _volumes_outward(tv, positions, handed: float, label: np.ndarray) -> bool:
     :data:`tolerances.ENCLOSED_VOLUME_REL` times the sum of its terms'
     absolute values (:func:`encloses_outward`)."""
     t = len(tv)
-    p = np.asarray(positions, dtype=np.float64)
-    cols = [np.ascontiguousarray(p[:, c]) for c in range(3)]
+    p = np.asarray(positions)
+    cols = [np.ascontiguousarray(p[:, c], dtype=np.float64) for c in range(3)]
     with np.errstate(invalid="ignore", over="ignore"):
         # About the centre of the vertices' box (min and max: exact in any order).
         centre = [0.5 * (float(col.min()) + float(col.max())) if len(col) else 0.0 for col in cols]
@@ -703,14 +703,15 @@ def _scan(tv, cam_v, px, py, inside_v, camera: Camera, s: int, handed: float, cu
     return _Scan(back, keep, whole, candidate, seen, bits)
 
 
-def _closed_outward(mesh: Mesh) -> bool:
+def _closed_outward(mesh: Mesh, tv: np.ndarray | None = None) -> bool:
     """:func:`encloses_outward` of ``mesh``'s triangles in object space, over
     its faces: the orientation that counts is the mesh's own (a mirroring
     ``matrix_world`` turns both the winding's front and the volume's sign,
     and the render counts it in the facing). With Blender's edges
     (``mesh.corner_edges``) the same test without sorting the edges
-    (:func:`encloses_outward_by_edges`)."""
-    tv = mesh.corner_verts[mesh.tri_corners]
+    (:func:`encloses_outward_by_edges`). ``tv (t, 3)``: the triangles'
+    vertices, if already gathered."""
+    tv = mesh.corner_verts[mesh.tri_corners] if tv is None else tv
     if mesh.corner_edges is not None:
         return encloses_outward_by_edges(mesh, tv)
     return encloses_outward(tv, mesh.positions, 1.0, mesh.tri_faces)
@@ -734,30 +735,39 @@ def encloses_outward_by_edges(mesh: Mesh, tv: np.ndarray) -> bool:
     ce, ev = mesh.corner_edges, mesh.edge_verts
     n_c, n_e = len(ce), len(ev)
     count = np.bincount(ce, minlength=n_e)
-    used = count > 0
-    if np.any(count[used] != 2):
+    if np.any((count != 2) & (count != 0)):
         return False                                       # an edge of one corner, or of three or more
-    from_first = np.take(np.ascontiguousarray(ev[:, 0]), ce) == mesh.corner_verts
-    if np.any(np.bincount(ce, weights=from_first, minlength=n_e)[used] != 1):
-        return False                                       # two corners traverse it the same way
-    del from_first, count, used
+    del count
     # The two corners of each edge: the one written last into its slot, and the other.
+    # (Chunks of corners: the same values, with temporaries a memory allocator reuses.)
     slot = np.empty(n_e, INDEX)
-    slot[ce] = np.arange(n_c, dtype=INDEX)
+    for a in range(0, n_c, SCREEN_CHUNK):
+        b = min(n_c, a + SCREEN_CHUNK)
+        slot[ce[a:b]] = np.arange(a, b, dtype=INDEX)
     partner = np.take(slot, ce)
     del slot
-    one = np.flatnonzero(partner != np.arange(n_c, dtype=INDEX))
+    one = np.concatenate([np.flatnonzero(partner[a:a + SCREEN_CHUNK] != np.arange(a, min(n_c, a + SCREEN_CHUNK),
+                                                                                  dtype=INDEX)).astype(INDEX) + a
+                          for a in range(0, n_c, SCREEN_CHUNK)])          # one corner of each edge
+    other = np.take(partner, one)                                         # and the other
+    del partner
+    from_first = np.take(np.ascontiguousarray(ev[:, 0]), ce) == mesh.corner_verts
+    if np.any(np.take(from_first, one) == np.take(from_first, other)):
+        return False                                       # two corners traverse it the same way
+    del from_first
     face_of = np.empty(n_c, INDEX)                     # each corner's face, from the triangles at it
     for k in range(3):
         face_of[mesh.tri_corners[:, k]] = mesh.tri_faces
-    u, v = np.take(face_of, one), np.take(face_of, np.take(partner, one))
-    del partner, one, face_of
+    u, v = np.take(face_of, one), np.take(face_of, other)
+    del one, other, face_of
     label = _group_labels(u, v, mesh.tri_faces, mesh.n_faces)
     return _volumes_outward(tv, mesh.positions, 1.0, label)
 
 
 def _start_closed_tests(objects, camera: Camera, s: int, threads: int) -> dict:
-    """``{object index: concurrent.futures.Future of _closed_outward}`` for
+    """``{object index: (concurrent.futures.Future of _closed_outward, tv)}``
+    (``tv (t, 3)`` the triangles' vertices, gathered once for the test and
+    :func:`_screen_triangles`) for
     the objects of more than :data:`SCREEN_CHUNK` triangles whose world
     bounding box lies inside the near plane and the guard band (so every
     vertex does, and :func:`_screen_triangles` will ask): started in one
@@ -781,14 +791,15 @@ def _start_closed_tests(objects, camera: Camera, s: int, threads: int) -> dict:
                 import concurrent.futures
 
                 pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="shading_lab_closed")
-            futures[i] = pool.submit(_closed_outward, mesh)
+            tv = mesh.corner_verts[mesh.tri_corners]
+            futures[i] = (pool.submit(_closed_outward, mesh, tv), tv)
     if pool is not None:
         pool.shutdown(wait=False)
     return futures
 
 
 def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera, s: int,
-                      closed_tests: dict | None = None) -> _Drawn:
+                      closed_tests: dict | None = None, meanwhile=None) -> _Drawn:
     """Cull, clip and project every object's triangles. Vertices are carried
     to camera space and projected once each; one pass over the triangles
     (:func:`_scan`) finds their facing, the far plane and the triangles that
@@ -797,7 +808,8 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
     render holds per triangle after this grows with the triangles it sees,
     not with the mesh. ``closed_tests``: the closed-surface tests of the
     hidden back faces already started (:func:`_start_closed_tests`); the
-    others run here, when needed."""
+    others run here, when needed. ``meanwhile(index)``: work to do for
+    object ``index`` while its test, still running, is waited for."""
     out = {k: [] for k in ("xy", "z", "src", "back", "cut_at")}
     w_cut = []
     Ws, Hs = camera.width * s, camera.height * s
@@ -813,7 +825,9 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
             px, py, depth = camera.project_columns(*cam)                  # pixel x, y and depth
             px *= s                                                       # sample space
             py *= s
-        tv = mesh.corner_verts[mesh.tri_corners]                          # (t, 3)
+        test, tv = closed_tests.get(index, (None, None))
+        if tv is None:
+            tv = mesh.corner_verts[mesh.tri_corners]                      # (t, 3)
         handed = mesh.handedness
         # The hidden back faces (see hidden_back_faces): every vertex inside, and a closed outward surface.
         hide_step = None
@@ -824,8 +838,9 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
         easy = scan.seen
         n_whole = int(np.count_nonzero(scan.keep & scan.whole))
         if hide_step is not None and scan.candidate.any():
-            test = closed_tests.get(index)
-            if test.result() if test is not None else _closed_outward(mesh):
+            if test is not None and not test.done() and meanwhile is not None:
+                meanwhile(index)
+            if test.result() if test is not None else _closed_outward(mesh, tv):
                 hide = hidden_back_faces(tv, scan.candidate, len(inside_v))
                 n_hidden += int(np.count_nonzero(hide))
                 n_whole -= int(np.count_nonzero(hide))
@@ -927,13 +942,18 @@ class _Corners:
             out[sel] = self._table(k, src[sel] - self.geometry.objects[k].tri_offset)
         return out
 
-    def _table(self, k: int, tris: np.ndarray) -> np.ndarray:
-        """:func:`surface.corner_table` of object ``k``'s triangles ``tris``."""
-        sob = self.geometry.objects[k]
+    def prepare(self, k: int) -> None:
+        """Make object ``k``'s per-vertex table now (the bands would on first use)."""
         if k not in self._vertex_tables:
             with self._lock:
                 if k not in self._vertex_tables:
-                    self._vertex_tables[k] = surface.vertex_table(sob.world, self.geometry.origin)
+                    self._vertex_tables[k] = surface.vertex_table(self.geometry.objects[k].world,
+                                                                  self.geometry.origin)
+
+    def _table(self, k: int, tris: np.ndarray) -> np.ndarray:
+        """:func:`surface.corner_table` of object ``k``'s triangles ``tris``."""
+        sob = self.geometry.objects[k]
+        self.prepare(k)
         return surface.corner_table(sob.mesh, surface.PHONG, sob.world, self.geometry.origin, tris,
                                     self._vertex_tables[k])
 
@@ -992,10 +1012,13 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     shader = surface.Shader(geometry, lighting, tri_methods)
     t_geometry = time.perf_counter()
     eyes = None
+    corners = _Corners(geometry)
     if settings.visibility == "RAYS":
         drawn = _Drawn.empty()
     else:
-        drawn = _screen_triangles(objects, geometry, camera, s, closed_tests)
+        # PHONG's per-vertex tables, which the bands need first, made while a closed-surface test is waited for.
+        meanwhile = corners.prepare if settings.mode in ("PHONG", MIXED) else None
+        drawn = _screen_triangles(objects, geometry, camera, s, closed_tests, meanwhile)
     t1 = time.perf_counter()
 
     band_rows = max(1, min(H, max(BAND_SAMPLES // max(Ws * s, 1), MIN_BAND_ROWS // s)))   # pixel rows per band
@@ -1006,7 +1029,7 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     if tri_methods is not None and len(tri_methods) and np.all(tri_methods == tri_methods[0]):
         # Every face in one method (Auto chose one): rendered as that mode, no split by method.
         band_settings, band_methods = replace(settings, mode=MODES[int(tri_methods[0])]), None
-    band = _Band(drawn, camera, band_settings, geometry, band_methods)
+    band = _Band(drawn, camera, band_settings, geometry, band_methods, corners)
     band.with_bc = shader.with_bc          # a varying Cd: every sample carries its weights or Cd coordinates
     band.tri_coord = shader.table.tri_coord if shader.with_bc else None
     if settings.visibility == "RAYS":
@@ -1159,14 +1182,15 @@ class _Band:
     the samples of the nearest triangle interpolated and made into
     :class:`surface.SurfaceSamples` chunks."""
 
-    def __init__(self, drawn: _Drawn, camera: Camera, settings: RenderSettings, geometry, tri_methods):
+    def __init__(self, drawn: _Drawn, camera: Camera, settings: RenderSettings, geometry, tri_methods,
+                 corners: _Corners | None = None):
         self.drawn = drawn
         self.camera = camera
         self.persp = not camera.orthographic
         self.affine = settings.interpolation == "AFFINE" or not self.persp
         self.code = None if settings.mode == MIXED else MODES.index(settings.mode)
         self.tri_methods = tri_methods
-        self.corners = _Corners(geometry)
+        self.corners = corners or _Corners(geometry)
         self.with_bc = False
         self.tri_coord = None
         self.Ws, self.Hs = camera.width * settings.supersample, camera.height * settings.supersample

@@ -243,3 +243,58 @@ def test_lazy_faces_are_read_only_when_the_shading_needs_them():
     assert calls == []                                          # no face work on this path
     shade_corners_indexed(lazy, "FLAT", material, lights, None)
     assert calls == [1]
+
+
+@pytest.mark.parametrize("normals_per", ["vertex", "corner"])
+def test_float32_mesh_is_kept_as_given_and_shades_as_its_float64_copy(normals_per):
+    # Blender reads positions and normals as float32. The mesh keeps them
+    # (no float64 copy); everything that computes with them converts to
+    # float64 first, so the shade is the same as that of the same values
+    # given in float64, bit for bit, in every target and mode.
+    from conftest import make_uv_sphere
+    from lib_shading.camera import Camera
+    from lib_shading.lighting import Light, Material, Viewer
+    from lib_shading.pipelines import shade_corners, world_geometry
+    from lib_shading.render import RenderSettings, SceneObject, render
+    from test_camera import look
+
+    base = make_uv_sphere(24, 12)
+    rng = np.random.default_rng(5)
+    m = np.eye(4)
+    m[:3, :3] = rotation((0.3, -0.5, 0.8), 0.7) * 1.3
+    m[:3, 3] = (0.2, -0.1, 0.3)
+    pos32 = (base.positions + rng.normal(scale=0.01, size=base.positions.shape)).astype(np.float32)
+    if normals_per == "vertex":
+        normals = {"vertex_normals": (pos32 / np.linalg.norm(pos32, axis=1, keepdims=True)).astype(np.float32)}
+    else:
+        cn = pos32[base.corner_verts] + rng.normal(scale=0.05, size=(base.n_corners, 3)).astype(np.float32)
+        normals = {"corner_normals": cn.astype(np.float32)}
+
+    def mesh(dtype):
+        return Mesh(pos32.astype(dtype), base.corner_verts, base.face_starts, base.face_sizes, matrix_world=m,
+                    **{k: v.astype(dtype) for k, v in normals.items()})
+
+    m32, m64 = mesh(np.float32), mesh(np.float64)
+    assert m32.positions.dtype == np.float32 and m64.positions.dtype == np.float64
+    kept = Mesh(pos32, base.corner_verts, base.face_starts, base.face_sizes, **normals)
+    assert np.shares_memory(kept.positions, pos32)                   # not copied
+    assert all(np.shares_memory(getattr(kept, k), v) for k, v in normals.items())
+    # The float64 geometry made of them: the same bits.
+    for method in ("BLENDER", "ANGLE"):
+        w32, w64 = world_geometry(m32, method), world_geometry(m64, method)
+        for name in ("positions", "face_normals", "face_valid", "face_centers", "corner_normals", "corner_valid",
+                     "origin", "vertex_normals"):
+            a, b = getattr(w32, name), getattr(w64, name)
+            assert (a is None and b is None) or (a.dtype == b.dtype and np.array_equal(a, b)), (method, name)
+    material = Material(ka=0.1, kd=0.7, ks=0.5, shininess=24.0, base_color=(0.8, 0.5, 0.3))
+    lights = [Light("POINT", position=(3.0, -2.0, 4.0)), Light("SUN", axis=(0.3, 0.4, -1.0))]
+    viewer = Viewer("PERSPECTIVE", position=(0.5, -4.0, 1.0))
+    for mode in ("FLAT", "GOURAUD"):
+        a = shade_corners(m32, mode, material, lights, viewer)
+        b = shade_corners(m64, mode, material, lights, viewer)
+        assert np.array_equal(a, b), mode
+    cam = Camera(matrix_world=look((0.5, -4.0, 1.0), (0.2, -0.1, 0.3)), width=48, height=36, lens=40)
+    for mode in ("FLAT", "GOURAUD", "PHONG"):
+        a = render([SceneObject(m32)], cam, material, lights, settings=RenderSettings(mode))
+        b = render([SceneObject(m64)], cam, material, lights, settings=RenderSettings(mode))
+        assert a.pixels > 300 and np.array_equal(a.rgba, b.rgba), mode

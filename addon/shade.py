@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass, field
 
 import bpy
 
-from ..lib_shading import jobs, memory, surface
+from ..lib_shading import allocator, jobs, memory, surface
 from ..lib_shading.camera import render_size
 from ..lib_shading.lighting import ShadingError, needs_viewer
 from . import blender_io, materials, mirrors, render, texture
@@ -126,6 +126,7 @@ def shade_steps(context, obj, params: ShadeParams, progress=None):
         # The shared settings, then what the target added (the render: the objects drawn, the image size).
         result.settings = {**_settings_dict(params), **result.settings}
         record_last_run(scene, result)
+        allocator.release_freed()                 # what the shade freed, back to the system, not kept by Blender
         return result
     target_me = obj.data  # the vertex-colour target (params.validate() admits no other)
     blender_io.check_attribute_writable(target_me, params.attribute_name, params.overwrite)

@@ -7,7 +7,7 @@ import time
 
 import bpy
 
-from ..lib_shading import bake, jobs, memory
+from ..lib_shading import allocator, bake, jobs, memory
 from ..lib_shading.lighting import ShadingError
 from . import blender_io, materials, mirrors
 from .image_store import check_image_writable, show_in_image_editor, store_image
@@ -70,6 +70,7 @@ def bake_texture_steps(context, obj, params, result, progress=None):
     # makes its copy of the image (as large as ours): on a dense mesh the
     # mesh and the two images at once would be the shade's peak.
     del mesh, job, lights, viewer, shadows
+    allocator.release_freed()                 # and what the bake's threads freed, kept by the C allocator
     measure("mesh let go")
     img = store_image(name, done.values, params.overwrite)
     measure("image written")

@@ -85,7 +85,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import pipelines
+from . import allocator, pipelines
 from .geometry import INDEX
 from .lighting import (Material, ShadeOptions, ShadingError, Viewer, check_inputs, normalize_rows, shade_points,
                        shade_rows)
@@ -744,8 +744,12 @@ def run_bands(tasks, fn, threads: int, report: Progress, fraction_of, name: str 
     ``tasks``, on ``threads`` threads, reporting progress
     (``fraction_of(rows done)``) from this thread, at least every 0.1 s.
     Returns the results in task order. The bake's and the render's bands
-    both run here."""
+    both run here. Before several bands start, the memory the set-up freed
+    goes back to the system (:func:`allocator.release_freed`), so that it
+    does not add to what the bands hold at the peak."""
     results = [None] * len(tasks)
+    if len(tasks) > 1:
+        allocator.release_freed()
     done_rows = 0
     if threads == 1 or len(tasks) == 1:
         for k, task in enumerate(tasks):

@@ -1019,6 +1019,7 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
         # PHONG's per-vertex tables, which the bands need first, made while a closed-surface test is waited for.
         meanwhile = corners.prepare if settings.mode in ("PHONG", MIXED) else None
         drawn = _screen_triangles(objects, geometry, camera, s, closed_tests, meanwhile)
+    closed_tests.clear()                      # the triangles' vertices gathered for them go
     t1 = time.perf_counter()
 
     band_rows = max(1, min(H, max(BAND_SAMPLES // max(Ws * s, 1), MIN_BAND_ROWS // s)))   # pixel rows per band
@@ -1344,31 +1345,47 @@ class _Band:
         for code in methods:
             if code != surface.PHONG:
                 corner = w                                                   # (m, 3, 3) weights on the source
+                if not self.affine:                                         # over z, then 1/z
+                    inv = 1.0 / z
+                    over = np.empty(corner.shape[:2] + (corner.shape[2] + 1,))
+                    np.multiply(corner, inv[:, :, None], out=over[:, :, :-1])
+                    over[:, :, -1] = inv
+                    corner = over
             else:
-                live = np.flatnonzero(alive)
-                corner = np.zeros((len(sel), 3, 6)) if len(live) < len(sel) else None
-                src_c = self.corners.phong(d.src[sel[live]])                 # (n, 3, 6)
-                cut = np.flatnonzero(d.cut[sel[live]])                       # clipped: new corners
-                if len(cut):
-                    src_c[cut] = np.einsum("mkj,mjc->mkc", w[live[cut]], src_c[cut])
-                src_c[np.take(d.back[sel], live), :, 3:] *= -1.0              # back faces: normals flipped
-                if len(live) == len(sel):
-                    corner = src_c
-                else:
-                    corner[live] = src_c
-                if self.with_bc:                                             # the Cd coordinates after them
-                    coord = np.zeros((len(sel), 3, 3))
-                    coord[live] = np.einsum("mkj,mjc->mkc", w[live],
-                                            np.take(self.tri_coord, d.src[sel[live]], axis=0))
-                    corner = np.concatenate([corner, coord], axis=2)
-            if not self.affine:                                             # over z, then 1/z
-                inv = 1.0 / z
-                over = np.empty(corner.shape[:2] + (corner.shape[2] + 1,))
-                np.multiply(corner, inv[:, :, None], out=over[:, :, :-1])
-                over[:, :, -1] = inv
-                corner = over
+                corner = self._phong_corners(sel, z, alive, w)
             out[code] = surface.Planes.build(local, reference, corner)
         return out
+
+    def _phong_corners(self, sel, z, alive, w) -> np.ndarray:
+        """``(m, 3, ch) float64``: what PHONG interpolates at the corners of
+        the triangles ``sel`` (position, normal, then the Cd coordinates if
+        they vary; over ``z`` with a ``1/z`` channel after them when
+        perspective-correct), made only for those ``alive`` and placed
+        straight into their rows (zero for the others, but ``1/z``); ``w``
+        the clip weights (:meth:`_Drawn.weights`)."""
+        d = self.drawn
+        live = np.flatnonzero(alive)
+        src_c = self.corners.phong(d.src[sel[live]])                        # (n, 3, 6)
+        cut = np.flatnonzero(d.cut[sel[live]])                              # clipped: new corners
+        if len(cut):
+            src_c[cut] = np.einsum("mkj,mjc->mkc", w[live[cut]], src_c[cut])
+        src_c[np.take(d.back[sel], live), :, 3:] *= -1.0                     # back faces: normals flipped
+        if self.with_bc:                                                    # the Cd coordinates after them
+            coord = np.einsum("mkj,mjc->mkc", w[live], np.take(self.tri_coord, d.src[sel[live]], axis=0))
+            src_c = np.concatenate([src_c, coord], axis=2)
+        ch = src_c.shape[2]
+        if self.affine:
+            if len(live) == len(sel):
+                return src_c
+            corner = np.zeros((len(sel), 3, ch))
+            corner[live] = src_c
+            return corner
+        inv = 1.0 / z                                                       # over z, then 1/z
+        corner = np.zeros((len(sel), 3, ch + 1))
+        corner[:, :, -1] = inv
+        src_c *= np.take(inv, live, axis=0)[:, :, None]
+        corner[live, :, :-1] = src_c
+        return corner
 
 
 def _scatter_min(keys: np.ndarray, at: np.ndarray, key: np.ndarray) -> None:

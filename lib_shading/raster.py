@@ -539,6 +539,7 @@ class Rasterizer:
             np.multiply(G[k], inv_area2, out=planes[1, k])
             np.multiply(K[k] - tie, inv_area2, out=planes[2, k])
         self._bc_planes = np.ascontiguousarray(planes.transpose(2, 0, 1))    # (m, 3, 3)
+        self._bc_planes.flags.writeable = False        # handed out as it is (barycentric_planes)
         # Runs. Along a row j, E_k > 0 reads i >= lo_k where D_k > 0 and
         # i <= hi_k where D_k < 0:
         #     lo_k = nc // D + 1,   hi_k = -(nc // -D) - 1,   nc = -(G j + K),
@@ -575,7 +576,10 @@ class Rasterizer:
         """``(t, 3, 3) float64``: for every input triangle, the planes of its
         barycentrics in pixel indices, ``bc[v] = P[0, v] * i + P[1, v] * j +
         P[2, v]`` at the sample of pixel ``(i, j)`` (of the snapped triangle).
-        Zero for triangles that cover nothing."""
+        Zero for triangles that cover nothing. When every input triangle is
+        kept, in order, the rasterizer's own (read-only) array, not a copy."""
+        if self.order == "index" and len(self.tri_index) == self.n_triangles:
+            return self._bc_planes                     # tri_index is then 0, 1, ... n - 1
         out = np.zeros((self.n_triangles, 3, 3))
         out[self.tri_index] = self._bc_planes
         return out

@@ -1340,10 +1340,10 @@ class _Band:
             return {}
         reference = surface.reference_samples(rast)
         local = surface.local_planes(bc_planes, reference)
-        w = d.weights(sel)
-        out = {}
+        out, w = {}, None
         for code in methods:
             if code != surface.PHONG:
+                w = d.weights(sel) if w is None else w
                 corner = w                                                   # (m, 3, 3) weights on the source
                 if not self.affine:                                         # over z, then 1/z
                     inv = 1.0 / z
@@ -1352,26 +1352,27 @@ class _Band:
                     over[:, :, -1] = inv
                     corner = over
             else:
-                corner = self._phong_corners(sel, z, alive, w)
+                corner = self._phong_corners(sel, z, alive)
             out[code] = surface.Planes.build(local, reference, corner)
         return out
 
-    def _phong_corners(self, sel, z, alive, w) -> np.ndarray:
+    def _phong_corners(self, sel, z, alive) -> np.ndarray:
         """``(m, 3, ch) float64``: what PHONG interpolates at the corners of
         the triangles ``sel`` (position, normal, then the Cd coordinates if
         they vary; over ``z`` with a ``1/z`` channel after them when
         perspective-correct), made only for those ``alive`` and placed
-        straight into their rows (zero for the others, but ``1/z``); ``w``
-        the clip weights (:meth:`_Drawn.weights`)."""
+        straight into their rows (zero for the others, but ``1/z``); the
+        clip weights (:meth:`_Drawn.weights`) only of those it needs."""
         d = self.drawn
         live = np.flatnonzero(alive)
         src_c = self.corners.phong(d.src[sel[live]])                        # (n, 3, 6)
         cut = np.flatnonzero(d.cut[sel[live]])                              # clipped: new corners
         if len(cut):
-            src_c[cut] = np.einsum("mkj,mjc->mkc", w[live[cut]], src_c[cut])
+            src_c[cut] = np.einsum("mkj,mjc->mkc", d.weights(sel[live[cut]]), src_c[cut])
         src_c[np.take(d.back[sel], live), :, 3:] *= -1.0                     # back faces: normals flipped
         if self.with_bc:                                                    # the Cd coordinates after them
-            coord = np.einsum("mkj,mjc->mkc", w[live], np.take(self.tri_coord, d.src[sel[live]], axis=0))
+            coord = np.einsum("mkj,mjc->mkc", d.weights(sel[live]),
+                              np.take(self.tri_coord, d.src[sel[live]], axis=0))
             src_c = np.concatenate([src_c, coord], axis=2)
         ch = src_c.shape[2]
         if self.affine:

@@ -84,7 +84,7 @@ RENDER_PER_PIXEL = 22.5
 RENDER_PER_BAND_SAMPLE = 80.0
 #: Render: per triangle (the mesh read without its UV map, with Blender's edges; world geometry; the
 #: projection of every vertex and the pass over the triangles; the closed-surface test beside them).
-RENDER_PER_TRIANGLE = 270.0
+RENDER_PER_TRIANGLE = 250.0
 #: Render: per triangle of the bands in flight (the set-up of the triangles that reach them).
 RENDER_PER_BAND_TRIANGLE = 116.0
 RENDER_FIXED = 0

@@ -66,7 +66,8 @@ masks of the whole mesh but float64 temporaries of one chunk only. The
 closed-surface test of the hidden back faces (:func:`encloses_outward`, a
 sort of the edges) runs in a background thread from the start of the render
 on, beside the rest of the set-up. The image is processed in bands of
-:data:`BAND_SAMPLES` samples; the rasterizer's and the interpolation's
+:data:`BAND_SAMPLES` samples (fewer rows for a dense mesh:
+:data:`BAND_TRIANGLES`); the rasterizer's and the interpolation's
 per-triangle set-up is made per band, for the triangles that reach the
 band; the band's samples go through in chunks of :data:`CHUNK_SAMPLES`
 candidate samples. A band's surface samples are held past it only for a
@@ -81,7 +82,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import eye_rays, pipelines, reflect, surface
+from . import allocator, eye_rays, pipelines, reflect, surface
 from .camera import Camera
 from .geometry import INDEX, Mesh, transform_points
 from .lighting import Material, ShadeOptions, ShadingError
@@ -99,6 +100,13 @@ CHUNK_SAMPLES = 1 << 18
 #: are the unit of parallel work), for bands of at least MIN_BAND_ROWS
 #: sample rows.
 BAND_SAMPLES = 1 << 19
+#: Drawn triangles per band, on average, at most (down to :data:`MIN_BAND_ROWS`
+#: rows): a dense mesh's bands are cut smaller than :data:`BAND_SAMPLES`
+#: makes them, so that the bands in flight hold the set-up of fewer
+#: triangles (at 7,991,928 triangles 10 bands instead of 4, whose arrays
+#: are small enough for the allocator to reuse rather than map anew). The
+#: image does not depend on it.
+BAND_TRIANGLES = 1 << 17
 MIN_BAND_ROWS = 32
 #: In the shading pass, the runs of a chunk are cut again to those of the
 #: triangles with a visible sample when fewer than this share of them has one.
@@ -703,18 +711,24 @@ def _scan(tv, cam_v, px, py, inside_v, camera: Camera, s: int, handed: float, cu
     return _Scan(back, keep, whole, candidate, seen, bits)
 
 
-def _closed_outward(mesh: Mesh, tv: np.ndarray | None = None) -> bool:
+def _closed_outward(mesh: Mesh, tv: np.ndarray | None = None, release: bool = False) -> bool:
     """:func:`encloses_outward` of ``mesh``'s triangles in object space, over
     its faces: the orientation that counts is the mesh's own (a mirroring
     ``matrix_world`` turns both the winding's front and the volume's sign,
     and the render counts it in the facing). With Blender's edges
     (``mesh.corner_edges``) the same test without sorting the edges
     (:func:`encloses_outward_by_edges`). ``tv (t, 3)``: the triangles'
-    vertices, if already gathered."""
+    vertices, if already gathered. ``release``: then give what the test
+    freed back to the system (:func:`allocator.release_freed`; in a thread
+    of its own, the test's temporaries stay in that thread's heap)."""
     tv = mesh.corner_verts[mesh.tri_corners] if tv is None else tv
     if mesh.corner_edges is not None:
-        return encloses_outward_by_edges(mesh, tv)
-    return encloses_outward(tv, mesh.positions, 1.0, mesh.tri_faces)
+        closed = encloses_outward_by_edges(mesh, tv)
+    else:
+        closed = encloses_outward(tv, mesh.positions, 1.0, mesh.tri_faces)
+    if release:
+        allocator.release_freed()
+    return closed
 
 
 def encloses_outward_by_edges(mesh: Mesh, tv: np.ndarray) -> bool:
@@ -792,7 +806,7 @@ def _start_closed_tests(objects, camera: Camera, s: int, threads: int) -> dict:
 
                 pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="shading_lab_closed")
             tv = mesh.corner_verts[mesh.tri_corners]
-            futures[i] = (pool.submit(_closed_outward, mesh, tv), tv)
+            futures[i] = (pool.submit(_closed_outward, mesh, tv, True), tv)
     if pool is not None:
         pool.shutdown(wait=False)
     return futures
@@ -847,6 +861,8 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
                 easy = easy[~hide[easy]]
         n_drawn += n_whole
         n_unseen += n_whole - len(easy)
+        if mesh.n_triangles > SCREEN_CHUNK:
+            allocator.release_freed()         # the whole-mesh pass's temporaries, before the drawn set is made
         cols = np.ascontiguousarray(tv[easy].T)                           # (3, m)
         xy = [np.stack([np.take(px, cols).T, np.take(py, cols).T], axis=2)]    # (m, 3, 2)
         z = [np.take(depth, cols).T]
@@ -1023,6 +1039,9 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     t1 = time.perf_counter()
 
     band_rows = max(1, min(H, max(BAND_SAMPLES // max(Ws * s, 1), MIN_BAND_ROWS // s)))   # pixel rows per band
+    if len(drawn.src) > BAND_TRIANGLES:
+        # A dense mesh: fewer rows per band, so that a band's per-triangle set-up stays small.
+        band_rows = max(1, MIN_BAND_ROWS // s, min(band_rows, -(-BAND_TRIANGLES * H // len(drawn.src))))
     with np.errstate(invalid="ignore"):
         ymin = drawn.xy[:, :, 1].min(axis=1) if len(drawn.src) else np.zeros(0)
         ymax = drawn.xy[:, :, 1].max(axis=1) if len(drawn.src) else np.zeros(0)
@@ -1081,8 +1100,8 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
         # Only a kept render holds on to its bands' samples (else they go with the band).
         return (chunks if keep else None), sum(len(c) for c in chunks), clock.seconds
 
-    # Bands depend on the image size alone, so the image does not depend on
-    # the number of threads.
+    # Bands depend on the image size and the drawn triangles' count alone,
+    # so the image does not depend on the number of threads (nor on the bands).
     bands = [(r, min(H, r + band_rows)) for r in range(0, H, band_rows)]
     report = surface.Progress(progress, lambda: ShadingError("the render was cancelled"))
     results = surface.run_bands(bands, do_band, threads, report, lambda done: done / H, "shading_lab_render")

@@ -69,3 +69,27 @@ def test_bands_on_several_threads_make_the_vertex_table_once(monkeypatch):
     four = render([SceneObject(sphere)], cam, MATERIAL, LIGHTS, settings=RenderSettings("PHONG"), threads=4)
     assert made == [1]
     np.testing.assert_array_equal(one.rgba, four.rgba)    # the same table, the same arithmetic per band
+
+
+def test_a_dense_mesh_in_smaller_bands_gives_the_same_image(dense, monkeypatch):
+    # Bands of fewer rows for many drawn triangles (render.BAND_TRIANGLES):
+    # the same coverage and winners sample for sample, the same colours to
+    # the rounding of sums taken in other chunks.
+    cam = Camera(matrix_world=look((0.9, -3.2, 0.8), (0.35, 0, 0.1)), width=160, height=90, lens=40)
+    counts = []
+    run_bands = surface.run_bands
+
+    def counting(tasks, *args, **kwargs):
+        counts.append(len(tasks))
+        return run_bands(tasks, *args, **kwargs)
+
+    monkeypatch.setattr(surface, "run_bands", counting)
+    monkeypatch.setattr(render_mod, "MIN_BAND_ROWS", 1)
+    wide = render([SceneObject(dense)], cam, MATERIAL, LIGHTS, settings=RenderSettings("PHONG"), threads=2)
+    monkeypatch.setattr(render_mod, "BAND_TRIANGLES", 300)
+    narrow = render([SceneObject(dense)], cam, MATERIAL, LIGHTS, settings=RenderSettings("PHONG"), threads=2)
+    assert counts[0] == 1 and counts[1] > 8                              # one band, then many
+    assert np.array_equal(wide.rgba[..., 3], narrow.rgba[..., 3])
+    assert np.array_equal(wide.interior_face, narrow.interior_face)
+    assert wide.samples == narrow.samples and wide.pixels > 0.2 * cam.width * cam.height
+    np.testing.assert_allclose(wide.rgba, narrow.rgba, rtol=REORDERED_SUM_RTOL, atol=1e-7)

@@ -327,7 +327,7 @@ def bake_texture(mesh: Mesh, mode: str, material: Material, lights, viewer: View
         # vertex positions and normals) and FLAT's face of each triangle go
         # before the image fills.
         world.corner_normals = world.corner_valid = None
-        world.positions = world.vertex_normals = world.vertex_valid = None
+        world.positions = world.vertex_normals = world.vertex_valid = world.object_positions = None
         geometry.tri_face = None
     results = surface.run_bands(bands, baker, threads, report, lambda done: 0.9 * done / n, "shading_lab_bake")
     stats.samples = sum(r[0] for r in results)

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import dataclasses
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,7 +30,10 @@ MODES = ("FLAT", "GOURAUD", "PHONG")
 class WorldGeometry:
     """A mesh's geometry in world space, ready for shading.
 
-    - ``positions``      ``(v, 3) float64``: world vertex positions.
+    - ``positions``      ``(v, 3) float64``: world vertex positions, made on
+      first use from ``object_positions`` (the mesh's own) and
+      ``matrix_world`` when not given; :attr:`source_positions` gives the
+      same values without making them where the matrix is the identity.
     - ``face_normals``   ``(f, 3) float64``, ``face_valid (f,) bool``.
     - ``face_centers``   ``(f, 3) float64``: world face centres.
     - ``corner_normals`` ``(c, 3) float64``, ``corner_valid (c,) bool``
@@ -44,7 +48,7 @@ class WorldGeometry:
       render and the bake gather from the vertices themselves); else None.
     """
 
-    positions: np.ndarray
+    _positions: np.ndarray
     face_normals: np.ndarray
     face_valid: np.ndarray
     face_centers: np.ndarray
@@ -54,6 +58,31 @@ class WorldGeometry:
     vertex_normals: np.ndarray = None
     vertex_valid: np.ndarray = None
     corner_verts: np.ndarray = None
+    object_positions: np.ndarray = None
+    matrix_world: np.ndarray = None
+    _lock: threading.Lock = dataclasses.field(default_factory=threading.Lock, repr=False, compare=False)
+
+    @property
+    def positions(self) -> np.ndarray:
+        if self._positions is None:
+            with self._lock:                    # bands may ask at once: made once
+                if self._positions is None:
+                    self._positions = geometry.transform_points(self.object_positions, self.matrix_world)
+        return self._positions
+
+    @positions.setter
+    def positions(self, value):
+        self._positions = value
+
+    @property
+    def source_positions(self) -> np.ndarray:
+        """``(v, 3) float``: :attr:`positions`, or, where they are not made yet
+        and ``matrix_world`` is the identity, the object's positions they
+        would be the float64 copy of (the same values: whatever computes
+        with them does so in float64)."""
+        if self._positions is None and self.matrix_world is not None and np.array_equal(self.matrix_world, np.eye(4)):
+            return self.object_positions
+        return self.positions
 
     @property
     def has_normals(self) -> bool:
@@ -88,7 +117,6 @@ def world_geometry(mesh: Mesh, normals_method: str | None = None, need_faces: bo
     With ``need_faces=False`` and BLENDER normals, or no normals, the face
     fields are None (the faces are then computed only if a corner normal
     needs a fallback): a GOURAUD bake needs the positions alone."""
-    world_pos = mesh.world_positions()
     faces = fn = fvalid = centers = None
     if need_faces or (normals_method is not None and normals_method.upper() != "BLENDER"):
         faces = geometry.face_geometry(mesh.positions, mesh)
@@ -101,8 +129,8 @@ def world_geometry(mesh: Mesh, normals_method: str | None = None, need_faces: bo
             on, ovalid = normals_mod.corner_normals(mesh.positions, mesh, normals_method, faces)
             cn, cvalid = normals_mod.transform_normals(on, mesh.matrix_world, ovalid, in_place=True)
     # The origin from the object-space positions, as vertex_rows finds it (the same bits).
-    return WorldGeometry(world_pos, fn, fvalid, centers, cn, cvalid, _origin(mesh.positions, mesh.matrix_world),
-                         vn, vvalid, mesh.corner_verts if vn is not None else None)
+    return WorldGeometry(None, fn, fvalid, centers, cn, cvalid, _origin(mesh.positions, mesh.matrix_world),
+                         vn, vvalid, mesh.corner_verts if vn is not None else None, mesh.positions, mesh.matrix_world)
 
 
 def _vertex_blender_normals(mesh: Mesh, normals_method: str):

@@ -833,7 +833,7 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
         mesh, world = obj.mesh, sob.world
         if mesh.n_triangles == 0:
             continue
-        cam = _camera_columns(camera, world.positions)                    # X, Y, Z: (v,) each
+        cam = _camera_columns(camera, world.source_positions)             # X, Y, Z: (v,) each
         inside_v = _inside_frame(cam, camera, s)
         with np.errstate(invalid="ignore", over="ignore"):
             px, py, depth = camera.project_columns(*cam)                  # pixel x, y and depth
@@ -911,8 +911,8 @@ def _camera_columns(camera: Camera, points: np.ndarray):
     Z)``, ``(n,) float64`` each, as :meth:`Camera.to_camera` (one coordinate
     at a time: no BLAS call for a product with a 3 x 3 matrix, no strided
     writes)."""
-    p = np.asarray(points, dtype=np.float64)
-    q = [p[:, c] - camera.location[c] for c in range(3)]
+    p = np.asarray(points)
+    q = [np.subtract(p[:, c], camera.location[c], dtype=np.float64) for c in range(3)]   # float64 whatever p is
     r = camera.rotation
     out = []
     for c in range(3):

@@ -570,9 +570,10 @@ def vertex_table(world: pipelines.WorldGeometry, origin) -> np.ndarray | None:
     corner and band."""
     if world.vertex_normals is None:
         return None
-    table = np.empty((len(world.positions), 6))
+    points = world.source_positions                   # float64 or the float32 they are the copy of
+    table = np.empty((len(points), 6))
     with np.errstate(invalid="ignore", over="ignore"):
-        np.subtract(world.positions, origin, out=table[:, :3])
+        np.subtract(points, np.asarray(origin, dtype=np.float64), out=table[:, :3], dtype=np.float64)
     table[:, 3:] = world.vertex_normals
     pos, nrm = table[:, :3], table[:, 3:]
     _clear_bad(pos, nrm)

@@ -311,3 +311,23 @@ def test_face_colors_to_corners():
     mesh = Mesh.from_faces(np.zeros((5, 3)), [[0, 1, 2], [1, 2, 3, 4]])
     out = face_colors_to_corners(mesh, np.array([[1, 0, 0], [0, 1, 0]], np.float32))
     np.testing.assert_array_equal(out, [[1, 0, 0]] * 3 + [[0, 1, 0]] * 4)
+
+
+def test_world_positions_are_made_on_first_use_and_not_at_all_for_the_identity():
+    # world_geometry leaves the float64 world positions unmade; where the
+    # matrix is the identity, source_positions is the mesh's own array (the
+    # render projects and tabulates from it), with the same values.
+    from lib_shading.geometry import transform_points
+    from lib_shading.pipelines import world_geometry
+
+    sphere = make_icosphere(2)
+    sphere.positions = sphere.positions.astype(np.float32)
+    world = world_geometry(sphere, "ANGLE")
+    assert world._positions is None
+    assert world.source_positions is sphere.positions and world._positions is None
+    assert world.positions.dtype == np.float64 and np.array_equal(world.positions, sphere.positions)
+    moved = make_icosphere(2)
+    moved.matrix_world = affine(rotation((1, 2, 3), 0.4), (1.0, -2.0, 0.5))
+    world = world_geometry(moved, "ANGLE")
+    assert world.source_positions is world.positions                  # made: not the object's
+    assert np.array_equal(world.positions, transform_points(moved.positions, moved.matrix_world))

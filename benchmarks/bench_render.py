@@ -27,11 +27,12 @@ Not a test: it measures. Run with a venv's python (bpy):
 ``--dense``: instead, the dense case, a smooth UV-mapped sphere of 7,991,928
 triangles (2828 segments x 1414 rings, built in bulk from arrays as
 ``bench_texture_cycles.py --dense`` does), the same lights and camera. Each
-side runs once, cold, in its own child process through the ``blender``
-stand-in: ours PHONG at 1920x1080 on the command line, Cycles at 1 sample
-(``compare.engine_render``, in a ``--python`` script), and ours PHONG as a
-8192² texture; for each the wall time, the seconds it reports and the
-child's peak RSS (``wait4``). For ours it prints where the render's time
+run is cold, in its own child process through the ``blender`` stand-in:
+Cycles at 1 sample (``compare.engine_render``, in a ``--python`` script)
+and ours PHONG at 1920x1080 on the command line in turns, ``--repeat``
+times each (each side's run of median wall time is the one reported and
+recorded), then ours PHONG as a 8192² texture once; for each the wall
+time, the seconds it reports and the child's peak RSS (``wait4``). For ours it prints where the render's time
 goes (the report's ``stages``) and where the memory goes:
 the parts of the estimate the shade made before it started
 (``lib_shading.memory``) against the measured peak, and for the texture
@@ -39,7 +40,7 @@ what the child held after each step of the shade (the report's
 ``memory.measured``: its resident set and its peak so far). Heavy (about 10 GB of
 memory in all, a few minutes on 2 cores):
 
-    .venv/blender-5.3/bin/python benchmarks/bench_render.py --dense [--segments 2828 --rings 1414]
+    .venv/blender-5.3/bin/python benchmarks/bench_render.py --dense [--repeat 3] [--segments 2828 --rings 1414]
 """
 
 import argparse
@@ -256,22 +257,39 @@ def dense(args):
     bpy.ops.wm.read_homefile(use_empty=True)                       # this process lets the mesh go
     runs = {}
     report = os.path.join(out_dir, "report.json")
-    # One after another, each in its own child process.
+    # One after another, each in its own child process: Cycles and our render
+    # in turns, --repeat times (each side's run of median wall time is the
+    # one reported), then the texture once.
     script = os.path.join(out_dir, "cycles.py")
     with open(script, "w") as f:
         f.write(CYCLES_SCRIPT)
-    out, wall, rss = child(["-b", path, "--python-exit-code", "1", "--python", script])
-    cyc = json.loads([x for x in out.splitlines() if x.startswith("CYCLES ")][-1][7:])
-    runs["cycles"] = {"wall": wall, "seconds": cyc["seconds"], "rss": rss}
-    print(f"  Cycles 1 sample 1920x1080: render {cyc['seconds']:.2f} s, process wall {wall:.2f} s, "
-          f"peak RSS {rss:.0f} MB")
-    for label, extra in (("render", ("--target", "render", "--mode", "phong")),
-                         ("texture", ("--target", "texture", "--mode", "phong", "--resolution", DENSE_TEXTURE))):
+
+    def ours(extra):
         out, wall, rss = child(["--command", "shading_lab", "shade", path, *extra, "--report", report])
         with open(report) as fh:
             rep = json.load(fh)
-        runs[label] = {"wall": wall, "seconds": rep["seconds"], "rss": rss, "memory": rep["memory"],
-                       "stages": rep.get("stages") or {}}
+        return {"wall": wall, "seconds": rep["seconds"], "rss": rss, "memory": rep["memory"],
+                "stages": rep.get("stages") or {}}
+
+    render_args = ("--target", "render", "--mode", "phong")
+    turns = {"cycles": [], "render": []}
+    for _ in range(max(1, args.repeat)):
+        out, wall, rss = child(["-b", path, "--python-exit-code", "1", "--python", script])
+        cyc = json.loads([x for x in out.splitlines() if x.startswith("CYCLES ")][-1][7:])
+        turns["cycles"].append({"wall": wall, "seconds": cyc["seconds"], "rss": rss})
+        turns["render"].append(ours(render_args))
+    for side in turns:
+        by_wall = sorted(turns[side], key=lambda r: r["wall"])
+        runs[side] = dict(by_wall[(len(by_wall) - 1) // 2], walls=[r["wall"] for r in turns[side]])
+    cyc = runs["cycles"]
+    print(f"  Cycles 1 sample 1920x1080, {len(cyc['walls'])} runs: process wall "
+          + ", ".join(f"{w:.2f}" for w in cyc["walls"]) + f" s; the median run: render {cyc['seconds']:.2f} s, "
+          f"peak RSS {cyc['rss']:.0f} MB")
+    print(f"  ours PHONG render, {len(runs['render']['walls'])} runs in turns with those: process wall "
+          + ", ".join(f"{w:.2f}" for w in runs["render"]["walls"]) + " s; the median run:")
+    runs["texture"] = ours(("--target", "texture", "--mode", "phong", "--resolution", DENSE_TEXTURE))
+    for label in ("render", "texture"):
+        wall, rss, rep = runs[label]["wall"], runs[label]["rss"], runs[label]
         sec = rep["seconds"]
         print(f"  ours PHONG {label} (command line, cold): wall {wall:.2f} s (read {sec['read']:.2f}, shade "
               f"{sec['shade']:.2f}, write {sec['write']:.2f}, total {sec['total']:.2f}); peak RSS {rss:.0f} MB")
@@ -299,8 +317,11 @@ def dense(args):
         return
     import _report
 
+    walls = {side: ", ".join(f"{w:.2f}" for w in runs[side]["walls"]) for side in ("cycles", "render")}
     lines = [f"A smooth UV-mapped sphere of {tris:,} triangles ({segments} x {rings}), two point lights, 1920 x 1080; "
-             "each side once, cold, in its own process (the `blender` stand-in), one after another; "
+             "each run cold, in its own process (the `blender` stand-in), one after another: Cycles and our render "
+             f"in turns, {len(runs['render']['walls'])} times each (process wall, Cycles {walls['cycles']} s, ours "
+             f"{walls['render']} s; below, each side's run of median wall time), then the texture once; "
              f"load average {load0} before, {load1} after (the machine is shared: figures under load).", "",
              "| | process wall | reported | peak RSS |", "|---|---|---|---|",
              f"| Cycles 1 sample | {runs['cycles']['wall']:.2f} s | render {runs['cycles']['seconds']:.2f} s | "

@@ -16,7 +16,6 @@ Elsewhere (no glibc: macOS, Windows, musl) it does nothing.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 import sys
 import threading
 
@@ -33,8 +32,7 @@ def _malloc_trim():
             _looked = True
             if sys.platform.startswith("linux"):
                 try:
-                    libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-                    fn = libc.malloc_trim
+                    fn = ctypes.CDLL(None).malloc_trim      # the C library the process runs on (no lookup)
                     fn.argtypes, fn.restype = [ctypes.c_size_t], ctypes.c_int
                     _trim = fn
                 except (OSError, AttributeError):

@@ -17,35 +17,30 @@ from __future__ import annotations
 
 import ctypes
 import sys
-import threading
-
-_trim = None
-_lock = threading.Lock()
-_looked = False
 
 
 def _malloc_trim():
-    """glibc's ``malloc_trim`` (a ctypes function), or None where there is none."""
-    global _trim, _looked
-    with _lock:
-        if not _looked:
-            _looked = True
-            if sys.platform.startswith("linux"):
-                try:
-                    fn = ctypes.CDLL(None).malloc_trim      # the C library the process runs on (no lookup)
-                    fn.argtypes, fn.restype = [ctypes.c_size_t], ctypes.c_int
-                    _trim = fn
-                except (OSError, AttributeError):
-                    _trim = None
-    return _trim
+    """glibc's ``malloc_trim`` in the C library the process runs on (a
+    ctypes function, looked up once, at import: a ``dlsym``), or None where
+    there is none."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        fn = ctypes.CDLL(None).malloc_trim
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes, fn.restype = [ctypes.c_size_t], ctypes.c_int
+    return fn
+
+
+_TRIM = _malloc_trim()
 
 
 def release_freed() -> bool:
     """Return the memory ``malloc`` holds freed to the system (see the module
     docstring); True if anything could be asked (glibc), else False. Safe
     from any thread, at any time: it frees nothing in use."""
-    trim = _malloc_trim()
-    if trim is None:
+    if _TRIM is None:
         return False
-    trim(0)
+    _TRIM(0)
     return True

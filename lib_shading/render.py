@@ -64,7 +64,8 @@ chunks of :data:`SCREEN_CHUNK` (:func:`_scan`), finds their facing, the far
 plane, the cull and the hidden back faces' candidates, so it holds boolean
 masks of the whole mesh but float64 temporaries of one chunk only. The
 closed-surface test of the hidden back faces (:func:`encloses_outward`, a
-sort of the edges) runs in a background thread from the start of the render
+sort of the edges, or :func:`encloses_outward_by_edges` over Blender's own,
+no sort) runs in a background thread from the start of the render
 on, beside the rest of the set-up. The image is processed in bands of
 :data:`BAND_SAMPLES` samples (fewer rows for a dense mesh:
 :data:`BAND_TRIANGLES`); the rasterizer's and the interpolation's
@@ -760,9 +761,11 @@ def encloses_outward_by_edges(mesh: Mesh, tv: np.ndarray) -> bool:
         slot[ce[a:b]] = np.arange(a, b, dtype=INDEX)
     partner = np.take(slot, ce)
     del slot
-    one = np.concatenate([np.flatnonzero(partner[a:a + SCREEN_CHUNK] != np.arange(a, min(n_c, a + SCREEN_CHUNK),
-                                                                                  dtype=INDEX)).astype(INDEX) + a
-                          for a in range(0, n_c, SCREEN_CHUNK)])          # one corner of each edge
+    one = []                                              # one corner of each edge: not the one in its slot
+    for a in range(0, n_c, SCREEN_CHUNK):
+        b = min(n_c, a + SCREEN_CHUNK)
+        one.append(np.flatnonzero(partner[a:b] != np.arange(a, b, dtype=INDEX)).astype(INDEX) + a)
+    one = np.concatenate(one)
     other = np.take(partner, one)                                         # and the other
     del partner
     from_first = np.take(np.ascontiguousarray(ev[:, 0]), ce) == mesh.corner_verts
@@ -1049,7 +1052,7 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     if tri_methods is not None and len(tri_methods) and np.all(tri_methods == tri_methods[0]):
         # Every face in one method (Auto chose one): rendered as that mode, no split by method.
         band_settings, band_methods = replace(settings, mode=MODES[int(tri_methods[0])]), None
-    band = _Band(drawn, camera, band_settings, geometry, band_methods, corners)
+    band = _Band(drawn, camera, band_settings, corners, band_methods)
     band.with_bc = shader.with_bc          # a varying Cd: every sample carries its weights or Cd coordinates
     band.tri_coord = shader.table.tri_coord if shader.with_bc else None
     if settings.visibility == "RAYS":
@@ -1202,15 +1205,14 @@ class _Band:
     the samples of the nearest triangle interpolated and made into
     :class:`surface.SurfaceSamples` chunks."""
 
-    def __init__(self, drawn: _Drawn, camera: Camera, settings: RenderSettings, geometry, tri_methods,
-                 corners: _Corners | None = None):
+    def __init__(self, drawn: _Drawn, camera: Camera, settings: RenderSettings, corners: _Corners, tri_methods):
         self.drawn = drawn
         self.camera = camera
         self.persp = not camera.orthographic
         self.affine = settings.interpolation == "AFFINE" or not self.persp
         self.code = None if settings.mode == MIXED else MODES.index(settings.mode)
         self.tri_methods = tri_methods
-        self.corners = corners or _Corners(geometry)
+        self.corners = corners
         self.with_bc = False
         self.tri_coord = None
         self.Ws, self.Hs = camera.width * settings.supersample, camera.height * settings.supersample
@@ -1363,13 +1365,7 @@ class _Band:
         for code in methods:
             if code != surface.PHONG:
                 w = d.weights(sel) if w is None else w
-                corner = w                                                   # (m, 3, 3) weights on the source
-                if not self.affine:                                         # over z, then 1/z
-                    inv = 1.0 / z
-                    over = np.empty(corner.shape[:2] + (corner.shape[2] + 1,))
-                    np.multiply(corner, inv[:, :, None], out=over[:, :, :-1])
-                    over[:, :, -1] = inv
-                    corner = over
+                corner = w if self.affine else _over_z(w, 1.0 / z)            # (m, 3, 3) weights on the source
             else:
                 corner = self._phong_corners(sel, z, alive)
             out[code] = surface.Planes.build(local, reference, corner)
@@ -1393,19 +1389,30 @@ class _Band:
             coord = np.einsum("mkj,mjc->mkc", d.weights(sel[live]),
                               np.take(self.tri_coord, d.src[sel[live]], axis=0))
             src_c = np.concatenate([src_c, coord], axis=2)
-        ch = src_c.shape[2]
-        if self.affine:
-            if len(live) == len(sel):
-                return src_c
-            corner = np.zeros((len(sel), 3, ch))
-            corner[live] = src_c
-            return corner
-        inv = 1.0 / z                                                       # over z, then 1/z
-        corner = np.zeros((len(sel), 3, ch + 1))
-        corner[:, :, -1] = inv
-        src_c *= np.take(inv, live, axis=0)[:, :, None]
-        corner[live, :, :-1] = src_c
+        if not self.affine:
+            return _over_z(src_c, 1.0 / z, live)
+        if len(live) == len(sel):
+            return src_c
+        corner = np.zeros((len(sel), 3, src_c.shape[2]))
+        corner[live] = src_c
         return corner
+
+
+def _over_z(values: np.ndarray, inv: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+    """``(m, 3, ch + 1) float64``: corner values over ``z``, then ``1/z``, for
+    perspective-correct interpolation; ``inv (m, 3)`` the corners' ``1/z``.
+    ``values (m, 3, ch)``: those of all ``m`` triangles; or, with ``rows``,
+    ``(n, 3, ch)`` those of the triangles ``rows`` alone, scaled in place
+    (the others get zero values and their ``1/z``)."""
+    if rows is None:
+        out = np.empty(values.shape[:2] + (values.shape[2] + 1,))
+        np.multiply(values, inv[:, :, None], out=out[:, :, :-1])
+    else:
+        out = np.zeros((len(inv), 3, values.shape[2] + 1))
+        values *= np.take(inv, rows, axis=0)[:, :, None]
+        out[rows, :, :-1] = values
+    out[:, :, -1] = inv
+    return out
 
 
 def _scatter_min(keys: np.ndarray, at: np.ndarray, key: np.ndarray) -> None:

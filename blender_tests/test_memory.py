@@ -26,7 +26,7 @@ def probe(segments, rings, target, mode, size, supersample=1):
 
 # Three sizes per target, from 90k to 2M triangles; the texture and render sizes vary with them.
 SIZES = [
-    ("VERTEX_COLORS", "GOURAUD", [(500, 251, 0, 1), (1000, 501, 0, 1), (1400, 701, 0, 1)]),
+    ("VERTEX_COLORS", "GOURAUD", [(640, 321, 0, 1), (1000, 501, 0, 1), (1400, 701, 0, 1)]),
     ("TEXTURE", "PHONG", [(300, 151, 4096, 1), (700, 351, 2048, 1), (1100, 551, 1024, 1)]),
     ("RENDER", "PHONG", [(300, 151, 1920, 2), (700, 351, 1280, 1), (1100, 551, 1920, 1)]),
 ]

@@ -346,33 +346,56 @@ def clip_frame(cam_tris: np.ndarray, camera: Camera, s: int = 1):
 HIDE_BACK_FACES = True
 
 
+def _take(a: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``np.take(a, index)`` for a 1-d ``a`` and ``index``, in chunks of
+    :data:`SCREEN_CHUNK`: the same values. NumPy gathers through an
+    ``int64`` copy of ``int32`` indices; in chunks that copy is one chunk's,
+    which the memory allocator reuses, instead of a new array the size of
+    ``index`` (fresh memory, which costs as much as the gather)."""
+    out = np.empty(len(index), a.dtype)
+    for s in range(0, len(index), SCREEN_CHUNK):
+        np.take(a, index[s:s + SCREEN_CHUNK], out=out[s:s + SCREEN_CHUNK])
+    return out
+
+
 def _components(u: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
-    """``(n,) int64``: the connected components of the graph on ``n`` nodes
+    """``(n,) int``: the connected components of the graph on ``n`` nodes
     with edges ``u[k] - v[k]`` (``(e,) int`` each), as one node of each
-    component (the smallest). Runs of consecutive nodes joined by edges
-    (``i - i + 1``: a mesh's neighbouring faces are mostly numbered so) are
-    one node each first, found by a cumulative sum; the rest is a union-find
-    over the runs (:func:`_union_find`)."""
+    component (the smallest); :data:`INDEX` when ``n`` fits it, else
+    ``int64``. Runs of consecutive nodes joined by edges (``i - i + 1``: a
+    mesh's neighbouring faces are mostly numbered so) are one node each
+    first, found by a cumulative sum; the rest is a union-find over the runs
+    (:func:`_union_find`)."""
+    dtype = INDEX if n < np.iinfo(INDEX).max else np.int64
     if not len(u):
-        return np.arange(n, dtype=np.int64)
+        return np.arange(n, dtype=dtype)
     join = np.zeros(n, bool)                                 # node i joined to node i + 1
-    join[np.minimum(u, v)[np.abs(np.subtract(u, v, dtype=np.int64)) == 1]] = True
+    for s in range(0, len(u), SCREEN_CHUNK):
+        a, b = u[s:s + SCREEN_CHUNK], v[s:s + SCREEN_CHUNK]
+        d = np.subtract(a, b, dtype=np.int64)
+        join[np.minimum(a, b)[(d == 1) | (d == -1)]] = True
     start = np.ones(n, bool)
     start[1:] = ~join[:-1]
-    run = np.cumsum(start) - 1                               # (n,) the run of each node
-    run_start = np.flatnonzero(start)
-    ru, rv = np.take(run, u), np.take(run, v)
+    del join
+    run = np.cumsum(start, dtype=dtype)                      # (n,) the run of each node
+    run -= 1
+    run_start = np.flatnonzero(start).astype(dtype)
+    del start
+    ru, rv = _take(run, u), _take(run, v)
     apart = ru != rv
-    return np.take(run_start, np.take(_union_find(ru[apart], rv[apart], len(run_start)), run))
+    root = _union_find(ru[apart], rv[apart], len(run_start)).astype(dtype)
+    return _take(run_start, _take(root, run))
 
 
 def _group_labels(u: np.ndarray, v: np.ndarray, groups: np.ndarray, n: int) -> np.ndarray:
-    """``(t,) int64``: each triangle's component (:func:`_components`) when
+    """``(t,) int``: each triangle's component (:func:`_components`) when
     its group (``groups (t,)``, one of ``n``: its face) is joined to group
     ``v[k]`` by an edge from group ``u[k]``; edges inside one group (a face's
     own triangles) are left out."""
     apart = u != v
-    return np.take(_components(u[apart], v[apart], n), groups)
+    if not apart.all():
+        u, v = u[apart], v[apart]
+    return _take(_components(u, v, n), groups)
 
 
 def _union_find(u: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
@@ -468,20 +491,32 @@ def _volumes_outward(tv, positions, handed: float, label: np.ndarray) -> bool:
     cols = [np.ascontiguousarray(p[:, c], dtype=np.float64) for c in range(3)]
     with np.errstate(invalid="ignore", over="ignore"):
         # About the centre of the vertices' box (min and max: exact in any order).
-        centre = [0.5 * (float(col.min()) + float(col.max())) if len(col) else 0.0 for col in cols]
+        for col in cols:
+            if len(col):
+                col -= 0.5 * (float(col.min()) + float(col.max()))
+        x_col, y_col, z_col = cols
         # 6 x the signed volume: sum over triangles of (z0 + z1 + z2) times
         # twice the signed area of the projection on the xy plane; the
         # terms in chunks (each is of its own triangle).
         term = np.empty(t)
         for a in range(0, t, SCREEN_CHUNK):
             corners = np.ascontiguousarray(tv[a:a + SCREEN_CHUNK].T)                # (3, chunk)
-            x, y, z = ([np.take(cols[c], corners[v]) - centre[c] for v in range(3)] for c in range(3))
-            part = (x[1] - x[0]) * (y[2] - y[0])
-            part -= (x[2] - x[0]) * (y[1] - y[0])
-            part *= z[0] + z[1] + z[2]
+            x0, y0 = np.take(x_col, corners[0]), np.take(y_col, corners[0])
+            part = np.take(x_col, corners[1]) - x0
+            part *= np.take(y_col, corners[2]) - y0
+            other = np.take(x_col, corners[2]) - x0
+            other *= np.take(y_col, corners[1]) - y0
+            part -= other
+            z = np.take(z_col, corners[0])
+            z += np.take(z_col, corners[1])
+            z += np.take(z_col, corners[2])
+            part *= z
             term[a:a + SCREEN_CHUNK] = part
+        del cols, x_col, y_col, z_col
         if not np.all(np.isfinite(term)):
             return False
+        if t and label.min() == label.max():               # one component: plain sums
+            return bool(float(term.sum()) * handed > ENCLOSED_VOLUME_REL * float(np.abs(term).sum()))
         used = np.bincount(label) > 0                      # one entry per component (its label)
         volume = np.bincount(label, term * handed)[used]
         size = np.bincount(label, np.abs(term))[used]
@@ -736,63 +771,70 @@ def encloses_outward_by_edges(mesh: Mesh, tv: np.ndarray) -> bool:
     """:func:`encloses_outward` (object space) of a mesh that carries its
     edges (``corner_edges``, ``edge_verts``), at the level of its faces: no
     triangle repeats a vertex; every edge a face uses is used by exactly two
-    corners, one running from its first vertex and one from its second
-    (traversed in opposite directions); and every component of faces joined
-    across edges encloses a positive volume, as there. Blender's
-    triangulation of a face is a disk whose inner edges its own triangles
-    traverse both ways, so the triangles are then closed and consistent as
-    the faces are, and their components are the faces'. O(c) for the ``c``
-    corners: counts and scatters, no sort. ``tv (t, 3)``: the triangles'
-    vertices."""
+    corners, which start at different vertices (traversed in opposite
+    directions: a corner's edge joins its vertex and the next corner's, as
+    Blender keeps them); and every component of faces joined across edges
+    encloses a positive volume, as there. Blender's triangulation of a face
+    is a disk whose inner edges its own triangles traverse both ways, so the
+    triangles are then closed and consistent as the faces are, and their
+    components are the faces'. O(c) for the ``c`` corners: scatters and
+    gathers, no sort. ``tv (t, 3)``: the triangles' vertices."""
     t = len(tv)
     if t == 0 or _repeats_a_vertex(tv):
         return False
-    ce, ev = mesh.corner_edges, mesh.edge_verts
-    n_c, n_e = len(ce), len(ev)
-    count = np.bincount(ce, minlength=n_e)
-    if np.any((count != 2) & (count != 0)):
-        return False                                       # an edge of one corner, or of three or more
-    del count
-    # The two corners of each edge: the one written last into its slot, and the other.
-    # (Chunks of corners: the same values, with temporaries a memory allocator reuses.)
+    ce, cv = mesh.corner_edges, mesh.corner_verts
+    n_c, n_e = len(ce), len(mesh.edge_verts)
+    # Each edge's slot holds the corner written last into it; ``one`` are the
+    # other corners. (Chunks of corners: the same values, with temporaries a
+    # memory allocator reuses.)
     slot = np.empty(n_e, INDEX)
     for a in range(0, n_c, SCREEN_CHUNK):
         b = min(n_c, a + SCREEN_CHUNK)
         slot[ce[a:b]] = np.arange(a, b, dtype=INDEX)
-    partner = np.take(slot, ce)
-    del slot
-    one = []                                              # one corner of each edge: not the one in its slot
+    one = []
     for a in range(0, n_c, SCREEN_CHUNK):
         b = min(n_c, a + SCREEN_CHUNK)
-        one.append(np.flatnonzero(partner[a:b] != np.arange(a, b, dtype=INDEX)).astype(INDEX) + a)
+        one.append(np.flatnonzero(np.take(slot, ce[a:b]) != np.arange(a, b, dtype=INDEX)).astype(INDEX) + a)
     one = np.concatenate(one)
-    other = np.take(partner, one)                                         # and the other
-    del partner
-    from_first = np.take(np.ascontiguousarray(ev[:, 0]), ce) == mesh.corner_verts
-    if np.any(np.take(from_first, one) == np.take(from_first, other)):
+    # Every used edge has exactly two corners: then ``one`` holds half of them,
+    # on as many edges (none of one corner, none of three or more).
+    if 2 * len(one) != n_c:
+        return False
+    edge_of_one = _take(ce, one)
+    seen = np.zeros(n_e, bool)
+    for s in range(0, len(one), SCREEN_CHUNK):
+        seen[edge_of_one[s:s + SCREEN_CHUNK]] = True
+    if np.count_nonzero(seen) != len(one):
+        return False
+    del seen
+    other = _take(slot, edge_of_one)                       # each edge's other corner
+    del slot, edge_of_one
+    if np.any(_take(cv, one) == _take(cv, other)):
         return False                                       # two corners traverse it the same way
-    del from_first
     face_of = np.empty(n_c, INDEX)                     # each corner's face, from the triangles at it
     for k in range(3):
         face_of[mesh.tri_corners[:, k]] = mesh.tri_faces
-    u, v = np.take(face_of, one), np.take(face_of, other)
+    u, v = _take(face_of, one), _take(face_of, other)
     del one, other, face_of
     label = _group_labels(u, v, mesh.tri_faces, mesh.n_faces)
+    del u, v
     return _volumes_outward(tv, mesh.positions, 1.0, label)
 
 
-def _start_closed_tests(objects, camera: Camera, s: int, threads: int) -> dict:
-    """``{object index: (concurrent.futures.Future of _closed_outward, tv)}``
-    (``tv (t, 3)`` the triangles' vertices, gathered once for the test and
-    :func:`_screen_triangles`) for
+def _start_closed_tests(objects, camera: Camera, s: int, threads: int):
+    """``({object index: (concurrent.futures.Future of _closed_outward, tv)},
+    pool)`` (``tv (t, 3)`` the triangles' vertices, gathered once for the
+    test and :func:`_screen_triangles`) for
     the objects of more than :data:`SCREEN_CHUNK` triangles whose world
     bounding box lies inside the near plane and the guard band (so every
     vertex does, and :func:`_screen_triangles` will ask): started in one
     background thread, beside the rest of the set-up (on a dense mesh the
     test costs as much as the set-up and the whole-mesh pass together).
-    Empty with one thread, or when back faces are not skipped."""
+    ``pool``: that thread's ``concurrent.futures.ThreadPoolExecutor``, for
+    more work after the tests (the caller shuts it down), or None. Empty
+    (and None) with one thread, or when back faces are not skipped."""
     if not HIDE_BACK_FACES or threads < 2:
-        return {}
+        return {}, None
     futures, pool = {}, None
     for i, obj in enumerate(objects):
         mesh = obj.mesh
@@ -810,9 +852,7 @@ def _start_closed_tests(objects, camera: Camera, s: int, threads: int) -> dict:
                 pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="shading_lab_closed")
             tv = mesh.corner_verts[mesh.tri_corners]
             futures[i] = (pool.submit(_closed_outward, mesh, tv, True), tv)
-    if pool is not None:
-        pool.shutdown(wait=False)
-    return futures
+    return futures, pool
 
 
 def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera, s: int,
@@ -1017,7 +1057,8 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     flat_faces = settings.mode == "FLAT" or (settings.mode == MIXED and any(
         np.any(np.asarray(o.face_modes) == surface.FLAT) for o in objects))
     threads = surface.worker_threads(threads)
-    closed_tests = _start_closed_tests(objects, camera, s, threads) if settings.visibility != "RAYS" else {}
+    closed_tests, background = _start_closed_tests(objects, camera, s, threads) \
+        if settings.visibility != "RAYS" else ({}, None)
     worlds = [o.world if o.world is not None and (normals is None or o.world.has_normals)
               else pipelines.world_geometry(o.mesh, normals, need_faces=flat_faces) for o in objects]
     geometry = surface.SurfaceGeometry.build([o.mesh for o in objects], normals, worlds=worlds)
@@ -1032,6 +1073,13 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     t_geometry = time.perf_counter()
     eyes = None
     corners = _Corners(geometry)
+    if background is not None:
+        if settings.mode in ("PHONG", MIXED):
+            # PHONG's per-vertex tables of the tested objects, which the bands need first: made in the
+            # background thread once its tests are done, while this one makes the whole-mesh pass.
+            for k in closed_tests:
+                background.submit(corners.prepare, k)
+        background.shutdown(wait=False)
     if settings.visibility == "RAYS":
         drawn = _Drawn.empty()
     else:

@@ -552,15 +552,18 @@ def hidden_back_faces(tv: np.ndarray, candidate: np.ndarray, n_vertices: int) ->
     snap step. A surface folded through itself may show a back face; such
     meshes render correctly with :data:`HIDE_BACK_FACES` off.
     """
+    t = len(candidate)
     other = np.zeros(n_vertices, bool)                       # vertices of a triangle that is not a candidate
-    rest, at = np.flatnonzero(~candidate), np.flatnonzero(candidate)
-    for k in range(3):
-        other[tv[rest, k]] = True
-    touches = np.take(other, tv[at, 0])
-    for k in (1, 2):
-        touches |= np.take(other, tv[at, k])
-    hide = np.zeros(len(candidate), bool)
-    hide[at[~touches]] = True
+    for a in range(0, t, SCREEN_CHUNK):                      # (in chunks: temporaries the allocator reuses)
+        other[tv[a:a + SCREEN_CHUNK][~candidate[a:a + SCREEN_CHUNK]].ravel()] = True
+    hide = np.zeros(t, bool)
+    for a in range(0, t, SCREEN_CHUNK):
+        at = np.flatnonzero(candidate[a:a + SCREEN_CHUNK])
+        rows = tv[a:a + SCREEN_CHUNK][at]
+        touches = np.take(other, rows[:, 0])
+        for k in (1, 2):
+            touches |= np.take(other, rows[:, k])
+        hide[at[~touches] + a] = True
     return hide
 
 
@@ -876,12 +879,7 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
         mesh, world = obj.mesh, sob.world
         if mesh.n_triangles == 0:
             continue
-        cam = _camera_columns(camera, world.source_positions)             # X, Y, Z: (v,) each
-        inside_v = _inside_frame(cam, camera, s)
-        with np.errstate(invalid="ignore", over="ignore"):
-            px, py, depth = camera.project_columns(*cam)                  # pixel x, y and depth
-            px *= s                                                       # sample space
-            py *= s
+        cam, inside_v, (px, py, depth) = _vertex_columns(camera, world.source_positions, s)
         test, tv = closed_tests.get(index, (None, None))
         if tv is None:
             tv = mesh.corner_verts[mesh.tri_corners]                      # (t, 3)
@@ -946,7 +944,34 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
     w_cut = np.concatenate(w_cut) if w_cut else np.zeros((0, 3, 3))
     if not out["xy"]:
         return replace(_Drawn.empty(), **counts)
-    return _Drawn(*(np.concatenate(out[k]) for k in ("xy", "z", "src", "back", "cut_at")), w_cut, **counts)
+    return _Drawn(*(np.concatenate(out[k]) if len(out[k]) > 1 else out[k][0]       # one object: no copy
+                    for k in ("xy", "z", "src", "back", "cut_at")), w_cut, **counts)
+
+
+def _vertex_columns(camera: Camera, points: np.ndarray, s: int):
+    """The render's per-vertex pass over world ``points (v, 3)``, in chunks of
+    :data:`SCREEN_CHUNK` vertices: ``(cam, inside, (px, py, depth))``, the
+    camera-space columns ``X, Y, Z`` (:func:`_camera_columns`), ``inside
+    (v,) bool`` (:func:`_inside_frame`) and the sample-space ``px, py`` and
+    the depth (:meth:`Camera.project_columns`, times ``s``), ``(v,)
+    float64`` each. Every value is of its own vertex, so the same bits as
+    over the whole array; the temporaries are one chunk's, which the memory
+    allocator reuses (a whole mesh's would be fresh memory, which costs as
+    much as the arithmetic)."""
+    n = len(points)
+    cols = [np.empty(n) for _ in range(6)]
+    inside = np.empty(n, bool)
+    with np.errstate(invalid="ignore", over="ignore"):
+        for a in range(0, n, SCREEN_CHUNK):
+            b = min(n, a + SCREEN_CHUNK)
+            cam = _camera_columns(camera, points[a:b])
+            inside[a:b] = _inside_frame(cam, camera, s)
+            px, py, depth = camera.project_columns(*cam)
+            px *= s                                                       # sample space
+            py *= s
+            for out, value in zip(cols, (*cam, px, py, depth)):
+                out[a:b] = value
+    return tuple(cols[:3]), inside, tuple(cols[3:])
 
 
 def _camera_columns(camera: Camera, points: np.ndarray):

@@ -17,6 +17,7 @@ import time
 
 import bpy
 
+from ..lib_shading import allocator
 from ..lib_shading.lighting import ShadingError
 from . import bench, compare, shade
 from .cli_common import (CliError, _Parser, add_shade_arguments, check_output_path, open_scene, params_from_args,
@@ -57,6 +58,7 @@ def run_shade(args) -> int:
     check_output_path(args.save, (".blend",), "save")
     check_output_path(args.report, (".json",), "report")
     check_output_path(args.output)
+    allocator.one_heap()          # this process runs one shade: its threads share one heap (see there)
     scene = open_scene(args.scene)
     params = params_from_args(scene, args)
     if args.output and params.target == "VERTEX_COLORS":

@@ -10,7 +10,11 @@ hundreds of megabytes the process holds but no array uses (measured at
 ``malloc_trim``) before the bands allocate anew, so that it does not add
 to the peak, and leaves the program's arrays alone.
 
-Elsewhere (no glibc: macOS, Windows, musl) it does nothing.
+A process that runs one large shade and exits (the command line's
+``shade``) can also have its threads share one heap (:func:`one_heap`), so
+that what one thread frees the next one reuses.
+
+Elsewhere (no glibc: macOS, Windows, musl) they do nothing.
 """
 
 from __future__ import annotations
@@ -19,21 +23,24 @@ import ctypes
 import sys
 
 
-def _malloc_trim():
-    """glibc's ``malloc_trim`` in the C library the process runs on (a
+def _glibc(name: str, argtypes):
+    """glibc's function ``name`` in the C library the process runs on (a
     ctypes function, looked up once, at import: a ``dlsym``), or None where
     there is none."""
     if not sys.platform.startswith("linux"):
         return None
     try:
-        fn = ctypes.CDLL(None).malloc_trim
+        fn = getattr(ctypes.CDLL(None), name)
     except (OSError, AttributeError):
         return None
-    fn.argtypes, fn.restype = [ctypes.c_size_t], ctypes.c_int
+    fn.argtypes, fn.restype = argtypes, ctypes.c_int
     return fn
 
 
-_TRIM = _malloc_trim()
+_TRIM = _glibc("malloc_trim", [ctypes.c_size_t])
+_MALLOPT = _glibc("mallopt", [ctypes.c_int, ctypes.c_int])
+#: ``mallopt``'s parameter for the most heaps ("arenas") the threads allocate from (glibc's ``M_ARENA_MAX``).
+_M_ARENA_MAX = -8
 
 
 def release_freed() -> bool:
@@ -44,3 +51,23 @@ def release_freed() -> bool:
         return False
     _TRIM(0)
     return True
+
+
+def one_heap() -> bool:
+    """Have the threads started from now on allocate from the heaps that
+    exist already, not each from a new heap of its own (glibc's
+    ``mallopt(M_ARENA_MAX, 1)``); True if it could be asked (glibc), else
+    False.
+
+    For a process that runs one large shade and exits (the command line's
+    ``shade``, before it opens the scene): the set-up's memory, once freed,
+    is then reused by the bands' threads, where each thread's own heap would
+    take fresh pages from the system, which the kernel clears first (at
+    7,991,928 triangles that clearing was a fifth of all the CPU time). It
+    holds for the whole process, Blender's own threads included, so it is
+    never asked from inside Blender's window. Where glibc has already fixed
+    its number of heaps (many threads started before), it changes nothing.
+    """
+    if _MALLOPT is None:
+        return False
+    return bool(_MALLOPT(_M_ARENA_MAX, 1))

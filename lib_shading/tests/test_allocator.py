@@ -56,3 +56,56 @@ def test_release_freed_returns_what_a_thread_freed():
 def test_release_freed_is_safe_to_call_anywhere():
     assert allocator.release_freed() in (True, False)
     assert allocator.release_freed() in (True, False)   # again: the function is looked up once
+
+
+HEAPS_CHILD = textwrap.dedent("""
+    import ctypes, os, sys, tempfile, threading
+    sys.path.insert(0, sys.argv[1])
+    from lib_shading import allocator
+
+    libc = ctypes.CDLL(None)
+    libc.fopen.restype = ctypes.c_void_p
+    libc.fopen.argtypes = [ctypes.c_char_p, ctypes.c_char_p]
+    libc.fclose.argtypes = [ctypes.c_void_p]
+    libc.malloc_info.argtypes = [ctypes.c_int, ctypes.c_void_p]
+    libc.malloc.restype = ctypes.c_void_p
+    libc.malloc.argtypes = [ctypes.c_size_t]
+    libc.free.argtypes = [ctypes.c_void_p]
+
+    def heaps():
+        # glibc's own account of its heaps (malloc_info: one <heap nr=...> per arena).
+        path = os.path.join(tempfile.mkdtemp(), "info.xml")
+        fp = libc.fopen(path.encode(), b"w")
+        libc.malloc_info(0, fp)
+        libc.fclose(fp)
+        with open(path) as f:
+            return f.read().count("<heap nr=")
+
+    def work():
+        libc.free(libc.malloc(1 << 16))              # this thread's first allocation picks its heap
+
+    asked = allocator.one_heap() if sys.argv[2] == "one" else None
+    before = heaps()
+    threads = [threading.Thread(target=work) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    print(asked, before, heaps())
+""")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's heaps: Linux")
+def test_one_heap_keeps_new_threads_on_the_heaps_there_are():
+    def run(how):
+        out = subprocess.run([sys.executable, "-c", HEAPS_CHILD, ROOT, how], capture_output=True, text=True,
+                             check=True).stdout
+        asked, before, after = out.split()
+        return asked, int(before), int(after)
+
+    asked, before, after = run("one")
+    if asked != "True":
+        pytest.skip("no glibc mallopt here")
+    _, default_before, default_after = run("default")
+    assert default_after > default_before          # by default each new thread gets a heap of its own
+    assert after == before                         # with one_heap none does

@@ -824,20 +824,18 @@ def encloses_outward_by_edges(mesh: Mesh, tv: np.ndarray) -> bool:
     return _volumes_outward(tv, mesh.positions, 1.0, label)
 
 
-def _start_closed_tests(objects, camera: Camera, s: int, threads: int):
-    """``({object index: (concurrent.futures.Future of _closed_outward, tv)},
-    pool)`` (``tv (t, 3)`` the triangles' vertices, gathered once for the
-    test and :func:`_screen_triangles`) for
+def _start_closed_tests(objects, camera: Camera, s: int, threads: int) -> dict:
+    """``{object index: (concurrent.futures.Future of _closed_outward, tv)}``
+    (``tv (t, 3)`` the triangles' vertices, gathered once for the test and
+    :func:`_screen_triangles`) for
     the objects of more than :data:`SCREEN_CHUNK` triangles whose world
     bounding box lies inside the near plane and the guard band (so every
     vertex does, and :func:`_screen_triangles` will ask): started in one
     background thread, beside the rest of the set-up (on a dense mesh the
     test costs as much as the set-up and the whole-mesh pass together).
-    ``pool``: that thread's ``concurrent.futures.ThreadPoolExecutor``, for
-    more work after the tests (the caller shuts it down), or None. Empty
-    (and None) with one thread, or when back faces are not skipped."""
+    Empty with one thread, or when back faces are not skipped."""
     if not HIDE_BACK_FACES or threads < 2:
-        return {}, None
+        return {}
     futures, pool = {}, None
     for i, obj in enumerate(objects):
         mesh = obj.mesh
@@ -855,11 +853,13 @@ def _start_closed_tests(objects, camera: Camera, s: int, threads: int):
                 pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="shading_lab_closed")
             tv = mesh.corner_verts[mesh.tri_corners]
             futures[i] = (pool.submit(_closed_outward, mesh, tv, True), tv)
-    return futures, pool
+    if pool is not None:
+        pool.shutdown(wait=False)
+    return futures
 
 
 def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera, s: int,
-                      closed_tests: dict | None = None, meanwhile=None) -> _Drawn:
+                      closed_tests: dict | None = None) -> _Drawn:
     """Cull, clip and project every object's triangles. Vertices are carried
     to camera space and projected once each; one pass over the triangles
     (:func:`_scan`) finds their facing, the far plane and the triangles that
@@ -868,8 +868,7 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
     render holds per triangle after this grows with the triangles it sees,
     not with the mesh. ``closed_tests``: the closed-surface tests of the
     hidden back faces already started (:func:`_start_closed_tests`); the
-    others run here, when needed. ``meanwhile(index)``: work to do for
-    object ``index`` while its test, still running, is waited for."""
+    others run here, when needed."""
     out = {k: [] for k in ("xy", "z", "src", "back", "cut_at")}
     w_cut = []
     Ws, Hs = camera.width * s, camera.height * s
@@ -893,8 +892,6 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
         easy = scan.seen
         n_whole = int(np.count_nonzero(scan.keep & scan.whole))
         if hide_step is not None and scan.candidate.any():
-            if test is not None and not test.done() and meanwhile is not None:
-                meanwhile(index)
             if test.result() if test is not None else _closed_outward(mesh, tv):
                 hide = hidden_back_faces(tv, scan.candidate, len(inside_v))
                 n_hidden += int(np.count_nonzero(hide))
@@ -1008,13 +1005,30 @@ class _Corners:
     ``(n, 3, 6) float64`` (world position minus the origin, then the normal;
     :func:`surface.corner_table`, as the bake's) for any global triangles,
     gathered from the objects' world geometry on demand (per band, for the
-    triangles that reach it)."""
+    triangles that reach it): from a per-vertex table of the object
+    (:func:`surface.vertex_table`, made on first use), or, for an object of
+    which fewer triangles are drawn than it has vertices (a dense mesh),
+    from the rows of the corners' vertices alone (:func:`surface.vertex_rows`,
+    no table: :meth:`choose`); the same values either way."""
 
     def __init__(self, geometry: surface.SurfaceGeometry):
         self.geometry = geometry
         self.offsets = np.array([o.tri_offset for o in geometry.objects] + [geometry.n_triangles])
         self._vertex_tables = {}         # per object, made on first use (by any band: the same values)
         self._lock = threading.Lock()    # ... by one band: the others wait for it rather than make their own
+        self._by_vertex = set()          # the objects whose corners take their vertices' rows, no table
+
+    def choose(self, src: np.ndarray) -> None:
+        """Decide, per object, from the global triangles drawn ``src (n,)``:
+        the objects with fewer drawn triangles than vertices take their rows
+        per band (see the class)."""
+        if not len(src):
+            return
+        objects = self.geometry.objects
+        drawn = [len(src)] if len(objects) == 1 else np.bincount(self.object_of(src), minlength=len(objects))
+        for k, sob in enumerate(objects):
+            if 0 < drawn[k] < sob.mesh.n_vertices:
+                self._by_vertex.add(k)
 
     def phong(self, src: np.ndarray) -> np.ndarray:
         if len(self.geometry.objects) == 1:                  # one object: its table is the answer
@@ -1037,6 +1051,9 @@ class _Corners:
     def _table(self, k: int, tris: np.ndarray) -> np.ndarray:
         """:func:`surface.corner_table` of object ``k``'s triangles ``tris``."""
         sob = self.geometry.objects[k]
+        if k in self._by_vertex:
+            return surface.corner_table(sob.mesh, surface.PHONG, sob.world, self.geometry.origin, tris,
+                                        by_vertex=True)
         self.prepare(k)
         return surface.corner_table(sob.mesh, surface.PHONG, sob.world, self.geometry.origin, tris,
                                     self._vertex_tables[k])
@@ -1082,8 +1099,7 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     flat_faces = settings.mode == "FLAT" or (settings.mode == MIXED and any(
         np.any(np.asarray(o.face_modes) == surface.FLAT) for o in objects))
     threads = surface.worker_threads(threads)
-    closed_tests, background = _start_closed_tests(objects, camera, s, threads) \
-        if settings.visibility != "RAYS" else ({}, None)
+    closed_tests = _start_closed_tests(objects, camera, s, threads) if settings.visibility != "RAYS" else {}
     worlds = [o.world if o.world is not None and (normals is None or o.world.has_normals)
               else pipelines.world_geometry(o.mesh, normals, need_faces=flat_faces) for o in objects]
     geometry = surface.SurfaceGeometry.build([o.mesh for o in objects], normals, worlds=worlds)
@@ -1098,19 +1114,11 @@ def render(objects, camera: Camera, material: Material, lights, options: ShadeOp
     t_geometry = time.perf_counter()
     eyes = None
     corners = _Corners(geometry)
-    if background is not None:
-        if settings.mode in ("PHONG", MIXED):
-            # PHONG's per-vertex tables of the tested objects, which the bands need first: made in the
-            # background thread once its tests are done, while this one makes the whole-mesh pass.
-            for k in closed_tests:
-                background.submit(corners.prepare, k)
-        background.shutdown(wait=False)
     if settings.visibility == "RAYS":
         drawn = _Drawn.empty()
     else:
-        # PHONG's per-vertex tables, which the bands need first, made while a closed-surface test is waited for.
-        meanwhile = corners.prepare if settings.mode in ("PHONG", MIXED) else None
-        drawn = _screen_triangles(objects, geometry, camera, s, closed_tests, meanwhile)
+        drawn = _screen_triangles(objects, geometry, camera, s, closed_tests)
+        corners.choose(drawn.src)
     closed_tests.clear()                      # the triangles' vertices gathered for them go
     t1 = time.perf_counter()
 

@@ -521,14 +521,16 @@ def reference_samples(rast) -> np.ndarray:
 
 
 def corner_table(mesh, code: int, world: pipelines.WorldGeometry, origin, tris=None,
-                 vertex_table=None) -> np.ndarray | None:
+                 vertex_table=None, by_vertex: bool = False) -> np.ndarray | None:
     """``(t, 3, ch) float64``: what the corners of the triangles ``tris``
     (indices; all if None) interpolate into their surface samples
     (the bake's and the render's): PHONG the position minus ``origin``, then
     the normal (``ch = 6``); GOURAUD the corner weights, the identity
     (``ch = 3``); FLAT None. ``vertex_table``: :func:`vertex_table` of
     ``world`` and ``origin``, when the corners take their vertices' normals
-    (PHONG's table is then one gather of it)."""
+    (PHONG's table is then one gather of it); ``by_vertex``: then, without
+    a table, the same rows made for the corners' vertices alone
+    (:func:`vertex_rows`)."""
     tc = mesh.tri_corners if tris is None else np.take(mesh.tri_corners, tris, axis=0)
     if code == FLAT:
         return None
@@ -537,6 +539,8 @@ def corner_table(mesh, code: int, world: pipelines.WorldGeometry, origin, tris=N
     if vertex_table is not None:
         # np.take: several times faster than fancy indexing for these gathers.
         return np.take(vertex_table, np.take(mesh.corner_verts, tc), axis=0)   # (t, 3, 6)
+    if by_vertex and world.vertex_normals is not None:
+        return vertex_rows(world, origin, np.take(mesh.corner_verts, tc).ravel()).reshape(len(tc), 3, 6)
     with np.errstate(invalid="ignore", over="ignore"):
         pos = np.take(world.positions, mesh.corner_verts[tc], axis=0)       # (t, 3, 3)
         pos -= origin
@@ -570,14 +574,31 @@ def vertex_table(world: pipelines.WorldGeometry, origin) -> np.ndarray | None:
     corner and band."""
     if world.vertex_normals is None:
         return None
-    points = world.source_positions                   # float64 or the float32 they are the copy of
+    return _vertex_rows(world.source_positions, world.vertex_normals, world.vertex_valid, origin)
+
+
+def vertex_rows(world: pipelines.WorldGeometry, origin, verts: np.ndarray) -> np.ndarray | None:
+    """``(n, 6) float64``: the rows ``verts (n,) int`` of :func:`vertex_table`
+    of ``world`` and ``origin``, made for those vertices alone (each row is
+    of its own vertex: the same values), or None as there. For a render that
+    draws a small part of a dense mesh's vertices: no table of them all."""
+    if world.vertex_normals is None:
+        return None
+    return _vertex_rows(np.take(world.source_positions, verts, axis=0), np.take(world.vertex_normals, verts, axis=0),
+                        np.take(world.vertex_valid, verts), origin)
+
+
+def _vertex_rows(points, normals, valid, origin) -> np.ndarray:
+    """:func:`vertex_table`'s rows of the vertices at ``points (n, 3)``
+    (float64, or the float32 they are the copy of), ``normals (n, 3)
+    float64``, ``valid (n,) bool``."""
     table = np.empty((len(points), 6))
     with np.errstate(invalid="ignore", over="ignore"):
         np.subtract(points, np.asarray(origin, dtype=np.float64), out=table[:, :3], dtype=np.float64)
-    table[:, 3:] = world.vertex_normals
+    table[:, 3:] = normals
     pos, nrm = table[:, :3], table[:, 3:]
     _clear_bad(pos, nrm)
-    nrm[~world.vertex_valid] = 0.0
+    nrm[~valid] = 0.0
     return table
 
 

@@ -12,6 +12,7 @@ from conftest import make_icosphere
 from lib_shading import render as render_mod
 from lib_shading import surface
 from lib_shading.camera import Camera
+from lib_shading.geometry import Mesh
 from lib_shading.lighting import Light, Material
 from lib_shading.render import RenderSettings, SceneObject, render
 from lib_shading.tolerances import REORDERED_SUM_RTOL
@@ -47,13 +48,27 @@ def test_the_cull_drops_work_never_samples(dense, monkeypatch, mode, supersample
     assert on.pixels > 0.2 * cam.width * cam.height
 
 
+def facing_grid(n: int) -> Mesh:
+    """An ``n`` x ``n`` grid of quads in the plane y = 0, facing -y (the
+    cameras below), with Blender's kind of per-vertex normals: every
+    triangle is drawn, twice as many as the vertices."""
+    u = np.linspace(-1.0, 1.0, n + 1)
+    x, z = np.meshgrid(u, u, indexing="ij")
+    positions = np.stack([x.ravel(), np.zeros(x.size), z.ravel()], axis=1)
+    at = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    faces = np.stack([at[:-1, :-1], at[1:, :-1], at[1:, 1:], at[:-1, 1:]], axis=-1).reshape(-1, 4)
+    grid = Mesh.from_faces(positions, faces.tolist())
+    grid.vertex_normals = np.tile([0.0, -1.0, 0.0], (len(positions), 1))
+    return grid
+
+
 def test_bands_on_several_threads_make_the_vertex_table_once(monkeypatch):
     # The PHONG bands gather their corners from one per-vertex table, made by
     # the first band that needs it: a band that comes while it is being made
     # waits for it rather than makes a second (at 8M triangles, 183 MB each).
-    sphere = make_icosphere(3)
-    sphere.vertex_normals = sphere.positions.copy()
-    cam = Camera(matrix_world=look((0.9, -3.2, 0.8), (0.0, 0, 0.0)), width=64, height=48, lens=40)
+    # (A mesh drawn whole: more triangles drawn than it has vertices.)
+    sphere = facing_grid(12)
+    cam = Camera(matrix_world=look((0.2, -3.2, 0.3), (0.0, 0, 0.0)), width=64, height=48, lens=40)
     made = []
     vertex_table = surface.vertex_table
 
@@ -69,6 +84,27 @@ def test_bands_on_several_threads_make_the_vertex_table_once(monkeypatch):
     four = render([SceneObject(sphere)], cam, MATERIAL, LIGHTS, settings=RenderSettings("PHONG"), threads=4)
     assert made == [1]
     np.testing.assert_array_equal(one.rgba, four.rgba)    # the same table, the same arithmetic per band
+
+
+def test_a_dense_mesh_takes_its_drawn_vertices_rows_the_same_as_a_table(dense, monkeypatch):
+    # Fewer triangles drawn than the mesh has vertices: the PHONG corners are
+    # the rows of their own vertices (surface.vertex_rows), made per band, no
+    # table of every vertex; the same values, so the same image, bit for bit.
+    cam = Camera(matrix_world=look((0.9, -3.2, 0.8), (0.35, 0, 0.1)), width=160, height=90, lens=40)
+    made = []
+    vertex_table = surface.vertex_table
+
+    def counted(world, origin):
+        made.append(1)
+        return vertex_table(world, origin)
+
+    monkeypatch.setattr(surface, "vertex_table", counted)
+    rows = render([SceneObject(dense)], cam, MATERIAL, LIGHTS, settings=RenderSettings("PHONG"), threads=2)
+    assert made == [] and 0 < rows.triangles - rows.unseen < dense.n_vertices          # drawn: fewer
+    monkeypatch.setattr(render_mod._Corners, "choose", lambda self, src: None)     # a table, whatever is drawn
+    table = render([SceneObject(dense)], cam, MATERIAL, LIGHTS, settings=RenderSettings("PHONG"), threads=2)
+    assert made == [1]
+    np.testing.assert_array_equal(rows.rgba, table.rgba)
 
 
 def test_a_dense_mesh_in_smaller_bands_gives_the_same_image(dense, monkeypatch):

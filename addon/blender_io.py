@@ -106,9 +106,9 @@ def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangl
     ``read_uv`` (and ``need_uv``) the UV map is not read (``Mesh.uv`` is
     None): a render that does not choose by Auto needs none, and on a dense
     mesh it is the largest per-corner array (``(c, 2) float64``). With
-    ``read_edges`` Blender's edges are read too (``Mesh.corner_edges``,
-    ``Mesh.edge_verts``; 0.07 s at 8M triangles): the render's closed-surface
-    test then sorts nothing.
+    ``read_edges`` Blender's corner edges are read too (``Mesh.corner_edges``,
+    and ``Mesh.edge_count``): the render's closed-surface test then sorts
+    nothing.
     """
     n_v, n_c, n_f = len(me.vertices), len(me.loops), len(me.polygons)
     positions = _positions(me, n_v)
@@ -134,10 +134,9 @@ def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangl
         vertex_normals = _get(me.vertex_normals, "vector", n_v, 3, np.float32)
     else:
         corner_normals = _get(me.corner_normals, "vector", n_c, 3, np.float32)
-    corner_edges = edge_verts = None
+    corner_edges = None
     if read_edges:
         corner_edges = _attribute(me, ".corner_edge", n_c, 1, np.int32, "value")
-        edge_verts = _attribute(me, ".edge_verts", len(me.edges), 2, np.int32, "value")
     uv = None
     layer = active_render_uv(me) if (read_uv or need_uv) else None
     if layer is not None:
@@ -152,7 +151,7 @@ def mesh_from_blender(me, matrix_world=None, need_uv: bool = False, need_triangl
         matrix_world=np.eye(4) if matrix_world is None else matrix_to_numpy(matrix_world),
         vertex_normals=vertex_normals, defer_triangles=not need_triangles,
         faces_loader=(lambda: _faces(me, n_f, n_c)) if lazy_faces else None, face_count=n_f,
-        corner_edges=corner_edges, edge_verts=edge_verts,
+        corner_edges=corner_edges, edge_count=len(me.edges) if corner_edges is not None else None,
     )
 
 

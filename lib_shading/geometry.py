@@ -73,10 +73,12 @@ class Mesh:
     face_count: int = None
     #: Blender's edges, when given: ``corner_edges (c,) int32`` the edge that
     #: runs from each corner's vertex to the next corner's (``.corner_edge``),
-    #: ``edge_verts (e, 2) int32`` its two vertices (``.edge_verts``). The
-    #: render's closed-surface test then needs no sort of the edges.
+    #: and their count ``edge_count`` (or ``edge_verts (e, 2) int32``, their
+    #: two vertices each, ``.edge_verts``, which sets it). The render's
+    #: closed-surface test then needs no sort of the edges.
     corner_edges: np.ndarray = None
     edge_verts: np.ndarray = None
+    edge_count: int = None
 
     def __post_init__(self):
         self.positions = _float(self.positions).reshape(-1, 3)
@@ -101,11 +103,14 @@ class Mesh:
             self.uv = np.asarray(self.uv, dtype=np.float64).reshape(-1, 2)
         if self.vertex_normals is not None:
             self.vertex_normals = _float(self.vertex_normals).reshape(-1, 3)
-        if self.corner_edges is not None and self.edge_verts is not None:
-            self.corner_edges = np.asarray(self.corner_edges, dtype=INDEX).ravel()
+        if self.edge_verts is not None:
             self.edge_verts = np.asarray(self.edge_verts, dtype=INDEX).reshape(-1, 2)
+            self.edge_count = len(self.edge_verts)
+        if self.corner_edges is not None and self.edge_count is not None:
+            self.corner_edges = np.asarray(self.corner_edges, dtype=INDEX).ravel()
+            self.edge_count = int(self.edge_count)
         else:
-            self.corner_edges = self.edge_verts = None
+            self.corner_edges = self.edge_verts = self.edge_count = None
 
     def _set_faces(self, face_starts, face_sizes) -> None:
         self.face_starts = np.asarray(face_starts, dtype=INDEX).ravel()

@@ -772,7 +772,7 @@ def _closed_outward(mesh: Mesh, tv: np.ndarray | None = None, release: bool = Fa
 
 def encloses_outward_by_edges(mesh: Mesh, tv: np.ndarray) -> bool:
     """:func:`encloses_outward` (object space) of a mesh that carries its
-    edges (``corner_edges``, ``edge_verts``), at the level of its faces: no
+    edges (``corner_edges``, ``edge_count``), at the level of its faces: no
     triangle repeats a vertex; every edge a face uses is used by exactly two
     corners, which start at different vertices (traversed in opposite
     directions: a corner's edge joins its vertex and the next corner's, as
@@ -786,7 +786,7 @@ def encloses_outward_by_edges(mesh: Mesh, tv: np.ndarray) -> bool:
     if t == 0 or _repeats_a_vertex(tv):
         return False
     ce, cv = mesh.corner_edges, mesh.corner_verts
-    n_c, n_e = len(ce), len(mesh.edge_verts)
+    n_c, n_e = len(ce), mesh.edge_count
     # Each edge's slot holds the corner written last into it; ``one`` are the
     # other corners. (Chunks of corners: the same values, with temporaries a
     # memory allocator reuses.)

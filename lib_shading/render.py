@@ -381,9 +381,15 @@ def _components(u: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
     run -= 1
     run_start = np.flatnonzero(start).astype(dtype)
     del start
-    ru, rv = _take(run, u), _take(run, v)
-    apart = ru != rv
-    root = _union_find(ru[apart], rv[apart], len(run_start)).astype(dtype)
+    ru, rv = [], []                                          # the edges between runs, as runs
+    for s in range(0, len(u), SCREEN_CHUNK):
+        a, b = np.take(run, u[s:s + SCREEN_CHUNK]), np.take(run, v[s:s + SCREEN_CHUNK])
+        apart = a != b
+        ru.append(a[apart])
+        rv.append(b[apart])
+    ru, rv = np.concatenate(ru), np.concatenate(rv)
+    root = _union_find(ru, rv, len(run_start)).astype(dtype, copy=False)
+    del ru, rv
     return _take(run_start, _take(root, run))
 
 
@@ -399,19 +405,23 @@ def _group_labels(u: np.ndarray, v: np.ndarray, groups: np.ndarray, n: int) -> n
 
 
 def _union_find(u: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
-    """``(n,) int64``: the smallest node of each node's component (edges
-    ``u[k] - v[k]``): each round hooks, for every edge joining two trees,
-    the larger root onto the smaller one, then compresses every path to its
-    root, jumping only the nodes whose parent is not yet a root; rounds
-    repeat until no edge joins two trees (a few; each O(e + n))."""
-    parent = np.arange(n, dtype=np.int64)
+    """``(n,) int``: the smallest node of each node's component (edges
+    ``u[k] - v[k]``; :data:`INDEX` when ``n`` fits it, else ``int64``):
+    each round hooks, for every edge joining two trees, the larger root onto
+    the smaller one, then compresses every path to its root, jumping only
+    the nodes whose parent is not yet a root; rounds repeat until no edge
+    joins two trees (a few; each O(e + n))."""
+    parent = np.arange(n, dtype=INDEX if n < np.iinfo(INDEX).max else np.int64)
     while len(u):
         pu, pv = np.take(parent, u), np.take(parent, v)
         apart = pu != pv
         if not apart.any():
             break
-        u, v, pu, pv = u[apart], v[apart], pu[apart], pv[apart]
+        if not apart.all():
+            u, v, pu, pv = u[apart], v[apart], pu[apart], pv[apart]
+        del apart
         parent[np.maximum(pu, pv)] = np.minimum(pu, pv)    # any smaller root joined by an edge: no cycle
+        del pu, pv
         active = np.flatnonzero(np.take(parent, parent) != parent)
         while len(active):
             up = np.take(parent, active)
@@ -485,38 +495,46 @@ def _volumes_outward(tv, positions, handed: float, label: np.ndarray) -> bool:
     """Whether every component (``label (t,)``, one value per component) of
     the triangles ``tv (t, 3)`` has a signed volume, times ``handed``, above
     :data:`tolerances.ENCLOSED_VOLUME_REL` times the sum of its terms'
-    absolute values (:func:`encloses_outward`)."""
+    absolute values (:func:`encloses_outward`). One component (a connected
+    mesh) is summed chunk by chunk, with no array of the terms."""
     t = len(tv)
     p = np.asarray(positions)
-    cols = [np.ascontiguousarray(p[:, c], dtype=np.float64) for c in range(3)]
+    cols = [np.ascontiguousarray(p[:, c]) for c in range(3)]        # float32 stays float32: half the memory
+    one = t and label.min() == label.max()
     with np.errstate(invalid="ignore", over="ignore"):
         # About the centre of the vertices' box (min and max: exact in any order).
-        for col in cols:
-            if len(col):
-                col -= 0.5 * (float(col.min()) + float(col.max()))
-        x_col, y_col, z_col = cols
+        centre = [0.5 * (float(col.min()) + float(col.max())) if len(col) else 0.0 for col in cols]
+
+        def gather(c, at):                               # float64 whatever the positions are
+            return np.subtract(np.take(cols[c], at), centre[c], dtype=np.float64)
+
         # 6 x the signed volume: sum over triangles of (z0 + z1 + z2) times
         # twice the signed area of the projection on the xy plane; the
         # terms in chunks (each is of its own triangle).
-        term = np.empty(t)
+        term = None if one else np.empty(t)
+        volume = size = 0.0
         for a in range(0, t, SCREEN_CHUNK):
             corners = np.ascontiguousarray(tv[a:a + SCREEN_CHUNK].T)                # (3, chunk)
-            x0, y0 = np.take(x_col, corners[0]), np.take(y_col, corners[0])
-            part = np.take(x_col, corners[1]) - x0
-            part *= np.take(y_col, corners[2]) - y0
-            other = np.take(x_col, corners[2]) - x0
-            other *= np.take(y_col, corners[1]) - y0
+            x0, y0 = gather(0, corners[0]), gather(1, corners[0])
+            part = gather(0, corners[1]) - x0
+            part *= gather(1, corners[2]) - y0
+            other = gather(0, corners[2]) - x0
+            other *= gather(1, corners[1]) - y0
             part -= other
-            z = np.take(z_col, corners[0])
-            z += np.take(z_col, corners[1])
-            z += np.take(z_col, corners[2])
+            z = gather(2, corners[0])
+            z += gather(2, corners[1])
+            z += gather(2, corners[2])
             part *= z
-            term[a:a + SCREEN_CHUNK] = part
-        del cols, x_col, y_col, z_col
-        if not np.all(np.isfinite(term)):
-            return False
-        if t and label.min() == label.max():               # one component: plain sums
-            return bool(float(term.sum()) * handed > ENCLOSED_VOLUME_REL * float(np.abs(term).sum()))
+            if not np.all(np.isfinite(part)):
+                return False
+            if one:
+                volume += float(part.sum())
+                size += float(np.abs(part).sum())
+            else:
+                term[a:a + SCREEN_CHUNK] = part
+        del cols
+        if one:
+            return bool(volume * handed > ENCLOSED_VOLUME_REL * size)
         used = np.bincount(label) > 0                      # one entry per component (its label)
         volume = np.bincount(label, term * handed)[used]
         size = np.bincount(label, np.abs(term))[used]

@@ -7,6 +7,8 @@ attribute, following spec 7 (never overwrite data the add-on did not create).
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 import bpy
@@ -165,12 +167,11 @@ def active_render_uv(me):
 class EvaluatedMesh:
     """Context manager: the evaluated (modifier-applied) mesh of ``obj``.
 
-    ``with EvaluatedMesh(obj, depsgraph) as (mesh, me_eval): ...``. For a mesh
-    object the depsgraph's own evaluated mesh is read directly (its normals
-    are already cached: on a 1M-triangle mesh in Blender 5.3 that saves about
-    60 ms against a ``to_mesh`` copy); other objects go through a temporary
-    ``to_mesh``, freed on exit. With ``lazy_faces`` the faces are read on
-    first use, which must come before the exit (after it they raise).
+    ``with EvaluatedMesh(obj, depsgraph) as (mesh, me_eval): ...``: read from
+    a temporary ``to_mesh`` copy of the evaluated mesh (``me_eval``), freed
+    on exit (see :func:`evaluated_copy`). With ``lazy_faces`` the faces are
+    read on first use, which must come before the exit (after it they
+    raise).
     """
 
     def __init__(self, obj, depsgraph, need_uv=False, need_triangles=True, lazy_faces=False, read_uv=True,
@@ -181,7 +182,8 @@ class EvaluatedMesh:
 
     def __enter__(self):
         self.obj_eval = self.obj.evaluated_get(self.depsgraph)
-        self.me_eval, self.temporary = _evaluated_data(self.obj, self.obj_eval)
+        self._copy = evaluated_copy(self.obj_eval)
+        self.me_eval = self._copy.__enter__()
         try:
             self.mesh = mesh_from_blender(self.me_eval, self.obj_eval.matrix_world, self.need_uv,
                                           self.need_triangles, self.lazy_faces, self.read_uv, self.read_edges)
@@ -193,21 +195,44 @@ class EvaluatedMesh:
     def __exit__(self, *exc):
         if self.mesh is not None and self.mesh.faces_loader is not None:
             self.mesh.faces_loader = _faces_after_exit    # the Blender mesh may be gone
-        if self.temporary:
-            self.obj_eval.to_mesh_clear()
+        self._copy.__exit__(None, None, None)
         return False
 
 
-def _evaluated_data(obj, obj_eval):
-    """``(me, temporary)``: the evaluated ``bpy.types.Mesh`` of ``obj``
-    (``obj_eval`` its evaluated object). A mesh object outside Edit Mode
-    gives the depsgraph's own mesh, with its caches (normals, triangulation);
-    any other object a ``to_mesh`` copy (``temporary`` True), which the
-    caller frees with ``obj_eval.to_mesh_clear()``."""
-    data = obj_eval.data
-    if obj.type == "MESH" and obj.mode != "EDIT" and isinstance(data, bpy.types.Mesh):
-        return data, False
-    return obj_eval.to_mesh(), True
+#: The ``to_mesh`` copies in use: ``{evaluated object's pointer: [mesh, readers]}``.
+_COPIES = {}
+
+
+@contextlib.contextmanager
+def evaluated_copy(obj_eval):
+    """Context manager: a temporary ``to_mesh`` copy of the evaluated mesh of
+    the evaluated object ``obj_eval``, freed (``to_mesh_clear``) when the
+    last block that uses it ends. An object has one such copy at a time:
+    blocks on the same object nest (the inner one reads the outer one's
+    copy), so that an inner block never frees what an outer one still reads.
+
+    Why a copy: Blender's Python API gives a mesh its own copy of every
+    array it reads that the mesh shares (as the depsgraph's evaluated mesh
+    shares its positions, corners and edges with the file's): read from the
+    depsgraph's mesh, those copies stay in Blender after the shade (about
+    190 MB at 7,991,928 triangles); read from a copy, they go with it. The
+    copy itself shares every array with the evaluated mesh, and its normals
+    and triangulation too: the reads cost the same (at 7,991,928 triangles,
+    Blender 5.3: 0.09 s against 0.08 s with the normals made, 0.34 s
+    against 0.33 s when the read makes them).
+    """
+    key = obj_eval.as_pointer()
+    held = _COPIES.get(key)
+    if held is None:
+        held = _COPIES[key] = [obj_eval.to_mesh(), 0]
+    held[1] += 1
+    try:
+        yield held[0]
+    finally:
+        held[1] -= 1
+        if held[1] == 0:
+            del _COPIES[key]
+            obj_eval.to_mesh_clear()
 
 
 def _faces_after_exit():
@@ -257,9 +282,8 @@ def scene_occluders(scene, depsgraph) -> np.ndarray:
     """World triangles ``(t, 3, 3) float64`` of every mesh that casts
     shadows: visible in the view layer, render-visible, its Shadow ray
     visibility on (``visible_shadow``); whatever is being shaded. Read in
-    bulk (``foreach_get``) from the evaluated meshes (modifiers applied):
-    a mesh object's own evaluated mesh, whose triangulation the shade has
-    already made, else a temporary ``to_mesh`` copy."""
+    bulk (``foreach_get``) from the evaluated meshes (modifiers applied),
+    each through a temporary copy (:func:`evaluated_copy`)."""
     view_layer = depsgraph.view_layer
     parts = []
     for obj in scene.objects:
@@ -267,8 +291,7 @@ def scene_occluders(scene, depsgraph) -> np.ndarray:
                 or not getattr(obj, "visible_shadow", True):
             continue
         ob_eval = obj.evaluated_get(depsgraph)
-        me, temporary = _evaluated_data(obj, ob_eval)
-        try:
+        with evaluated_copy(ob_eval) as me:
             me.calc_loop_triangles()
             n_v, n_c, n_t = len(me.vertices), len(me.loops), len(me.loop_triangles)
             if n_t == 0:
@@ -281,9 +304,6 @@ def scene_occluders(scene, depsgraph) -> np.ndarray:
             m = matrix_to_numpy(ob_eval.matrix_world)
             world = co @ m[:3, :3].T + m[:3, 3]
             parts.append(world[tv])
-        finally:
-            if temporary:
-                ob_eval.to_mesh_clear()
     return np.concatenate(parts) if parts else np.zeros((0, 3, 3))
 
 

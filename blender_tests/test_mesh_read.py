@@ -137,6 +137,24 @@ def test_cases_cover_the_normal_domains_and_faces(extension, empty_scene):
     assert {3, 4, 5, 8} <= sizes
 
 
+def test_reads_of_one_object_nest(extension, empty_scene):
+    """A read inside another of the same object (the shadows' occluders
+    inside a shade's read, whose faces come on first use) shares the outer
+    read's temporary copy: the outer one can still read its faces after the
+    inner one ends; the copy goes with the outer one."""
+    io = _io(extension)
+    obj = _object("Nested", QUADS + NGONS, modifiers=("SUBSURF",))
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    with io.EvaluatedMesh(obj, depsgraph, lazy_faces=True) as (mesh, me):
+        occluders = io.scene_occluders(bpy.context.scene, depsgraph)
+        with io.EvaluatedMesh(obj, depsgraph) as (inner, me_inner):
+            assert me_inner == me
+        assert len(occluders) == mesh.n_triangles > 0
+        np.testing.assert_array_equal(mesh.face_sizes, _items(me.polygons, "loop_total", np.int64))
+        assert io._COPIES
+    assert not io._COPIES
+
+
 def test_occluders_equal_blenders_items(extension, empty_scene):
     io = _io(extension)
     scene = bpy.context.scene

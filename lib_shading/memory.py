@@ -69,9 +69,9 @@ CORNERS_FIXED = 2 * MB
 TEXTURE_PER_TEXEL = 17.0
 #: Texture: per triangle during the bake (the mesh read, with what Blender adds to read it, the
 #: vertex table of position and normal, each triangle's bands).
-TEXTURE_PER_TRIANGLE = 250.0
+TEXTURE_PER_TRIANGLE = 200.0
 #: Texture: per triangle of the bands in flight (rasterizer and interpolation set-up, held per band).
-TEXTURE_PER_BAND_TRIANGLE = 670.0
+TEXTURE_PER_BAND_TRIANGLE = 560.0
 #: Texture: per texel, Blender's copy of the image (``Image.pixels``), made after the bake.
 TEXTURE_COPY_PER_TEXEL = 16.0
 #: Texture: per triangle, still held when the image is written (Blender's triangulation of the
@@ -82,11 +82,12 @@ TEXTURE_FIXED = 8 * MB
 RENDER_PER_PIXEL = 22.5
 #: Render: per sample of the bands in flight (depth keys, winners, samples, box filter).
 RENDER_PER_BAND_SAMPLE = 80.0
-#: Render: per triangle (the mesh read without its UV map, with Blender's edges; world geometry; the
-#: projection of every vertex and the pass over the triangles; the closed-surface test beside them).
-RENDER_PER_TRIANGLE = 250.0
+#: Render: per triangle (the mesh read without its UV map, with Blender's corner edges; world
+#: geometry; the projection of every vertex and the pass over the triangles; the closed-surface
+#: test beside them).
+RENDER_PER_TRIANGLE = 150.0
 #: Render: per triangle of the bands in flight (the set-up of the triangles that reach them).
-RENDER_PER_BAND_TRIANGLE = 116.0
+RENDER_PER_BAND_TRIANGLE = 80.0
 RENDER_FIXED = 0
 #: The texture's part for Blender's copy of the image: what it adds beyond the memory let go before it.
 COPY_PART = "Blender's copy, beyond what the bake let go"

@@ -666,12 +666,10 @@ CULL_UNSEEN = True
 SCREEN_CHUNK = 1 << 18
 
 
-def _camera_back(cam_v, tv: np.ndarray, camera: Camera, handed: float) -> np.ndarray:
-    """``(n,) bool``: back-facing, the geometric normal of the triangles
-    ``tv (n, 3)`` (vertex indices into ``cam_v``, the camera-space columns
-    ``X, Y, Z``, ``(v,) float64`` each), times ``handed``, pointing away from
-    the viewer."""
-    cam = [np.take(c, tv) for c in cam_v]                                 # X, Y, Z: (n, 3) each
+def _camera_back(cam, camera: Camera, handed: float) -> np.ndarray:
+    """``(n,) bool``: back-facing, the geometric normal of ``n`` triangles
+    (``cam``: their vertices' camera-space ``X, Y, Z``, ``(n, 3) float64``
+    each), times ``handed``, pointing away from the viewer."""
     with np.errstate(invalid="ignore", over="ignore"):
         e1 = [c[:, 1] - c[:, 0] for c in cam]
         e2 = [c[:, 2] - c[:, 0] for c in cam]
@@ -705,13 +703,12 @@ class _Scan:
     bits: int
 
 
-def _scan(tv, cam_v, px, py, inside_v, camera: Camera, s: int, handed: float, cull_backfaces: bool,
+def _scan(tv, verts: "_Vertices", camera: Camera, s: int, handed: float, cull_backfaces: bool,
           hide_step: float | None) -> _Scan:
     """One pass over the triangles ``tv (t, 3)`` (vertex indices), in chunks
     of :data:`SCREEN_CHUNK`: their facing, the far plane, the cull and the
     hidden back faces' screen test, from one gather of their vertices' flags
-    and sample-space coordinates ``px, py (v,) float64`` (``cam_v`` the
-    camera-space columns ``X, Y, Z``, ``inside_v (v,) bool``).
+    and sample-space coordinates (``verts``, :func:`_vertex_columns`).
 
     Facing: the sign of the screen area, times ``handed``, for the whole
     triangles (equal to the camera-space test's when all three vertices are
@@ -721,9 +718,7 @@ def _scan(tv, cam_v, px, py, inside_v, camera: Camera, s: int, handed: float, cu
     step ``d`` of :func:`hidden_back_faces` (None: no candidates)."""
     t = len(tv)
     Ws, Hs = camera.width * s, camera.height * s
-    with np.errstate(invalid="ignore"):
-        finite_v = np.isfinite(cam_v[0]) & np.isfinite(cam_v[1]) & np.isfinite(cam_v[2])
-        far_v = -cam_v[2] > camera.clip_end
+    px, py, inside_v, finite_v, far_v = verts.px, verts.py, verts.inside, verts.finite, verts.far
     # Float64 rounding of a whole triangle's coordinates, which lie in the guard band.
     coord_err = 64.0 * np.finfo(np.float64).eps * (1.0 + 2.0 * GUARD_BAND) * max(Ws, Hs)
     holding = CULL_UNSEEN and t * SMALL_TRIANGLES > Ws * Hs
@@ -749,7 +744,7 @@ def _scan(tv, cam_v, px, py, inside_v, camera: Camera, s: int, handed: float, cu
         bk = area2 < 0
         unsure = np.flatnonzero(~sure)
         if len(unsure):
-            bk[unsure] = _camera_back(cam_v, tv[a:b][unsure], camera, handed)
+            bk[unsure] = _camera_back(verts.camera_columns(tv[a:b][unsure]), camera, handed)
         if cull_backfaces:
             kp &= ~bk
         back[a:b], keep[a:b], whole[a:b] = bk, kp, wh
@@ -896,7 +891,8 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
         mesh, world = obj.mesh, sob.world
         if mesh.n_triangles == 0:
             continue
-        cam, inside_v, (px, py, depth) = _vertex_columns(camera, world.source_positions, s)
+        verts = _vertex_columns(camera, world.source_positions, s)
+        inside_v, px, py, depth = verts.inside, verts.px, verts.py, verts.depth
         test, tv = closed_tests.get(index, (None, None))
         if tv is None:
             tv = mesh.corner_verts[mesh.tri_corners]                      # (t, 3)
@@ -905,7 +901,7 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
         hide_step = None
         if HIDE_BACK_FACES and not obj.cull_backfaces and (inside_v.all() or np.take(inside_v, tv).all()):
             hide_step = _hide_step(camera, s)
-        scan = _scan(tv, cam, px, py, inside_v, camera, s, handed, obj.cull_backfaces, hide_step)
+        scan = _scan(tv, verts, camera, s, handed, obj.cull_backfaces, hide_step)
         bits = min(bits, scan.bits)
         easy = scan.seen
         n_whole = int(np.count_nonzero(scan.keep & scan.whole))
@@ -927,7 +923,7 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
         hard = np.flatnonzero(scan.keep & ~scan.whole)
         if len(hard):
             at = tv[hard]
-            cam_h = np.stack([np.take(c, at) for c in cam], axis=2)          # (h, 3, 3)
+            cam_h = np.stack(verts.camera_columns(at), axis=2)                # (h, 3, 3)
             sub, wh = clip_frame(cam_h, camera, s)
             cpos = np.einsum("mkj,mjc->mkc", wh, cam_h[sub])
             proj = camera.project_camera(cpos.reshape(-1, 3)).reshape(-1, 3, 3)
@@ -963,30 +959,57 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
                     for k in ("xy", "z", "src", "back", "cut_at")), w_cut, **counts)
 
 
-def _vertex_columns(camera: Camera, points: np.ndarray, s: int):
-    """The render's per-vertex pass over world ``points (v, 3)``, in chunks of
-    :data:`SCREEN_CHUNK` vertices: ``(cam, inside, (px, py, depth))``, the
-    camera-space columns ``X, Y, Z`` (:func:`_camera_columns`), ``inside
-    (v,) bool`` (:func:`_inside_frame`) and the sample-space ``px, py`` and
-    the depth (:meth:`Camera.project_columns`, times ``s``), ``(v,)
-    float64`` each. Every value is of its own vertex, so the same bits as
-    over the whole array; the temporaries are one chunk's, which the memory
-    allocator reuses (a whole mesh's would be fresh memory, which costs as
-    much as the arithmetic)."""
+@dataclass
+class _Vertices:
+    """One object's vertices after the render's per-vertex pass
+    (:func:`_vertex_columns`): ``px, py`` in sample space and ``depth``,
+    ``(v,) float64``; ``inside`` (inside the near plane and the guard band,
+    :func:`_inside_frame`), ``finite`` (every camera-space coordinate
+    finite) and ``far`` (beyond ``clip_end``), ``(v,) bool``. The
+    camera-space columns are not kept (at 7,991,928 triangles 96 MB):
+    :meth:`camera_columns` makes them again for the vertices asked."""
+
+    camera: Camera
+    points: np.ndarray
+    px: np.ndarray
+    py: np.ndarray
+    depth: np.ndarray
+    inside: np.ndarray
+    finite: np.ndarray
+    far: np.ndarray
+
+    def camera_columns(self, verts: np.ndarray) -> tuple:
+        """The camera-space ``X, Y, Z`` of the vertices ``verts`` (int, any
+        shape), each of that shape: :func:`_camera_columns` of their points,
+        each value of its own point, so the same bits as over them all."""
+        flat = np.ravel(verts)
+        cols = _camera_columns(self.camera, np.take(self.points, flat, axis=0))
+        return tuple(c.reshape(np.shape(verts)) for c in cols)
+
+
+def _vertex_columns(camera: Camera, points: np.ndarray, s: int) -> _Vertices:
+    """The render's per-vertex pass over world ``points (v, 3)``
+    (:class:`_Vertices`), in chunks of :data:`SCREEN_CHUNK` vertices: the
+    camera-space columns (:func:`_camera_columns`), the frame test and the
+    projection (:meth:`Camera.project_columns`, times ``s``). Every value is
+    of its own vertex, so the same bits as over the whole array; the
+    temporaries are one chunk's, which the memory allocator reuses (a whole
+    mesh's would be fresh memory, which costs as much as the arithmetic)."""
     n = len(points)
-    cols = [np.empty(n) for _ in range(6)]
-    inside = np.empty(n, bool)
+    px, py, depth = np.empty(n), np.empty(n), np.empty(n)
+    inside, finite, far = np.empty(n, bool), np.empty(n, bool), np.empty(n, bool)
     with np.errstate(invalid="ignore", over="ignore"):
         for a in range(0, n, SCREEN_CHUNK):
             b = min(n, a + SCREEN_CHUNK)
             cam = _camera_columns(camera, points[a:b])
             inside[a:b] = _inside_frame(cam, camera, s)
-            px, py, depth = camera.project_columns(*cam)
-            px *= s                                                       # sample space
-            py *= s
-            for out, value in zip(cols, (*cam, px, py, depth)):
-                out[a:b] = value
-    return tuple(cols[:3]), inside, tuple(cols[3:])
+            finite[a:b] = np.isfinite(cam[0]) & np.isfinite(cam[1]) & np.isfinite(cam[2])
+            far[a:b] = -cam[2] > camera.clip_end
+            x, y, z = camera.project_columns(*cam)
+            px[a:b], py[a:b], depth[a:b] = x, y, z
+    px *= s                                                               # sample space
+    py *= s
+    return _Vertices(camera, points, px, py, depth, inside, finite, far)
 
 
 def _camera_columns(camera: Camera, points: np.ndarray):

@@ -310,11 +310,10 @@ def test_the_passs_facing_is_the_camera_space_test(kind, handed):
     positions = tris.reshape(-1, 3)
     tv = np.arange(3 * n).reshape(n, 3)
     cols = render_mod._camera_columns(cam, positions)
-    inside_v = render_mod._inside_frame(cols, cam, 1)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-        px, py, _ = cam.project_columns(*cols)
-    scan = render_mod._scan(tv, cols, px, py, inside_v, cam, 1, handed, False, None)
-    expect = render_mod._camera_back(cols, tv, cam, handed)
+        verts = render_mod._vertex_columns(cam, positions, 1)
+    scan = render_mod._scan(tv, verts, cam, 1, handed, False, None)
+    expect = render_mod._camera_back([np.take(c, tv) for c in cols], cam, handed)
     assert scan.whole.any() and (~scan.whole).any()
     assert np.array_equal(scan.back, expect)
 
@@ -425,7 +424,7 @@ def test_the_closed_surface_test_by_blenders_edges_decides_as_the_sorted_one():
                         "one face turned": False}
 
 
-def test_the_vertex_columns_are_the_camera_space_points_and_the_frame_distances():
+def test_the_vertex_columns_are_the_camera_space_points_and_the_frame_distances(monkeypatch):
     """The render's per-vertex columns (render._camera_columns,
     _inside_frame, Camera.project_columns) against Camera.to_camera, the
     guard band's plane distances and Camera.project_camera."""
@@ -443,3 +442,15 @@ def test_the_vertex_columns_are_the_camera_space_points_and_the_frame_distances(
         assert inside.any() and (~inside).any()
         np.testing.assert_array_equal(np.stack(cam.project_columns(*cols), axis=1),
                                       cam.project_camera(np.stack(cols, axis=1)))
+        # The render's pass in chunks (render._vertex_columns): the same bits, and the columns made
+        # again for any vertices are those of the whole array.
+        monkeypatch.setattr(render_mod, "SCREEN_CHUNK", 777)
+        verts = render_mod._vertex_columns(cam, points, 2)
+        px, py, depth = cam.project_columns(*cols)
+        for got, want in ((verts.px, px * 2), (verts.py, py * 2), (verts.depth, depth), (verts.inside, inside),
+                          (verts.finite, np.all(np.isfinite(np.stack(cols)), axis=0)),
+                          (verts.far, -cols[2] > cam.clip_end)):
+            np.testing.assert_array_equal(got, want)
+        at = rng.integers(0, len(points), (40, 3))
+        for got, col in zip(verts.camera_columns(at), cols):
+            np.testing.assert_array_equal(got, col[at])

@@ -718,7 +718,7 @@ def _scan(tv, verts: "_Vertices", camera: Camera, s: int, handed: float, cull_ba
     step ``d`` of :func:`hidden_back_faces` (None: no candidates)."""
     t = len(tv)
     Ws, Hs = camera.width * s, camera.height * s
-    px, py, inside_v, finite_v, far_v = verts.px, verts.py, verts.inside, verts.finite, verts.far
+    px, py, flags = verts.px, verts.py, verts.flags
     # Float64 rounding of a whole triangle's coordinates, which lie in the guard band.
     coord_err = 64.0 * np.finfo(np.float64).eps * (1.0 + 2.0 * GUARD_BAND) * max(Ws, Hs)
     holding = CULL_UNSEEN and t * SMALL_TRIANGLES > Ws * Hs
@@ -728,9 +728,11 @@ def _scan(tv, verts: "_Vertices", camera: Camera, s: int, handed: float, cull_ba
     for a in range(0, t, SCREEN_CHUNK):
         b = min(t, a + SCREEN_CHUNK)
         cv = np.ascontiguousarray(tv[a:b].T)                                 # (3, chunk)
-        fin = np.take(finite_v, cv).all(axis=0)
-        kp = fin & ~np.take(far_v, cv).all(axis=0)
-        wh = np.take(inside_v, cv).all(axis=0)
+        f = np.take(flags, cv)                                               # (3, chunk): the flags of all three
+        f = f[0] & f[1] & f[2]
+        kp = (f & FINITE) != 0
+        kp &= (f & FAR) == 0
+        wh = (f & INSIDE) != 0
         x = [np.take(px, c) for c in cv]
         y = [np.take(py, c) for c in cv]
         with np.errstate(invalid="ignore", over="ignore"):
@@ -755,8 +757,9 @@ def _scan(tv, verts: "_Vertices", camera: Camera, s: int, handed: float, cull_ba
                 candidate[a:b] = bk & kp & (area2 < -2.0 * slack)
         kw = np.flatnonzero(kp & wh)
         if len(kw):
-            got, bb = cull_columns([np.take(c, kw) for c in x], [np.take(c, kw) for c in y], Ws, Hs,
-                                   holding=holding)
+            every = len(kw) == b - a                                         # no gather of them all
+            got, bb = cull_columns(x if every else [np.take(c, kw) for c in x],
+                                   y if every else [np.take(c, kw) for c in y], Ws, Hs, holding=holding)
             bits = min(bits, bb)
             seen.append(kw[got] + a if CULL_UNSEEN else kw + a)
     seen = np.concatenate(seen) if seen else np.zeros(0, np.int64)
@@ -959,6 +962,10 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
                     for k in ("xy", "z", "src", "back", "cut_at")), w_cut, **counts)
 
 
+#: :attr:`_Vertices.flags`' bits.
+FINITE, FAR, INSIDE = np.uint8(1), np.uint8(2), np.uint8(4)
+
+
 @dataclass
 class _Vertices:
     """One object's vertices after the render's per-vertex pass
@@ -977,6 +984,15 @@ class _Vertices:
     inside: np.ndarray
     finite: np.ndarray
     far: np.ndarray
+    #: ``(v,) uint8``: the three flags as bits (:data:`FINITE`, :data:`FAR`,
+    #: :data:`INSIDE`), for the pass over the triangles to gather at once.
+    flags: np.ndarray = None
+
+    def __post_init__(self):
+        if self.flags is None:
+            self.flags = self.finite.astype(np.uint8) * FINITE
+            self.flags |= self.far.astype(np.uint8) * FAR
+            self.flags |= self.inside.astype(np.uint8) * INSIDE
 
     def camera_columns(self, verts: np.ndarray) -> tuple:
         """The camera-space ``X, Y, Z`` of the vertices ``verts`` (int, any

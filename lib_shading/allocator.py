@@ -43,6 +43,10 @@ _MALLOPT = _glibc("mallopt", [ctypes.c_int, ctypes.c_int])
 _M_ARENA_MAX = -8
 
 
+#: Whether :func:`one_heap` is in effect.
+_ONE_HEAP = False
+
+
 def release_freed() -> bool:
     """Return the memory ``malloc`` holds freed to the system (see the module
     docstring); True if anything could be asked (glibc), else False. Safe
@@ -68,6 +72,18 @@ def one_heap() -> bool:
     never asked from inside Blender's window. Where glibc has already fixed
     its number of heaps (many threads started before), it changes nothing.
     """
+    global _ONE_HEAP
     if _MALLOPT is None:
         return False
-    return bool(_MALLOPT(_M_ARENA_MAX, 1))
+    _ONE_HEAP = _ONE_HEAP or bool(_MALLOPT(_M_ARENA_MAX, 1))
+    return _ONE_HEAP
+
+
+def release_for_threads() -> bool:
+    """:func:`release_freed` before other threads allocate (the bands, after
+    the set-up), where each thread has a heap of its own; nothing (False)
+    once :func:`one_heap` is in effect: the other threads then reuse what
+    was freed, and handing it back would only make their arrays take fresh
+    pages (Blender's own large blocks, which the heaps never hold, still
+    need :func:`release_freed`)."""
+    return False if _ONE_HEAP else release_freed()

@@ -774,15 +774,16 @@ def _closed_outward(mesh: Mesh, tv: np.ndarray | None = None, release: bool = Fa
     (``mesh.corner_edges``) the same test without sorting the edges
     (:func:`encloses_outward_by_edges`). ``tv (t, 3)``: the triangles'
     vertices, if already gathered. ``release``: then give what the test
-    freed back to the system (:func:`allocator.release_freed`; in a thread
-    of its own, the test's temporaries stay in that thread's heap)."""
+    freed back to the system, where other threads could not reuse it
+    (:func:`allocator.release_for_threads`; in a thread of its own, the
+    test's temporaries stay in that thread's heap)."""
     tv = mesh.corner_verts[mesh.tri_corners] if tv is None else tv
     if mesh.corner_edges is not None:
         closed = encloses_outward_by_edges(mesh, tv)
     else:
         closed = encloses_outward(tv, mesh.positions, 1.0, mesh.tri_faces)
     if release:
-        allocator.release_freed()
+        allocator.release_for_threads()
     return closed
 
 
@@ -917,7 +918,7 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
         n_drawn += n_whole
         n_unseen += n_whole - len(easy)
         if mesh.n_triangles > SCREEN_CHUNK:
-            allocator.release_freed()         # the whole-mesh pass's temporaries, before the drawn set is made
+            allocator.release_for_threads()   # the whole-mesh pass's temporaries, before the bands
         cols = np.ascontiguousarray(tv[easy].T)                           # (3, m)
         xy = [np.stack([np.take(px, cols).T, np.take(py, cols).T], axis=2)]    # (m, 3, 2)
         z = [np.take(depth, cols).T]

@@ -767,11 +767,12 @@ def run_bands(tasks, fn, threads: int, report: Progress, fraction_of, name: str 
     (``fraction_of(rows done)``) from this thread, at least every 0.1 s.
     Returns the results in task order. The bake's and the render's bands
     both run here. Before several bands start, the memory the set-up freed
-    goes back to the system (:func:`allocator.release_freed`), so that it
-    does not add to what the bands hold at the peak."""
+    goes back to the system where the bands' threads could not reuse it
+    (:func:`allocator.release_for_threads`), so that it does not add to what
+    the bands hold at the peak."""
     results = [None] * len(tasks)
     if len(tasks) > 1:
-        allocator.release_freed()
+        allocator.release_for_threads()
     done_rows = 0
     if threads == 1 or len(tasks) == 1:
         for k, task in enumerate(tasks):

@@ -91,7 +91,7 @@ HEAPS_CHILD = textwrap.dedent("""
         t.start()
     for t in threads:
         t.join()
-    print(asked, before, heaps())
+    print(asked, before, heaps(), allocator.release_for_threads())
 """)
 
 
@@ -100,12 +100,13 @@ def test_one_heap_keeps_new_threads_on_the_heaps_there_are():
     def run(how):
         out = subprocess.run([sys.executable, "-c", HEAPS_CHILD, ROOT, how], capture_output=True, text=True,
                              check=True).stdout
-        asked, before, after = out.split()
-        return asked, int(before), int(after)
+        asked, before, after, trimmed = out.split()
+        return asked, int(before), int(after), trimmed
 
-    asked, before, after = run("one")
+    asked, before, after, trimmed = run("one")
     if asked != "True":
         pytest.skip("no glibc mallopt here")
-    _, default_before, default_after = run("default")
+    _, default_before, default_after, default_trimmed = run("default")
     assert default_after > default_before          # by default each new thread gets a heap of its own
     assert after == before                         # with one_heap none does
+    assert (default_trimmed, trimmed) == ("True", "False")   # and what is freed stays for the next thread

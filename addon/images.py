@@ -30,33 +30,49 @@ def srgb_decode(encoded: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
 
 
+#: Pixels per band of rows that a file's values are made in: the float64
+#: temporaries of the encoding are one band's (an 8192 x 8192 image's
+#: would be gigabytes each), the values the same.
+BAND_PIXELS = 1 << 20
+
+
+def _png_values(top_first: np.ndarray, bits: int) -> np.ndarray:
+    """``(n, w, 4) uint8 | uint16``: rows of premultiplied linear RGBA as a
+    PNG stores them (straight alpha, sRGB-encoded colour)."""
+    alpha = np.clip(top_first[..., 3:4], 0.0, 1.0)
+    straight = np.where(alpha > 0, top_first[..., :3] / np.where(alpha > 0, alpha, 1.0), 0.0)
+    enc = np.concatenate([srgb_encode(straight), alpha], axis=2)
+    top = 255 if bits == 8 else 65535
+    return np.round(enc * top).astype(np.uint8 if bits == 8 else np.uint16)
+
+
 def write_rgba(path: str, rgba: np.ndarray, bits: int = 16) -> None:
-    """Write ``rgba (h, w, 4)`` (row 0 at the bottom) to ``path`` (.exr or .png)."""
+    """Write ``rgba (h, w, 4)`` (row 0 at the bottom) to ``path`` (.exr or
+    .png), its values made band by band of rows (:data:`BAND_PIXELS`)."""
     import OpenImageIO as oiio
 
     rgba = np.asarray(rgba, dtype=np.float32)
     if rgba.ndim != 3 or rgba.shape[2] != 4:
         raise ValueError(f"expected an (h, w, 4) array, got {rgba.shape}")
-    top_first = np.ascontiguousarray(rgba[::-1])
-    h, w = top_first.shape[:2]
+    h, w = rgba.shape[:2]
     ext = os.path.splitext(path)[1].lower()
     if ext == ".exr":
         spec = oiio.ImageSpec(w, h, 4, oiio.FLOAT)
         spec.attribute("compression", "zip")
-        data = np.nan_to_num(top_first, nan=0.0)
+        values, dtype = (lambda rows: np.nan_to_num(rows, nan=0.0)), np.float32
     elif ext == ".png":
         if bits not in (8, 16):
             raise ValueError("PNG files are 8 or 16 bit")
-        alpha = np.clip(top_first[..., 3:4], 0.0, 1.0)
-        straight = np.where(alpha > 0, top_first[..., :3] / np.where(alpha > 0, alpha, 1.0), 0.0)
-        enc = np.concatenate([srgb_encode(straight), alpha], axis=2)
-        top = 255 if bits == 8 else 65535
-        data = np.round(enc * top).astype(np.uint8 if bits == 8 else np.uint16)
+        values, dtype = (lambda rows: _png_values(rows, bits)), (np.uint8 if bits == 8 else np.uint16)
         spec = oiio.ImageSpec(w, h, 4, oiio.UINT8 if bits == 8 else oiio.UINT16)
         spec.attribute("oiio:ColorSpace", "sRGB")
         spec.attribute("oiio:UnassociatedAlpha", 1)
     else:
         raise ValueError(f"{path}: the file must end in .exr or .png")
+    data = np.empty((h, w, 4), dtype)                       # top row first, as in the file
+    step = max(1, BAND_PIXELS // max(w, 1))
+    for r in range(0, h, step):
+        data[r:r + step] = values(rgba[max(0, h - r - step):h - r][::-1])
     out = oiio.ImageOutput.create(path)
     if out is None:
         raise OSError(f"{path}: OpenImageIO cannot write this format: {oiio.geterror()}")

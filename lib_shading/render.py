@@ -358,6 +358,12 @@ def _take(a: np.ndarray, index: np.ndarray) -> np.ndarray:
     return out
 
 
+def _triangle_vertices(mesh: Mesh) -> np.ndarray:
+    """``(t, 3)``: the vertices of ``mesh``'s triangles (``corner_verts`` at
+    ``tri_corners``), gathered in chunks (:func:`_take`)."""
+    return _take(mesh.corner_verts, mesh.tri_corners.ravel()).reshape(-1, 3)
+
+
 def _components(u: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
     """``(n,) int``: the connected components of the graph on ``n`` nodes
     with edges ``u[k] - v[k]`` (``(e,) int`` each), as one node of each
@@ -777,7 +783,7 @@ def _closed_outward(mesh: Mesh, tv: np.ndarray | None = None, release: bool = Fa
     freed back to the system, where other threads could not reuse it
     (:func:`allocator.release_for_threads`; in a thread of its own, the
     test's temporaries stay in that thread's heap)."""
-    tv = mesh.corner_verts[mesh.tri_corners] if tv is None else tv
+    tv = _triangle_vertices(mesh) if tv is None else tv
     if mesh.corner_edges is not None:
         closed = encloses_outward_by_edges(mesh, tv)
     else:
@@ -868,7 +874,7 @@ def _start_closed_tests(objects, camera: Camera, s: int, threads: int) -> dict:
                 import concurrent.futures
 
                 pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="shading_lab_closed")
-            tv = mesh.corner_verts[mesh.tri_corners]
+            tv = _triangle_vertices(mesh)
             futures[i] = (pool.submit(_closed_outward, mesh, tv, True), tv)
     if pool is not None:
         pool.shutdown(wait=False)
@@ -899,7 +905,7 @@ def _screen_triangles(objects, geometry: surface.SurfaceGeometry, camera: Camera
         inside_v, px, py, depth = verts.inside, verts.px, verts.py, verts.depth
         test, tv = closed_tests.get(index, (None, None))
         if tv is None:
-            tv = mesh.corner_verts[mesh.tri_corners]                      # (t, 3)
+            tv = _triangle_vertices(mesh)                                 # (t, 3)
         handed = mesh.handedness
         # The hidden back faces (see hidden_back_faces): every vertex inside, and a closed outward surface.
         hide_step = None

@@ -977,29 +977,31 @@ FINITE, FAR, INSIDE = np.uint8(1), np.uint8(2), np.uint8(4)
 class _Vertices:
     """One object's vertices after the render's per-vertex pass
     (:func:`_vertex_columns`): ``px, py`` in sample space and ``depth``,
-    ``(v,) float64``; ``inside`` (inside the near plane and the guard band,
-    :func:`_inside_frame`), ``finite`` (every camera-space coordinate
-    finite) and ``far`` (beyond ``clip_end``), ``(v,) bool``. The
-    camera-space columns are not kept (at 7,991,928 triangles 96 MB):
-    :meth:`camera_columns` makes them again for the vertices asked."""
+    ``(v,) float64``; ``flags (v,) uint8``, bits of :data:`FINITE` (every
+    camera-space coordinate finite), :data:`FAR` (beyond ``clip_end``) and
+    :data:`INSIDE` (inside the near plane and the guard band,
+    :func:`_inside_frame`), which the pass over the triangles gathers at
+    once. The camera-space columns are not kept (at 7,991,928 triangles
+    96 MB): :meth:`camera_columns` makes them again for the vertices asked."""
 
     camera: Camera
     points: np.ndarray
     px: np.ndarray
     py: np.ndarray
     depth: np.ndarray
-    inside: np.ndarray
-    finite: np.ndarray
-    far: np.ndarray
-    #: ``(v,) uint8``: the three flags as bits (:data:`FINITE`, :data:`FAR`,
-    #: :data:`INSIDE`), for the pass over the triangles to gather at once.
-    flags: np.ndarray = None
+    flags: np.ndarray
 
-    def __post_init__(self):
-        if self.flags is None:
-            self.flags = self.finite.astype(np.uint8) * FINITE
-            self.flags |= self.far.astype(np.uint8) * FAR
-            self.flags |= self.inside.astype(np.uint8) * INSIDE
+    @property
+    def inside(self) -> np.ndarray:
+        return (self.flags & INSIDE) != 0
+
+    @property
+    def finite(self) -> np.ndarray:
+        return (self.flags & FINITE) != 0
+
+    @property
+    def far(self) -> np.ndarray:
+        return (self.flags & FAR) != 0
 
     def camera_columns(self, verts: np.ndarray) -> tuple:
         """The camera-space ``X, Y, Z`` of the vertices ``verts`` (int, any
@@ -1020,19 +1022,19 @@ def _vertex_columns(camera: Camera, points: np.ndarray, s: int) -> _Vertices:
     mesh's would be fresh memory, which costs as much as the arithmetic)."""
     n = len(points)
     px, py, depth = np.empty(n), np.empty(n), np.empty(n)
-    inside, finite, far = np.empty(n, bool), np.empty(n, bool), np.empty(n, bool)
+    flags = np.empty(n, np.uint8)
     with np.errstate(invalid="ignore", over="ignore"):
         for a in range(0, n, SCREEN_CHUNK):
             b = min(n, a + SCREEN_CHUNK)
             cam = _camera_columns(camera, points[a:b])
-            inside[a:b] = _inside_frame(cam, camera, s)
-            finite[a:b] = np.isfinite(cam[0]) & np.isfinite(cam[1]) & np.isfinite(cam[2])
-            far[a:b] = -cam[2] > camera.clip_end
-            x, y, z = camera.project_columns(*cam)
-            px[a:b], py[a:b], depth[a:b] = x, y, z
+            f = (np.isfinite(cam[0]) & np.isfinite(cam[1]) & np.isfinite(cam[2])).astype(np.uint8) * FINITE
+            f |= (-cam[2] > camera.clip_end).astype(np.uint8) * FAR
+            f |= _inside_frame(cam, camera, s).astype(np.uint8) * INSIDE
+            flags[a:b] = f
+            px[a:b], py[a:b], depth[a:b] = camera.project_columns(*cam)
     px *= s                                                               # sample space
     py *= s
-    return _Vertices(camera, points, px, py, depth, inside, finite, far)
+    return _Vertices(camera, points, px, py, depth, flags)
 
 
 def _camera_columns(camera: Camera, points: np.ndarray):
@@ -1104,13 +1106,14 @@ class _Corners:
             out[sel] = self._table(k, src[sel] - self.geometry.objects[k].tri_offset)
         return out
 
-    def prepare(self, k: int) -> None:
-        """Make object ``k``'s per-vertex table now (the bands would on first use)."""
+    def _vertex_table(self, k: int) -> np.ndarray:
+        """Object ``k``'s per-vertex table, made by the first band that asks."""
         if k not in self._vertex_tables:
             with self._lock:
                 if k not in self._vertex_tables:
                     self._vertex_tables[k] = surface.vertex_table(self.geometry.objects[k].world,
                                                                   self.geometry.origin)
+        return self._vertex_tables[k]
 
     def _table(self, k: int, tris: np.ndarray) -> np.ndarray:
         """:func:`surface.corner_table` of object ``k``'s triangles ``tris``."""
@@ -1118,9 +1121,8 @@ class _Corners:
         if k in self._by_vertex:
             return surface.corner_table(sob.mesh, surface.PHONG, sob.world, self.geometry.origin, tris,
                                         by_vertex=True)
-        self.prepare(k)
         return surface.corner_table(sob.mesh, surface.PHONG, sob.world, self.geometry.origin, tris,
-                                    self._vertex_tables[k])
+                                    self._vertex_table(k))
 
     def object_of(self, src: np.ndarray) -> np.ndarray:
         return np.searchsorted(self.offsets, src, side="right") - 1
